@@ -1,0 +1,211 @@
+"""Typed configuration: dataclasses per concern, loaded from YAML with strict key checking.
+
+One YAML file per experiment under ``configs/``; every section is optional and falls back to the
+defaults below (the paper's settings). Unknown keys and wrongly typed values raise
+:class:`~descent_pyg.core.errors.DescentInputError` naming the file and the dotted key.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Dict, List, Optional, Union
+
+import yaml
+
+from descent_pyg.core.errors import DescentInputError
+
+
+@dataclass
+class MapConfig:
+    """Directed segment graph and SDF raster parameters."""
+
+    max_len_runway_m: float = 800.0
+    max_len_other_m: float = 30.0
+    points_per_segment: int = 20
+    merge_tol_m: float = 0.5
+    sdf_resolution_m: float = 5.0
+    sdf_margin_m: float = 500.0
+    cache_dir: Optional[str] = None
+
+
+@dataclass
+class SamplerConfig:
+    """Context sampler: ``prs`` (Potential Reachable Set), ``radius`` or ``topk``."""
+
+    name: str = "prs"
+    forward_depth: Dict[str, int] = field(default_factory=lambda: {"taxiway": 20, "runway": 20, "hold_line": 20})
+    backward_depth: int = 5
+    whole_runway: bool = True
+    heading_threshold_deg: float = 45.0
+    heading_candidates: int = 5
+    topk: int = 50
+    radius_m: float = 300.0
+    union_all_agents: bool = False
+
+
+@dataclass
+class SceneConfig:
+    """Amelia scene protocol and heterograph construction."""
+
+    hist_len: int = 10
+    fut_len: int = 50
+    skip: int = 1
+    min_agents: int = 2
+    max_agents: int = 40
+    min_valid_points: int = 2
+    agent_radius_m: float = 1000.0
+    encode_interp: bool = False
+
+
+@dataclass
+class DataConfig:
+    """Which data, splits and focal-agent strategy."""
+
+    data_root: Optional[str] = None
+    airports: List[str] = field(default_factory=lambda: ["KBOS"])
+    split_type: str = "day"
+    split_seed: int = 42
+    focal: str = "random"
+    balanced: bool = False
+    max_scenes_per_split: Optional[int] = None
+    scene_stride: int = 1
+
+
+@dataclass
+class ModelConfig:
+    """DESCENT architecture (paper defaults)."""
+
+    hidden_dim: int = 128
+    num_heads: int = 8
+    motion_layers: int = 4
+    scene_layers: int = 4
+    decoder_depth: int = 3
+    num_modes: int = 4
+    dropout: float = 0.1
+    scene_encoder: str = "transformer_conv"
+
+
+@dataclass
+class LossConfig:
+    """Winner-takes-all NLL + confidence cross-entropy + SDF map compliance."""
+
+    nll_weight: float = 1.0
+    cls_weight: float = 1.0
+    sdf_weight: float = 0.1
+    sdf_free_m: float = 10.0
+    min_std: float = 0.1
+
+
+@dataclass
+class TrainConfig:
+    """Optimisation and run control."""
+
+    lr: float = 1e-4
+    weight_decay: float = 0.01
+    batch_size: int = 128
+    max_epochs: int = 100
+    lr_factor: float = 0.1
+    lr_patience: int = 2
+    min_lr: float = 1e-8
+    grad_clip: float = 1.0
+    seed: int = 42
+    num_workers: int = 0
+    max_nonfinite_steps: int = 20
+    max_minutes: Optional[float] = None
+    out_dir: str = "runs/default"
+
+
+@dataclass
+class Config:
+    """The whole experiment configuration."""
+
+    name: str = "default"
+    maps: MapConfig = field(default_factory=MapConfig)
+    sampler: SamplerConfig = field(default_factory=SamplerConfig)
+    scenes: SceneConfig = field(default_factory=SceneConfig)
+    data: DataConfig = field(default_factory=DataConfig)
+    model: ModelConfig = field(default_factory=ModelConfig)
+    loss: LossConfig = field(default_factory=LossConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+
+    def to_dict(self) -> Dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, raw: Dict[str, Any], source: str = "<dict>") -> "Config":
+        return _build(cls, raw, source, "")
+
+
+def _check_value(tp: Any, value: Any, source: str, key: str) -> Any:
+    origin = typing.get_origin(tp)
+    args = typing.get_args(tp)
+    if origin is Union:
+        if value is None and type(None) in args:
+            return None
+        inner = [a for a in args if a is not type(None)]
+        return _check_value(inner[0], value, source, key)
+    if dataclasses.is_dataclass(tp):
+        return _build(tp, value, source, key + ".")
+    if origin in (list, List):
+        if not isinstance(value, list):
+            raise DescentInputError(f"expected a list, got {value!r}", file=source, field=key)
+        return [_check_value(args[0], v, source, f"{key}[{i}]") for i, v in enumerate(value)]
+    if origin in (dict, Dict):
+        if not isinstance(value, dict):
+            raise DescentInputError(f"expected a mapping, got {value!r}", file=source, field=key)
+        return {str(k): _check_value(args[1], v, source, f"{key}.{k}") for k, v in value.items()}
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise DescentInputError(f"expected true/false, got {value!r}", file=source, field=key)
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise DescentInputError(f"expected an integer, got {value!r}", file=source, field=key)
+        return value
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise DescentInputError(f"expected a number, got {value!r}", file=source, field=key)
+        return float(value)
+    if tp is str:
+        if not isinstance(value, str):
+            raise DescentInputError(f"expected a string, got {value!r}", file=source, field=key)
+        return value
+    return value
+
+
+def _build(cls: Any, raw: Any, source: str, prefix: str) -> Any:
+    if raw is None:
+        raw = {}
+    if not isinstance(raw, dict):
+        raise DescentInputError(f"expected a mapping, got {type(raw).__name__}", file=source, field=prefix.rstrip(".") or None)
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(raw) - names)
+    if unknown:
+        raise DescentInputError(f"unknown key(s) {unknown}; allowed: {sorted(names)}", file=source, field=prefix + str(unknown[0]))
+    kwargs = {name: _check_value(hints[name], raw[name], source, prefix + name) for name in raw}
+    return cls(**kwargs)
+
+
+def load_config(path: Union[str, Path], overrides: Optional[Dict[str, Any]] = None) -> Config:
+    """Read a YAML experiment file; ``overrides`` maps dotted keys (``train.lr``) to values."""
+    path = Path(path)
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except FileNotFoundError:
+        raise DescentInputError("config file not found", file=path) from None
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
+        raise DescentInputError(f"cannot parse YAML ({exc})", file=path) from None
+    raw = raw or {}
+    if not isinstance(raw, dict):
+        raise DescentInputError("top level must be a mapping", file=path)
+    for dotted, value in (overrides or {}).items():
+        node = raw
+        parts = dotted.split(".")
+        for part in parts[:-1]:
+            node = node.setdefault(part, {})
+        node[parts[-1]] = value
+    return Config.from_dict(raw, source=str(path))

@@ -1,0 +1,55 @@
+"""Names of the scene heterograph's node types, edge types and attributes (named once).
+
+Scene ``HeteroData`` schema (one scene = one focal agent at the last history step ``t = H-1``):
+
+``data['agent']`` (``A`` agents present at ``t``):
+    - ``hist``       float ``[A, H, D_hist]``  history in the agent's own last-pose frame:
+      (x, y, z, speed_mps, cos dyaw, sin dyaw[, interp_flag]); x/y metres, z normalised altitude
+    - ``hist_mask``  bool  ``[A, H]``  True where the history step exists and is ``[ORG]``
+    - ``pos``        float ``[A, 2]``  last pose position, internal metric frame (m, x north, y east)
+    - ``yaw``        float ``[A]``     last pose yaw (rad, = compass heading)
+    - ``z``          float ``[A]``     normalised altitude at ``t``
+    - ``cls``        long  ``[A]``     0 aircraft, 1 ground vehicle (Amelia Type 2 "unknown" -> 1)
+    - ``focal``      bool  ``[A]``     exactly one True per scene
+    - ``cur_seg``    long  ``[A]``     index (into this scene's ``segment`` nodes) of the current segment, -1 if none
+``data['segment']`` (``S`` sampled segments):
+    - ``points``     float ``[S, P, 2]`` points in the segment's own frame (m)
+    - ``pos``        float ``[S, 2]``    centre position (m)
+    - ``yaw``        float ``[S]``       centre heading (rad)
+    - ``seg_type``   long  ``[S]``       0 taxiway, 1 runway, 2 hold line
+    - ``length``     float ``[S]``       metres
+    - ``global_id``  long  ``[S]``       index into the airfield's full segment table
+Edges (``edge_index`` [2, E], ``edge_attr`` [E, 4] = relative pose of src seen from dst,
+see :func:`descent_pyg.core.geometry.relative_pose_t`):
+    - ``(segment, succ, segment)``   b follows a (a -> b)
+    - ``(segment, to, agent)``       sampled context segment -> agent
+    - ``(agent, to, agent)``         agent -> agent within the interaction radius (no self loops)
+Targets on ``data['agent']`` (only meaningful where ``focal``):
+    - ``fut``        float ``[A, F, 3]`` future (x, y, z) in the agent's own frame (m, m, normalised)
+    - ``fut_mask``   bool  ``[A, F]``    True at ``[ORG]`` ground-truth steps
+Graph-level metadata (python attributes, collated to lists): ``airport``, ``file``, ``frame``, ``agent_id``.
+"""
+
+AGENT = "agent"
+SEGMENT = "segment"
+
+SUCC = (SEGMENT, "succ", SEGMENT)
+SEG_TO_AGENT = (SEGMENT, "to", AGENT)
+AGENT_TO_AGENT = (AGENT, "to", AGENT)
+EDGE_TYPES = (SUCC, SEG_TO_AGENT, AGENT_TO_AGENT)
+
+SEGMENT_TYPES = ("taxiway", "runway", "hold_line")
+TAXIWAY, RUNWAY, HOLD_LINE = 0, 1, 2
+
+AGENT_CLASSES = ("aircraft", "ground_vehicle")
+AIRCRAFT, GROUND_VEHICLE = 0, 1
+# Amelia Type codes: 0 aircraft, 1 vehicle, 2 unknown. Unknown tracks are treated as ground vehicles
+# (they are slow, surface-bound and mostly airside service traffic in the real data).
+AMELIA_TYPE_TO_CLASS = {0: AIRCRAFT, 1: GROUND_VEHICLE, 2: GROUND_VEHICLE}
+# Criticality weights by Amelia Type (AMELIA_FORMAT.md §5).
+AMELIA_TYPE_WEIGHT = {0: 1.0, 1: 0.1, 2: 0.2}
+
+HIST_LEN = 10
+FUT_LEN = 50
+SEQ_LEN = HIST_LEN + FUT_LEN
+EVAL_HORIZONS = (20, 50)
