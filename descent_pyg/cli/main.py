@@ -18,6 +18,10 @@ from descent_pyg.core.errors import DescentInputError
 # Subcommand modules, in help order.
 COMMANDS = (
     "descent_pyg.cli.maps_cmd",
+    "descent_pyg.cli.scenes_cmd",
+    "descent_pyg.cli.simulate_cmd",
+    "descent_pyg.cli.train_cmd",
+    "descent_pyg.cli.evaluate_cmd",
 )
 
 

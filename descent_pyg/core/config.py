@@ -57,6 +57,7 @@ class SceneConfig:
     max_agents: int = 40
     min_valid_points: int = 2
     agent_radius_m: float = 1000.0
+    segment_neighbors: int = 16
     encode_interp: bool = False
 
 
@@ -86,6 +87,8 @@ class ModelConfig:
     num_modes: int = 4
     dropout: float = 0.1
     scene_encoder: str = "transformer_conv"
+    min_std: float = 0.1  # floor of the predicted std of x, y (m)
+    min_std_z: float = 1e-3  # floor of the predicted std of z (normalised altitude)
 
 
 @dataclass
@@ -96,7 +99,9 @@ class LossConfig:
     cls_weight: float = 1.0
     sdf_weight: float = 0.1
     sdf_free_m: float = 10.0
-    min_std: float = 0.1
+    min_std: float = 0.1  # NLL clamps the std of x, y (m) at least to this
+    min_std_z: float = 1e-3  # ... and the std of z (normalised altitude) to this
+    sdf_best_mode_only: bool = False  # SDF term over all modes (default) or only the best mode
 
 
 @dataclass

@@ -115,3 +115,11 @@ def bilinear_lookup(grid: torch.Tensor, origin: torch.Tensor, resolution: float,
     fv = v - j0
     g00, g01, g10, g11 = grid[i0, j0], grid[i0, j1], grid[i1, j0], grid[i1, j1]
     return (1 - fu) * ((1 - fv) * g00 + fv * g01) + fu * ((1 - fv) * g10 + fv * g11)
+
+
+def relative_pose(src_pos: np.ndarray, src_yaw: np.ndarray, dst_pos: np.ndarray, dst_yaw: np.ndarray) -> np.ndarray:
+    """Numpy version of :func:`relative_pose_t`: ``[E, 4]`` float32 edge features."""
+    d = src_pos - dst_pos
+    bearing = wrap_angle(np.arctan2(d[:, 1], d[:, 0]) - dst_yaw)
+    out = np.stack([np.hypot(d[:, 0], d[:, 1]), np.cos(bearing), np.sin(bearing), wrap_angle(src_yaw - dst_yaw)], axis=-1)
+    return out.astype(np.float32)

@@ -5,7 +5,8 @@ Scene ``HeteroData`` schema (one scene = one focal agent at the last history ste
 ``data['agent']`` (``A`` agents present at ``t``):
     - ``hist``       float ``[A, H, D_hist]``  history in the agent's own last-pose frame:
       (x, y, z, speed_mps, cos dyaw, sin dyaw[, interp_flag]); x/y metres, z normalised altitude
-    - ``hist_mask``  bool  ``[A, H]``  True where the history step exists and is ``[ORG]``
+    - ``hist_mask``  bool  ``[A, H]``  True where the history step has a value (``[ORG]`` or interpolated;
+      the interpolation flag itself is an optional feature of ``hist``)
     - ``pos``        float ``[A, 2]``  last pose position, internal metric frame (m, x north, y east)
     - ``yaw``        float ``[A]``     last pose yaw (rad, = compass heading)
     - ``z``          float ``[A]``     normalised altitude at ``t``
@@ -22,7 +23,8 @@ Scene ``HeteroData`` schema (one scene = one focal agent at the last history ste
 Edges (``edge_index`` [2, E], ``edge_attr`` [E, 4] = relative pose of src seen from dst,
 see :func:`descent_pyg.core.geometry.relative_pose_t`):
     - ``(segment, succ, segment)``   b follows a (a -> b)
-    - ``(segment, to, agent)``       sampled context segment -> agent
+    - ``(segment, to, agent)``       sampled context segment -> agent (every sampled segment -> the focal agent;
+      the ``segment_neighbors`` nearest sampled segments -> each other agent)
     - ``(agent, to, agent)``         agent -> agent within the interaction radius (no self loops)
 Targets on ``data['agent']`` (only meaningful where ``focal``):
     - ``fut``        float ``[A, F, 3]`` future (x, y, z) in the agent's own frame (m, m, normalised)
@@ -53,3 +55,8 @@ HIST_LEN = 10
 FUT_LEN = 50
 SEQ_LEN = HIST_LEN + FUT_LEN
 EVAL_HORIZONS = (20, 50)
+
+# Amelia scene feature order (SEQ_IDX, AMELIA_FORMAT.md §3): agent_sequences[..., i].
+SEQ_FIELDS = ("Speed", "Heading", "Lat", "Lon", "Range", "Bearing", "x", "y", "z")
+SEQ_SPEED, SEQ_HEADING, SEQ_LAT, SEQ_LON, SEQ_RANGE, SEQ_BEARING, SEQ_X, SEQ_Y, SEQ_Z = range(9)
+KNOTS_TO_MPS = 0.51444445

@@ -1,0 +1,43 @@
+"""``descent evaluate --checkpoint C --data-root R --airport A|all --focal random critical --split test``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from descent_pyg.core.airports import parse_airports
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("evaluate", help="score a checkpoint under the Amelia protocol")
+    p.add_argument("--checkpoint", required=True)
+    p.add_argument("--data-root", required=True)
+    p.add_argument("--airport", nargs="+", default=None, help="ICAO codes or 'all' (default: the training airports)")
+    p.add_argument("--focal", nargs="+", default=["random", "critical"], help="random, critical, amelia_top5")
+    p.add_argument("--split", default="test", choices=("train", "val", "test"))
+    p.add_argument("--json", action="store_true", help="print JSON instead of the markdown table")
+    p.add_argument("--export-predictions", default=None, metavar="F.npz", help="write every prediction (documented arrays)")
+    p.add_argument("--plots", default=None, metavar="DIR", help="write PNGs of sample predictions")
+    p.add_argument("--batch-size", type=int, default=64)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from descent_pyg.training.evaluate import Collected, evaluate_predictor, markdown_table, model_from_checkpoint
+
+    model, cfg = model_from_checkpoint(Path(args.checkpoint))
+    airports = parse_airports(args.airport) if args.airport else list(cfg.data.airports)
+    collect = Collected() if (args.export_predictions or args.plots) else None
+    results = evaluate_predictor(model, cfg, Path(args.data_root), airports, args.focal, args.split, collect, args.batch_size)
+    if collect is not None and args.export_predictions:
+        collect.save_npz(Path(args.export_predictions))
+    if collect is not None and args.plots:
+        from descent_pyg.viz.predictions import plot_predictions
+
+        plot_predictions(collect, Path(args.data_root), Path(args.plots))
+    if args.json:
+        print(json.dumps(results, sort_keys=True))
+    else:
+        print(markdown_table(results, args.focal, title=f"DESCENT on {args.split} (simulated traffic)"))
+    return 0

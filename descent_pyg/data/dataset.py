@@ -1,0 +1,146 @@
+"""PyG ``Dataset`` of DESCENT scene heterographs over an Amelia-layout data root.
+
+Works unchanged on a real Amelia-10 download and on the simulator's output (same layout). Scenes come
+from the compact :class:`~descent_pyg.data.scene_index.SceneIndex` (built once per airport and cached as
+one ``.npz``); each item is built on the fly: focal agent (fixed per scene by a seeded draw or by the
+critical score), context segments from the configured sampler, heterograph.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+from types import SimpleNamespace
+from typing import Callable, Dict, List, Optional, Sequence
+
+import numpy as np
+from torch_geometric.data import Dataset, HeteroData
+
+from descent_pyg.core.config import Config
+from descent_pyg.data.amelia_csv import list_track_files
+from descent_pyg.data.focal import select_focal
+from descent_pyg.data.heterograph import agent_tensors, build_scene_graph
+from descent_pyg.data.scene_index import SceneIndex, build_airport_index
+from descent_pyg.data.splits import make_splits
+from descent_pyg.maps.airfield import Airfield, load_airfield
+from descent_pyg.sampling.association import current_segments
+from descent_pyg.sampling.samplers import ContextSampler, build_sampler
+
+log = logging.getLogger(__name__)
+
+SPLITS = ("train", "val", "test")
+
+
+@dataclass
+class AirportScenes:
+    """Everything needed to build one airport's samples."""
+
+    icao: str
+    airfield: Airfield
+    sampler: ContextSampler
+    index: SceneIndex
+    scenes: np.ndarray  # [S'] scene ids of this split
+    focal: np.ndarray   # [S'] focal agent position within each scene
+
+
+def split_scene_ids(index: SceneIndex, icao: str, split: str, split_type: str, seed: int) -> np.ndarray:
+    """Scene ids of ``index`` whose CSV belongs to ``split`` under Amelia's split rule."""
+    stems = [p.stem for p in index.paths]
+    parts = make_splits(icao, stems, split_type, seed)
+    wanted = {entry.split("/", 1)[1] for entry in parts[split]}
+    file_ok = np.array([s in wanted for s in stems], dtype=bool)
+    return np.flatnonzero(file_ok[index.scene_file]) if len(stems) else np.zeros(0, dtype=np.int64)
+
+
+def choose_focals(index: SceneIndex, scene_ids: np.ndarray, strategy: str, seed: int) -> np.ndarray:
+    """Focal agent of each scene, fixed for the dataset's life (seeded per scene id)."""
+    out = np.empty(len(scene_ids), dtype=np.int64)
+    for j, s in enumerate(scene_ids):
+        lo, hi = int(index.ptr[s]), int(index.ptr[s + 1])
+        view = SimpleNamespace(valid=index.agent_valid[lo:hi], scores=index.agent_scores[lo:hi])
+        out[j] = select_focal(view, strategy, np.random.default_rng((seed, int(s))))
+    return out
+
+
+class AmeliaSceneDataset(Dataset):
+    """Scenes of one split over one or more airports.
+
+    Args:
+        cfg: the experiment configuration (``data``, ``scenes``, ``sampler``, ``maps`` sections).
+        split: ``train``, ``val`` or ``test``.
+        data_root: overrides ``cfg.data.data_root``.
+        airports: overrides ``cfg.data.airports``.
+        focal: overrides ``cfg.data.focal`` (``random``, ``critical``, ``amelia_top5``).
+        transform: PyG-style transform applied to each ``HeteroData``.
+
+    Each item is a ``HeteroData`` as documented in :mod:`descent_pyg.core.keys`, with graph attributes
+    ``airport``, ``file``, ``frame`` (Frame value at the last history step) and ``agent_id``.
+    """
+
+    def __init__(self, cfg: Config, split: str, data_root: Optional[Path] = None, airports: Optional[Sequence[str]] = None,
+                 focal: Optional[str] = None, transform: Optional[Callable] = None) -> None:
+        if split not in SPLITS:
+            raise ValueError(f"split must be one of {SPLITS}, got {split!r}")
+        root = data_root if data_root is not None else cfg.data.data_root
+        if root is None:
+            raise ValueError("no data root: set data.data_root or pass data_root")
+        self.cfg, self.split, self.data_root = cfg, split, Path(root)
+        self.focal_strategy = focal or cfg.data.focal
+        self.parts: List[AirportScenes] = [self._load_airport(icao) for icao in (airports or cfg.data.airports)]
+        if cfg.data.balanced and len(self.parts) > 1:
+            self._balance()
+        self._offsets = np.cumsum([0] + [len(p.scenes) for p in self.parts])
+        super().__init__(root=None, transform=transform)
+
+    def _load_airport(self, icao: str) -> AirportScenes:
+        cfg = self.cfg
+        af = load_airfield(icao, data_root=self.data_root, cfg=cfg.maps)
+        if not list_track_files(self.data_root, icao):
+            log.warning("no trajectory files for %s under %s", icao, self.data_root)
+        index = build_airport_index(self.data_root, icao, cfg.scenes, af.hold_line_xy / 1000.0)
+        ids = split_scene_ids(index, icao, self.split, cfg.data.split_type, cfg.data.split_seed)
+        ids = ids[:: max(1, cfg.data.scene_stride)]
+        if cfg.data.max_scenes_per_split is not None and len(ids) > cfg.data.max_scenes_per_split:
+            keep = np.random.default_rng(cfg.data.split_seed).choice(len(ids), cfg.data.max_scenes_per_split, replace=False)
+            ids = ids[np.sort(keep)]
+        focal = choose_focals(index, ids, self.focal_strategy, cfg.train.seed)
+        log.info("%s %s: %d scenes", icao, self.split, len(ids))
+        return AirportScenes(icao, af, build_sampler(af, cfg.sampler), index, ids, focal)
+
+    def _balance(self) -> None:
+        """Amelia's balancing: each airport cut to the smallest airport's count (seeded shuffle)."""
+        n = min(len(p.scenes) for p in self.parts)
+        rng = np.random.default_rng(self.cfg.data.split_seed)
+        for p in self.parts:
+            keep = np.sort(rng.permutation(len(p.scenes))[:n])
+            p.scenes, p.focal = p.scenes[keep], p.focal[keep]
+
+    @property
+    def airports(self) -> List[str]:
+        return [p.icao for p in self.parts]
+
+    def len(self) -> int:
+        return int(self._offsets[-1])
+
+    def locate(self, idx: int) -> tuple:
+        """``(part, position within part)`` of global item ``idx``."""
+        a = int(np.searchsorted(self._offsets, idx, side="right") - 1)
+        return self.parts[a], idx - int(self._offsets[a])
+
+    def get(self, idx: int) -> HeteroData:
+        part, j = self.locate(idx)
+        sid = int(part.scenes[j])
+        scene = part.index.scene(sid)
+        focal = int(part.focal[j])
+        agents = agent_tensors(scene.seq, scene.mask, scene.agent_types, self.cfg.scenes)
+        pos, yaw = agents["pos"].astype(np.float64), agents["yaw"].astype(np.float64)
+        seg_ids = part.sampler.sample(pos, yaw, focal)
+        cur = current_segments(part.airfield.segments, pos, yaw, self.cfg.sampler)
+        frames = part.index.track(int(part.index.scene_file[sid])).frames
+        meta = {"airport": part.icao, "file": scene.file.name, "frame": int(frames[scene.start + self.cfg.scenes.hist_len - 1]),
+                "agent_id": int(scene.agent_ids[focal])}
+        return build_scene_graph(agents, focal, seg_ids, cur, part.airfield.segments, self.cfg.scenes, meta)
+
+    def airfields(self) -> Dict[str, Airfield]:
+        return {p.icao: p.airfield for p in self.parts}

@@ -1,0 +1,109 @@
+"""The DESCENT training/validation objective (one function serves both)."""
+
+from __future__ import annotations
+
+import math
+from typing import Dict, Optional
+
+import torch
+import torch.nn.functional as F
+
+from descent_pyg.core.config import LossConfig
+from descent_pyg.losses.sdf import SdfSource, as_lookup, sdf_penalty
+
+_LOG_2PI = math.log(2 * math.pi)
+
+
+def _sample_mean(values: torch.Tensor, weight: torch.Tensor, count: torch.Tensor) -> torch.Tensor:
+    """``sum(values * weight) / max(count, 1)``; zero (and graph-connected) when nothing counts."""
+    return (values * weight).sum() / count.clamp_min(1.0)
+
+
+def best_mode(loc: torch.Tensor, target: torch.Tensor, mask: torch.Tensor) -> tuple:
+    """Winner-takes-all selection by mean 2D displacement over valid steps (no gradient).
+
+    Shapes:
+        loc ``[B, k, F, 3]``, target ``[B, F, 3]``, mask ``[B, F]`` -> ``(best [B] long, ade [B, k] m)``.
+    """
+    with torch.no_grad():
+        disp = (loc[..., :2] - target[:, None, :, :2]).norm(dim=-1)  # [B, k, F]
+        steps = mask.sum(-1, keepdim=True).clamp_min(1)
+        ade = (disp * mask[:, None]).sum(-1) / steps  # [B, k]
+        return ade.argmin(-1), ade
+
+
+def compute_losses(
+    out: Dict[str, torch.Tensor],
+    target: torch.Tensor,
+    mask: torch.Tensor,
+    cfg: LossConfig,
+    sdf: Optional[SdfSource] = None,
+    focal_pos: Optional[torch.Tensor] = None,
+    focal_yaw: Optional[torch.Tensor] = None,
+    airport_idx: Optional[torch.Tensor] = None,
+) -> Dict[str, torch.Tensor]:
+    """Winner-takes-all Gaussian NLL + confidence cross-entropy + SDF map compliance.
+
+    - best mode: the lowest mean x, y displacement over the valid steps (winner-takes-all);
+    - ``nll``: Gaussian NLL (x, y, z; std clamped at ``cfg.min_std`` m / ``cfg.min_std_z``) of the best mode,
+      summed over dims, averaged over valid steps;
+    - ``cls``: cross-entropy of ``logits`` toward the best mode;
+    - ``sdf``: predictions (all modes, or the best only with ``cfg.sdf_best_mode_only``) moved to the world
+      frame with ``focal_pos``/``focal_yaw`` (default: taken from ``out``), looked up in the airport's
+      distance raster, ``relu(d - cfg.sdf_free_m)`` averaged over all ``F`` steps and the modes (metres).
+      Samples without a raster contribute 0.
+    Every term is averaged over the samples with at least one valid step (others contribute 0).
+
+    Args:
+        out: model output with ``loc [B, k, F, 3]``, ``var [B, k, F, 3]``, ``logits [B, k]``.
+        target: ``[B, F, 3]`` ground truth in the focal frame (invalid steps may hold anything, even NaN).
+        mask: ``[B, F]`` bool, True at valid steps.
+        cfg: weights and floors.
+        sdf: raster source (a lookup callable, a :class:`~descent_pyg.losses.sdf.RasterSet` or a sequence of
+            ``(grid, origin, resolution)`` per airport index); ``None`` disables the term.
+        focal_pos: ``[B, 2]`` focal positions (m, world frame).
+        focal_yaw: ``[B]`` focal yaws (rad).
+        airport_idx: ``[B]`` long index into the rasters (default: all 0).
+
+    Returns:
+        ``total`` (differentiable) and detached ``nll``, ``cls``, ``sdf``, ``min_ade`` (best-mode mean
+        2D displacement, m) and ``num_valid`` (samples that counted).
+    """
+    loc, var, logits = out["loc"], out["var"], out["logits"]
+    b = loc.shape[0]
+    mask = mask.bool()
+    target = torch.where(mask[..., None], target, torch.zeros_like(target))
+    valid = mask.to(loc.dtype)  # [B, F]
+    steps = valid.sum(-1)  # [B]
+    counted = (steps > 0).to(loc.dtype)  # [B]
+    num_valid = counted.sum()
+    best, ade = best_mode(loc, target, mask)
+    rows = torch.arange(b, device=loc.device)
+
+    floor = loc.new_tensor([cfg.min_std, cfg.min_std, cfg.min_std_z]).square()
+    var_b = var[rows, best].clamp_min(floor)  # [B, F, 3]
+    nll_steps = 0.5 * (_LOG_2PI + var_b.log() + (target - loc[rows, best]).square() / var_b).sum(-1)  # [B, F]
+    nll_steps = torch.where(mask, nll_steps, torch.zeros_like(nll_steps))
+    nll = _sample_mean(nll_steps.sum(-1) / steps.clamp_min(1.0), counted, num_valid)
+    cls = _sample_mean(F.cross_entropy(logits, best, reduction="none"), counted, num_valid)
+    min_ade = _sample_mean(ade[rows, best], counted, num_valid)
+
+    sdf_term = loc.new_zeros(())
+    if sdf is not None and cfg.sdf_weight != 0.0:
+        focal_pos = out["focal_pos"] if focal_pos is None else focal_pos
+        focal_yaw = out["focal_yaw"] if focal_yaw is None else focal_yaw
+        if airport_idx is None:
+            airport_idx = torch.zeros(b, dtype=torch.long, device=loc.device)
+        penalty, has = sdf_penalty(loc[..., :2], focal_pos, focal_yaw, as_lookup(sdf), airport_idx, cfg.sdf_free_m)
+        per_sample = penalty[rows, best] if cfg.sdf_best_mode_only else penalty.mean(-1)  # [B]
+        sdf_term = _sample_mean(per_sample, counted * has.to(loc.dtype), num_valid)
+
+    total = cfg.nll_weight * nll + cfg.cls_weight * cls + cfg.sdf_weight * sdf_term
+    return {
+        "total": total,
+        "nll": nll.detach(),
+        "cls": cls.detach(),
+        "sdf": sdf_term.detach(),
+        "min_ade": min_ade.detach(),
+        "num_valid": num_valid.detach(),
+    }

@@ -1,0 +1,71 @@
+"""Distance raster to the segment centrelines, with a differentiable torch lookup.
+
+Built with ``scipy.ndimage.distance_transform_edt``: dense centreline samples (1 m apart) are
+rasterised into cells, each marked cell remembers one exact sample, the transform finds every cell's
+nearest marked cell, and the value is the distance from the cell's point to that cell's sample.
+Error against the exact distance is below about half a cell diagonal (≈ 3.5 m at 5 m cells) far from
+the centreline and below the sample spacing on it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from scipy.ndimage import distance_transform_edt
+
+from descent_pyg.core.geometry import bilinear_lookup
+
+
+@dataclass
+class SDFRaster:
+    """Unsigned distance (m) to the nearest segment centreline on a regular grid.
+
+    Attributes:
+        grid: ``[H, W]`` float32; cell ``[i, j]`` holds the value at ``origin + (i, j) * resolution``
+            (i along x = north, j along y = east).
+        origin: ``[2]`` world position (m) of cell ``[0, 0]``.
+        resolution: cell size (m).
+    """
+
+    grid: np.ndarray
+    origin: np.ndarray
+    resolution: float
+
+    def lookup(self, xy: torch.Tensor) -> torch.Tensor:
+        """Bilinear, differentiable distance at world points (clamped to the raster border).
+
+        Shapes:
+            xy ``[..., 2]`` -> ``[...]``.
+        """
+        grid = torch.as_tensor(self.grid, device=xy.device, dtype=xy.dtype)
+        origin = torch.as_tensor(self.origin, device=xy.device, dtype=xy.dtype)
+        return bilinear_lookup(grid, origin, self.resolution, xy)
+
+
+def build_sdf(samples: np.ndarray, bounds: np.ndarray, margin_m: float, resolution: float) -> SDFRaster:
+    """Raster over ``bounds`` (``[2, 2]`` min/max corner, m) grown by ``margin_m``.
+
+    Args:
+        samples: ``[S, 2]`` dense centreline points (m).
+        bounds: ``[2, 2]`` (min corner, max corner).
+        margin_m: margin added on every side.
+        resolution: cell size (m).
+    """
+    origin = np.floor((bounds[0] - margin_m) / resolution) * resolution
+    shape = (np.ceil((bounds[1] + margin_m - origin) / resolution).astype(np.int64) + 1)
+    h, w = int(shape[0]), int(shape[1])
+    cell = np.rint((samples - origin) / resolution).astype(np.int64)
+    inside = (cell[:, 0] >= 0) & (cell[:, 0] < h) & (cell[:, 1] >= 0) & (cell[:, 1] < w)
+    cell, pts = cell[inside], samples[inside]
+    if len(cell) == 0:
+        raise ValueError("no centreline sample lies inside the SDF raster")
+    owner = np.full((h, w), -1, dtype=np.int64)
+    owner[cell[:, 0], cell[:, 1]] = np.arange(len(pts))
+    _, (ii, jj) = distance_transform_edt(owner < 0, return_indices=True)
+    nearest = pts[owner[ii, jj]]  # [H, W, 2]
+    gi = origin[0] + resolution * np.arange(h)
+    gj = origin[1] + resolution * np.arange(w)
+    grid = np.hypot(nearest[..., 0] - gi[:, None], nearest[..., 1] - gj[None, :])
+    return SDFRaster(grid.astype(np.float32), origin.astype(np.float64), float(resolution))

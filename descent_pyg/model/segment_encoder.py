@@ -1,0 +1,47 @@
+"""Airfield (segment) encoder: PointNet-like over each segment's points in its own frame."""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from descent_pyg.model.layers import POS_SCALE_M, mlp, reset_module
+
+
+class SegmentEncoder(nn.Module):
+    """Shared point MLP, max-pool, pooled feature concatenated back to every point, second MLP, max-pool.
+
+    Each point is described by its position and the unit direction to the next point (the last point
+    repeats the previous direction), positions divided by ``POS_SCALE_M``.
+
+    Args:
+        dim: Output width ``D``.
+
+    Shapes:
+        points ``[S, P, 2]`` (metres, segment frame) -> ``[S, D]``.
+    """
+
+    POINT_FEATURES = 4
+
+    def __init__(self, dim: int) -> None:
+        super().__init__()
+        self.first = mlp(self.POINT_FEATURES, [dim], dim, norm=True)
+        self.second = mlp(2 * dim, [dim], dim, norm=True)
+        self.reset_parameters()
+
+    def reset_parameters(self) -> None:
+        reset_module(self)
+
+    @classmethod
+    def point_features(cls, points: torch.Tensor) -> torch.Tensor:
+        """``[S, P, 2]`` -> ``[S, P, 4]`` (x, y scaled; unit direction to the next point)."""
+        step = points[:, 1:] - points[:, :-1]  # [S, P-1, 2]
+        step = torch.cat([step, step[:, -1:]], dim=1) if step.shape[1] else torch.zeros_like(points)
+        direction = step / step.norm(dim=-1, keepdim=True).clamp_min(1e-6)
+        return torch.cat([points / POS_SCALE_M, direction], dim=-1)
+
+    def forward(self, points: torch.Tensor) -> torch.Tensor:
+        h = self.first(self.point_features(points))  # [S, P, D]
+        pooled = h.max(dim=1, keepdim=True).values.expand_as(h)
+        h = self.second(torch.cat([h, pooled], dim=-1))  # [S, P, D]
+        return h.max(dim=1).values

@@ -1,0 +1,119 @@
+"""Behaviour constants of the surface-traffic simulator (named once) and deterministic RNG streams.
+
+All distances are metres, speeds m/s, accelerations m/s², times seconds, altitudes metres inside the
+simulator (converted to feet/knots only by the writer). Ranges ``(lo, hi)`` are sampled uniformly per
+agent.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Dict, Tuple
+
+import numpy as np
+
+from descent_pyg.core.airports import AIRPORTS
+
+FT = 0.3048
+KNOT = 0.51444445
+NM = 1852.0
+EXTENSION_M = 1609.0  # AmeliaMaps extends each runway line by this much past both paved ends
+
+Range = Tuple[float, float]
+
+
+@dataclass(frozen=True)
+class SimParams:
+    """Every tunable behaviour constant of the simulator (paper-/issue-derived defaults)."""
+
+    dt: float = 1.0
+    # taxi
+    taxi_speed: Range = (8.0, 13.0)
+    taxi_accel: Range = (0.5, 0.9)
+    taxi_brake: Range = (1.0, 1.5)
+    lat_accel: float = 1.0
+    turn_window_m: float = 15.0
+    min_turn_speed: float = 2.0
+    pushback_speed: float = 1.2
+    pushback_len: Range = (25.0, 60.0)
+    turn_in_place_s: float = 15.0
+    follow_gap_m: float = 60.0
+    follow_range_m: float = 250.0
+    follow_cone_deg: float = 30.0
+    follow_timeout_s: float = 60.0
+    stop_prob: float = 0.3
+    stop_wait: Range = (5.0, 30.0)
+    # runway use
+    hold_search_m: float = 250.0
+    hold_fallback_m: float = 40.0
+    runway_half_width_m: float = 30.0
+    runway_group_tol_m: float = 60.0
+    interval_merge_m: float = 100.0
+    hold_wait_dep: Range = (10.0, 60.0)
+    hold_wait_cross: Range = (5.0, 25.0)
+    lineup_wait: Range = (5.0, 20.0)
+    lineup_len_m: float = 40.0
+    entry_search_m: float = 600.0
+    # departure
+    takeoff_accel: Range = (1.8, 2.4)
+    rotate_speed: Range = (70.0, 85.0)
+    climb_speed_max: float = 92.0
+    climb_accel: float = 0.6
+    climb_rate: Range = (8.0, 12.0)
+    # arrival
+    approach_alt_ft: Range = (1000.0, 2000.0)
+    approach_speed: Range = (66.0, 74.0)
+    glide_deg: float = 3.0
+    touchdown_m: Range = (250.0, 450.0)
+    landing_brake: Range = (1.5, 3.0)
+    exit_speed: Range = (10.0, 20.0)
+    arrival_lock_lead_s: float = 20.0
+    # ground vehicles
+    vehicle_speed: Range = (5.0, 15.0)
+    vehicle_accel: float = 1.0
+    vehicle_brake: float = 1.5
+    vehicle_trip_m: Range = (400.0, 2500.0)
+    # stands
+    stand_min_runway_dist_m: float = 300.0
+    parked_dwell: Range = (600.0, 5400.0)
+    warmup_s: float = 900.0
+    max_brake: float = 3.0
+
+    def draw(self, rng: np.random.Generator, name: str) -> float:
+        """Uniform draw from the range called ``name``."""
+        lo, hi = getattr(self, name)
+        return float(rng.uniform(lo, hi))
+
+
+@dataclass(frozen=True)
+class TrafficLevel:
+    """Per-airport traffic volume (per hour unless stated)."""
+
+    movements: float
+    parked_share: float
+    vehicles: float
+    unknown_share: float
+
+
+# Large hubs get more movements; movement = one arrival or one departure.
+TRAFFIC: Dict[str, TrafficLevel] = {
+    "KJFK": TrafficLevel(44.0, 0.30, 10.0, 0.08),
+    "KLAX": TrafficLevel(44.0, 0.30, 10.0, 0.08),
+    "KSFO": TrafficLevel(38.0, 0.30, 9.0, 0.08),
+    "KEWR": TrafficLevel(38.0, 0.30, 9.0, 0.08),
+    "KBOS": TrafficLevel(36.0, 0.30, 9.0, 0.08),
+    "KSEA": TrafficLevel(34.0, 0.25, 8.0, 0.08),
+    "KDCA": TrafficLevel(30.0, 0.25, 6.0, 0.08),
+    "KMDW": TrafficLevel(24.0, 0.25, 6.0, 0.08),
+    "KMSY": TrafficLevel(20.0, 0.25, 5.0, 0.08),
+    "PANC": TrafficLevel(20.0, 0.20, 5.0, 0.08),
+}
+
+# Stream tags for :func:`rng_stream` (independent generators per purpose).
+STREAM_SCHEDULE, STREAM_WIND, STREAM_AGENTS, STREAM_SENSOR = 1, 2, 3, 4
+
+
+def rng_stream(seed: int, icao: str, day: int, hour: int, stream: int) -> np.random.Generator:
+    """Deterministic generator for one (seed, airport, day, hour, purpose); ``hour=-1`` for per-day streams."""
+    ss = np.random.SeedSequence([int(seed), AIRPORTS.index(icao.upper()), int(day), int(hour) + 1, int(stream)])
+    return np.random.default_rng(ss)

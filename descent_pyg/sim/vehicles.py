@@ -1,0 +1,178 @@
+"""Agents and their phase machine.
+
+Phases (:data:`PHASES`): parked, pushback, taxi, hold, lineup, takeoff roll, climb; approach, landing
+roll, taxi-in; ground vehicle. An agent moves along its :class:`~descent_pyg.sim.routes.Plan`; each
+second it picks the nearest pending constraint ahead (a stop, or the hold point of a gate it does not
+own), drives towards it within its speed/acceleration/braking limits and the car-following limit, and
+records its noise-free state.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import List, Optional
+
+from descent_pyg.sim.kinematics import speed_update, stop_speed
+from descent_pyg.sim.locks import RunwayLocks
+from descent_pyg.sim.routes import Plan
+
+PHASES = ("parked", "pushback", "taxi", "hold", "lineup", "takeoff", "climb", "approach", "landing", "taxi_in", "vehicle")
+P = {name: i for i, name in enumerate(PHASES)}
+AIRBORNE_RELEASE_M = 50.0
+GO_AROUND_M = 600.0
+AT_STOP_M = 0.5
+STOPPED_MPS = 0.05
+
+
+class Agent:
+    """One track.
+
+    Args:
+        agent_id: Amelia ``ID``.
+        type_code: reported Amelia Type (0, 1, 2).
+        plan: movement plan, or ``None`` for an aircraft that stays parked.
+        t_on: first second of the track; t_move: second the plan starts (pushback/approach/trip).
+        t_off: last second of the track once the plan is over (or while parked).
+        pose: ``(x, y, heading)`` while parked before/without a plan.
+    """
+
+    def __init__(self, agent_id: int, type_code: int, plan: Optional[Plan], t_on: int, t_move: int, t_off: int, pose: tuple) -> None:
+        self.id, self.type_code, self.plan = agent_id, type_code, plan
+        self.t_on, self.t_move, self.t_off = t_on, t_move, t_off
+        self.pose = pose
+        self.s = self.v = self.alt = 0.0
+        self.done = plan is None
+        self.finished_at: Optional[int] = None
+        self.blocked_since: Optional[int] = None
+        self.ignore_follow_until = -1
+        self.rows: List[tuple] = []
+        self.events: List[tuple] = []
+
+    @property
+    def moving_plan(self) -> bool:
+        return self.plan is not None and not self.done
+
+    def airborne(self) -> bool:
+        return self.alt > 0.0
+
+    def following_applies(self) -> bool:
+        """Car-following applies on taxiways only (not on an owned runway, not in the air)."""
+        if not self.moving_plan or self.airborne():
+            return False
+        pl = self.plan
+        if pl.kind == "arrival" and self.s < pl.s_exit:
+            return False
+        return not any(g.acquired and not g.released and g.s_in - 5.0 <= self.s <= g.s_out for g in pl.gates)
+
+    def _constraint(self) -> tuple:
+        """``(s_stop, object)`` of the nearest pending stop/hold ahead (``inf`` when none)."""
+        best, obj = math.inf, None
+        for st in self.plan.stops:
+            if not st.done and st.s >= self.s - 1e-6 and st.s < best:
+                best, obj = st.s, st
+        for g in self.plan.gates:
+            if not g.reserved and not g.acquired and g.s_hold >= self.s - 1e-6 and g.s_hold < best:
+                best, obj = g.s_hold, g
+        return best, obj
+
+    def _wait_at(self, obj: object, t: int, locks: RunwayLocks) -> Optional[str]:
+        obj.since = t if obj.since is None else obj.since
+        if t - obj.since < obj.wait:
+            return "wait"
+        if hasattr(obj, "groups"):
+            if not locks.can_acquire(obj.groups, self.id, t, obj.est):
+                return "wait"
+            locks.acquire(obj.groups, self.id)
+            obj.acquired = True
+            self.events.append((t, "acquire", obj.role, tuple(sorted(obj.groups))))
+            return None
+        obj.done = True
+        return None
+
+    def _runway_locks(self, t: int, locks: RunwayLocks) -> bool:
+        """Release finished gates; arrivals take their reserved lock. Returns False on a go-around."""
+        pl = self.plan
+        for g in pl.gates:
+            if g.acquired and not g.released and (self.s > g.s_out + 1.0 or self.alt > AIRBORNE_RELEASE_M):
+                locks.release(g.groups, self.id, t)
+                g.released = True
+                self.events.append((t, "release", g.role, tuple(sorted(g.groups))))
+            elif g.reserved and not g.acquired:
+                if locks.is_free(g.groups, self.id) and self.s >= pl.s_td - 90.0 * max(self.v, 1.0):
+                    locks.acquire(g.groups, self.id)
+                    g.acquired = True
+                    self.events.append((t, "acquire", g.role, tuple(sorted(g.groups))))
+                elif self.s >= pl.s_td - GO_AROUND_M:
+                    return False
+        return True
+
+    def step(self, t: int, dt: float, follow_limit: float, locks: RunwayLocks) -> Optional[str]:
+        """Advance one step; returns ``"go_around"`` or ``"finished"`` when the plan ends, else ``None``."""
+        pl = self.plan
+        if not self._runway_locks(t, locks):
+            return "go_around"
+        s_stop, obj = self._constraint()
+        waiting = None
+        if obj is not None and s_stop - self.s < AT_STOP_M and self.v < STOPPED_MPS:
+            waiting = self._wait_at(obj, t, locks)
+            if waiting is None:
+                s_stop, obj = self._constraint()
+        v_lim, accel, brake = pl.path.limits(self.s)
+        target = min(v_lim, stop_speed(s_stop - self.s, brake), follow_limit) if waiting is None else 0.0
+        v_new = speed_update(self.v, target, accel, brake, dt)
+        s_new = min(self.s + 0.5 * (self.v + v_new) * dt, s_stop, pl.path.length)
+        if s_new >= s_stop - 1e-9 and s_stop < math.inf:
+            v_new = min(v_new, max(self.v - brake * dt, 0.0)) if s_stop - self.s > AT_STOP_M else 0.0
+        self.s, self.v = s_new, v_new
+        self._altitude(dt)
+        self.record(t, waiting is not None)
+        if self.s >= pl.path.length - 1e-6:
+            self.done, self.finished_at = True, t
+            return "finished"
+        return None
+
+    def _altitude(self, dt: float) -> None:
+        pl = self.plan
+        if pl.kind in ("departure", "go_around") and self.s >= pl.s_rot:
+            self.alt += pl.climb_rate * dt
+        elif pl.kind == "arrival":
+            self.alt = max(0.0, (pl.s_td - self.s) * pl.glide_tan)
+
+    def heading(self, t: int) -> float:
+        """Current compass heading (rad); reversed during pushback, turning while stopped after it."""
+        pl = self.plan
+        x, y, h = pl.path.pose(self.s)
+        if pl.kind == "departure" and pl.stops and not pl.stops[0].done:
+            st = pl.stops[0]
+            frac = 0.0 if st.since is None else min((t - st.since) / max(st.wait, 1.0), 1.0)
+            h = h + math.pi * (1.0 - frac)
+        return h
+
+    def phase(self, waiting: bool) -> int:
+        """Phase code of the current step."""
+        pl = self.plan
+        if pl.kind == "vehicle":
+            return P["vehicle"]
+        if waiting and any(not g.acquired and abs(g.s_hold - self.s) < 1.0 for g in pl.gates):
+            return P["hold"]
+        if pl.kind == "arrival":
+            return P["approach"] if self.s < pl.s_td else (P["landing"] if self.s < pl.s_exit else P["taxi_in"])
+        if self.alt > 0.0:
+            return P["climb"]
+        if self.s >= pl.s_lineup - 1e-6 and pl.kind == "departure":
+            return P["lineup"] if self.v < STOPPED_MPS and not pl.stops[1].done else P["takeoff"]
+        if pl.kind == "departure" and pl.stops and not pl.stops[0].done:
+            return P["pushback"]
+        dep_gate = pl.gates[-1] if pl.gates else None
+        if dep_gate is not None and dep_gate.acquired and self.s >= dep_gate.s_hold - 1.0:
+            return P["lineup"]
+        return P["taxi"]
+
+    def record(self, t: int, waiting: bool) -> None:
+        x, y, _ = self.plan.path.pose(self.s)
+        self.rows.append((t, x, y, self.alt, self.v, self.heading(t), self.phase(waiting)))
+
+    def record_parked(self, t: int) -> None:
+        """Record a stationary step at :attr:`pose`."""
+        x, y, h = self.pose
+        self.rows.append((t, x, y, 0.0, 0.0, h, P["parked"]))

@@ -1,0 +1,207 @@
+"""Airfield-derived topology the simulator needs: runway usage, lock groups, stands, routing weights.
+
+Runway lines from :mod:`descent_pyg.maps.airfield` include AmeliaMaps' 1609 m extension past both real
+ends; the paved runway is the middle part (``EXTENSION_M`` in from each end, kept to the middle half of
+lines shorter than that). A ground point is *on* a runway when it is within ``runway_half_width_m`` of
+the paved centreline. Runways whose paved parts cross or touch (within ``runway_group_tol_m``) share
+one *crossing set* (used only to prefer parallel operations). Each runway has its own lock: an agent
+may enter a stretch of path that touches runways ``R`` only while it owns every lock in ``R`` (so a
+roll through an intersection owns both runways), hence at most one aircraft per runway.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from typing import List
+
+import networkx as nx
+import numpy as np
+
+from descent_pyg.core import keys
+from descent_pyg.core.geometry import point_segment_distance
+from descent_pyg.sim.params import EXTENSION_M, SimParams
+
+log = logging.getLogger(__name__)
+
+RUNWAY_PENALTY = 50.0
+HOLD_LINE_CODE = 1
+TAXIWAY_CODE = 4
+MIN_PAVED_M = 300.0
+STAND_TARGET = 120
+STAND_SPACING_M = 60.0
+
+
+@dataclass
+class RunwayUse:
+    """One runway line and how the simulator uses it.
+
+    Attributes:
+        index: position in ``af.runways``.
+        name: designator (best effort, from the maps layer).
+        line_a, line_b: ``[2]`` ends of the (extended) line, metres.
+        direction: ``[2]`` unit vector a -> b.
+        length: line length (m).
+        paved: ``(t_a, t_b)`` arc positions of the paved ends measured from ``line_a``.
+        nodes: ``[n]`` node ids along the line; ``node_t``: their arc positions.
+        side_nodes: bool ``[n]``, node has a non-runway neighbour (an entry/exit).
+        group: crossing set id (runways that cross or touch share one).
+    """
+
+    index: int
+    name: str
+    line_a: np.ndarray
+    line_b: np.ndarray
+    direction: np.ndarray
+    length: float
+    paved: tuple
+    nodes: np.ndarray
+    node_t: np.ndarray
+    side_nodes: np.ndarray
+    group: int = -1
+
+    def paved_xy(self) -> np.ndarray:
+        """``[2, 2]`` paved end points (a side, b side)."""
+        return np.stack([self.line_a + self.direction * t for t in self.paved])
+
+    def point(self, t: float) -> np.ndarray:
+        """Point at arc position ``t`` from ``line_a`` (may lie beyond the line)."""
+        return self.line_a + self.direction * t
+
+
+class World:
+    """Static topology for one airport.
+
+    Args:
+        airfield: :class:`descent_pyg.maps.airfield.Airfield`.
+        params: simulator constants.
+    """
+
+    def __init__(self, airfield: object, params: SimParams) -> None:
+        self.af = airfield
+        self.params = params
+        self.xy = np.asarray(airfield.node_xy, dtype=np.float64)
+        self.node_type = np.asarray(airfield.node_type)
+        self.graph = airfield.graph
+        self.runways = [self._runway_use(i, rw) for i, rw in enumerate(airfield.runways)]
+        self.n_groups = len(self.runways)
+        self.n_crossing_sets = self._assign_groups()
+        self.route_graph = self._routing_graph()
+        self.stands = self._find_stands()
+        self.taxi_nodes = np.array(sorted(n for n in self.graph.nodes if self.node_type[n] == TAXIWAY_CODE and self.runway_distance(self.xy[n:n + 1])[0] > 2 * params.runway_half_width_m))
+        log.info("world %s: %d runways (%d crossing sets), %d stands", airfield.airport.icao, len(self.runways), self.n_crossing_sets, len(self.stands))
+
+    def _runway_use(self, index: int, rw: object) -> RunwayUse:
+        nodes = np.asarray(rw.node_path, dtype=np.int64)
+        pts = self.xy[nodes]
+        a, b = pts[0], pts[-1]
+        length = float(np.linalg.norm(b - a))
+        direction = (b - a) / max(length, 1e-9)
+        ext = EXTENSION_M if length - 2 * EXTENSION_M >= MIN_PAVED_M else 0.25 * length
+        t_a, t_b = ext, length - ext
+        node_t = (pts - a) @ direction
+        side = np.array([any(self.graph.edges[n, m].get("seg_type", 0) != keys.RUNWAY for m in self.graph.neighbors(n)) for n in nodes.tolist()])
+        return RunwayUse(index, str(getattr(rw, "name", index)), a, b, direction, length, (t_a, t_b), nodes, node_t, side)
+
+    def _assign_groups(self) -> int:
+        g = nx.Graph()
+        g.add_nodes_from(range(len(self.runways)))
+        tol = self.params.runway_group_tol_m
+        for i, ri in enumerate(self.runways):
+            pi = ri.paved_xy()
+            samples = pi[0] + np.linspace(0.0, 1.0, 200)[:, None] * (pi[1] - pi[0])
+            for j in range(i + 1, len(self.runways)):
+                pj = self.runways[j].paved_xy()
+                if point_segment_distance(samples, pj[0], pj[1]).min() < tol:
+                    g.add_edge(i, j)
+        for gid, comp in enumerate(sorted(nx.connected_components(g), key=min)):
+            for i in comp:
+                self.runways[i].group = gid
+        return gid + 1 if self.runways else 0
+
+    def _routing_graph(self) -> nx.Graph:
+        rg = nx.Graph()
+        rg.add_nodes_from(self.graph.nodes)
+        for u, v, d in self.graph.edges(data=True):
+            w = float(d["length"]) * (RUNWAY_PENALTY if d.get("seg_type", 0) == keys.RUNWAY else 1.0)
+            rg.add_edge(u, v, w=w)
+        return rg
+
+    def runway_distance(self, pts: np.ndarray) -> np.ndarray:
+        """``[K]`` distance (m) from points ``[K, 2]`` to the nearest paved runway centreline."""
+        out = np.full(len(pts), np.inf)
+        for rw in self.runways:
+            pv = rw.paved_xy()
+            out = np.minimum(out, point_segment_distance(pts, pv[0], pv[1]))
+        return out
+
+    def runway_labels(self, pts: np.ndarray) -> np.ndarray:
+        """``[K, R]`` bool: point k lies on (paved) runway r; intersections are on several."""
+        lab = np.zeros((len(pts), len(self.runways)), dtype=bool)
+        for rw in self.runways:
+            pv = rw.paved_xy()
+            lab[:, rw.index] = point_segment_distance(pts, pv[0], pv[1]) < self.params.runway_half_width_m
+        return lab
+
+    def _find_stands(self) -> np.ndarray:
+        """Dead-end taxiway nodes away from the runways, topped up with spaced apron-like taxiway nodes.
+
+        The shipped maps have few dead ends (3-97), so up to ``STAND_TARGET`` stands are completed with
+        degree-2 taxiway nodes at least ``stand_min_runway_dist_m`` from every paved runway and
+        ``STAND_SPACING_M`` from each other, farthest from the runways first.
+        """
+        p = self.params
+        taxi = np.array([n for n in self.graph.nodes if self.node_type[n] == TAXIWAY_CODE], dtype=np.int64)
+        if len(taxi) == 0:
+            return taxi
+        far = self.runway_distance(self.xy[taxi]) > p.stand_min_runway_dist_m
+        line_d = np.full(len(taxi), np.inf)
+        for rw in self.runways:
+            line_d = np.minimum(line_d, point_segment_distance(self.xy[taxi], rw.line_a, rw.line_b))
+        deg = np.array([self.graph.degree(n) for n in taxi.tolist()])
+        ok = far & (line_d > p.runway_half_width_m * 2)
+        chosen = taxi[ok & (deg == 1)].tolist()
+        order = np.argsort(-self.runway_distance(self.xy[taxi]), kind="stable")
+        for k in order.tolist():
+            if len(chosen) >= STAND_TARGET:
+                break
+            if not (ok[k] and deg[k] == 2):
+                continue
+            if chosen and np.min(np.linalg.norm(self.xy[chosen] - self.xy[taxi[k]], axis=1)) < STAND_SPACING_M:
+                continue
+            chosen.append(int(taxi[k]))
+        return np.array(sorted(chosen), dtype=np.int64)
+
+    def stand_heading(self, stand: int) -> float:
+        """Nose-in heading at a stand: along its (first) edge, towards the stand node."""
+        nb = min(self.graph.neighbors(stand))
+        d = self.xy[stand] - self.xy[nb]
+        return float(np.arctan2(d[1], d[0]))
+
+    def route(self, a: int, b: int) -> List[int]:
+        """Shortest node route (runway edges penalised ×``RUNWAY_PENALTY``); raises ``nx.NetworkXNoPath``."""
+        return nx.shortest_path(self.route_graph, a, b, weight="w")
+
+    def entry_node(self, rw: RunwayUse, forward: bool) -> tuple:
+        """Departure entry for direction a->b (``forward``) or b->a: ``(node, t)`` nearest the start threshold."""
+        start = rw.paved[0] if forward else rw.paved[1]
+        sign = 1.0 if forward else -1.0
+        rel = sign * (rw.node_t - start)
+        ok = rw.side_nodes & (rel > -50.0) & (rel < self.params.entry_search_m)
+        pool = np.flatnonzero(ok) if ok.any() else np.flatnonzero(rw.side_nodes)
+        k = pool[np.argmin(np.abs(rel[pool]))]
+        return int(rw.nodes[k]), float(rw.node_t[k])
+
+    def exit_nodes(self, rw: RunwayUse, forward: bool, t_min: float) -> List[tuple]:
+        """Exit candidates ``(node, t)`` past ``t_min`` (direction-signed), in rolling order, forward-facing first."""
+        sign = 1.0 if forward else -1.0
+        out = []
+        for k in np.flatnonzero(rw.side_nodes):
+            if sign * (rw.node_t[k] - t_min) < 0:
+                continue
+            n = int(rw.nodes[k])
+            fwd = max((float((self.xy[m] - self.xy[n]) @ (sign * rw.direction)) / max(np.linalg.norm(self.xy[m] - self.xy[n]), 1e-9)
+                       for m in self.graph.neighbors(n) if self.graph.edges[n, m].get("seg_type", 0) != keys.RUNWAY), default=-1.0)
+            out.append((0 if fwd > -0.2 else 1, sign * rw.node_t[k], n, float(rw.node_t[k])))
+        out.sort()
+        return [(n, t) for _, _, n, t in out]

@@ -1,0 +1,1 @@
+"""Training, checkpoints, distributed helpers and evaluation."""

@@ -1,0 +1,128 @@
+"""Evaluation under the Amelia protocol: minADE/minFDE at 20 s and 50 s (k modes), miss rate, off-map
+rate, per airport and focal strategy; markdown + JSON reports and an exportable prediction file.
+
+Any *predictor* (a callable ``batch -> {"loc": [B, k, F, 3], "logits": [B, k], ...}`` in the focal frame)
+can be scored: the DESCENT model and the baselines go through the same code.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Dict, List, Mapping, Optional, Sequence
+
+import numpy as np
+import torch
+from torch_geometric.loader import DataLoader
+
+from descent_pyg.core.config import Config
+from descent_pyg.core.geometry import to_world_t
+from descent_pyg.data.dataset import AmeliaSceneDataset
+from descent_pyg.losses import RasterSet
+from descent_pyg.metrics import MetricAccumulator, compute_metrics
+from descent_pyg.training.checkpoints import load_checkpoint
+from descent_pyg.training.run import build_model, raster_set
+from descent_pyg.training.step import batch_airport_index, focal_targets
+
+log = logging.getLogger(__name__)
+
+Predictor = Callable[[object], Dict[str, torch.Tensor]]
+OFF_MAP_M = 20.0
+EXPORT_KEYS = ("loc", "var", "probs", "gt", "mask", "focal_pos", "focal_yaw")
+
+
+@dataclass
+class Collected:
+    """Predictions kept for export and pictures."""
+
+    arrays: Dict[str, List[np.ndarray]] = field(default_factory=lambda: {k: [] for k in EXPORT_KEYS})
+    meta: Dict[str, List] = field(default_factory=lambda: {"airport": [], "file": [], "frame": [], "agent_id": [], "focal": []})
+
+    def add(self, out: Mapping[str, torch.Tensor], gt: torch.Tensor, mask: torch.Tensor, batch, strategy: str) -> None:
+        loc = out["loc"]
+        var = out.get("var", torch.zeros_like(loc))
+        vals = {"loc": loc, "var": var, "probs": torch.softmax(out["logits"], -1), "gt": gt, "mask": mask,
+                "focal_pos": out["focal_pos"], "focal_yaw": out["focal_yaw"]}
+        for k in EXPORT_KEYS:
+            self.arrays[k].append(vals[k].detach().cpu().numpy())
+        for k in ("airport", "file", "frame", "agent_id"):
+            v = batch[k]
+            self.meta[k].extend(v if isinstance(v, (list, tuple)) else [v])
+        self.meta["focal"].extend([strategy] * loc.shape[0])
+
+    def save_npz(self, path: Path) -> None:
+        """Arrays: loc/var ``[N, k, F, 3]`` (focal frame: x, y m; z normalised), probs ``[N, k]``, gt ``[N, F, 3]``,
+        mask ``[N, F]`` ([ORG] steps), focal_pos ``[N, 2]`` (m, x north / y east), focal_yaw ``[N]`` (rad),
+        airport/file/focal ``[N]`` str, frame/agent_id ``[N]`` int."""
+        path.parent.mkdir(parents=True, exist_ok=True)
+        arrays = {k: np.concatenate(v) if v else np.zeros(0) for k, v in self.arrays.items()}
+        meta = {"airport": np.array(self.meta["airport"], dtype=str), "file": np.array(self.meta["file"], dtype=str),
+                "focal": np.array(self.meta["focal"], dtype=str), "frame": np.array(self.meta["frame"], dtype=np.int64),
+                "agent_id": np.array(self.meta["agent_id"], dtype=np.int64)}
+        np.savez_compressed(path, **arrays, **meta)
+
+
+def off_map_fraction(out: Mapping[str, torch.Tensor], rasters: RasterSet, airport_idx: torch.Tensor) -> torch.Tensor:
+    """Per sample: share of predicted points (all modes, all steps) farther than 20 m from any segment. ``-> [B]``."""
+    loc = out["loc"][..., :2]  # [B, k, F, 2]
+    b = loc.shape[0]
+    world = to_world_t(loc.reshape(b, -1, 2), out["focal_pos"], out["focal_yaw"])  # [B, kF, 2]
+    dist, has = rasters(world, airport_idx)
+    frac = (dist > OFF_MAP_M).to(loc.dtype).mean(-1)
+    return torch.where(has, frac, torch.full_like(frac, float("nan")))
+
+
+@torch.no_grad()
+def score(predictor: Predictor, dataset: AmeliaSceneDataset, strategy: str, acc: MetricAccumulator,
+          batch_size: int = 64, collect: Optional[Collected] = None) -> None:
+    """Run ``predictor`` over ``dataset`` and add every metric to ``acc``."""
+    rasters = raster_set(dataset.airfields(), dataset.airports)
+    for batch in DataLoader(dataset, batch_size=batch_size, shuffle=False):
+        out = predictor(batch)
+        gt, mask = focal_targets(batch)
+        values = compute_metrics(out["loc"], gt, mask)
+        values["off_map"] = off_map_fraction(out, rasters, batch_airport_index(batch, dataset.airports, gt.device))
+        acc.update(values, batch.airport, strategy)
+        if collect is not None:
+            collect.add(out, gt, mask, batch, strategy)
+
+
+def model_from_checkpoint(path: Path) -> tuple:
+    """``(model in eval mode, Config)`` from a checkpoint alone (no config file needed)."""
+    ckpt = load_checkpoint(path)
+    cfg = Config.from_dict(ckpt["config"], source=str(path))
+    model = build_model(cfg)
+    model.load_state_dict(ckpt["model"])
+    return model.eval(), cfg
+
+
+def evaluate_predictor(predictor: Predictor, cfg: Config, data_root: Path, airports: Sequence[str],
+                       strategies: Sequence[str], split: str = "test", collect: Optional[Collected] = None,
+                       batch_size: int = 64) -> Dict:
+    """Metrics of one predictor: ``{airport: {strategy: {metric: value}}}`` (plus airport ``all``)."""
+    acc = MetricAccumulator()
+    for strategy in strategies:
+        ds = AmeliaSceneDataset(cfg, split, data_root=data_root, airports=airports, focal=strategy)
+        score(predictor, ds, strategy, acc, batch_size, collect)
+    return acc.compute()
+
+
+HEADLINE = (("xy_2d/ade@20", "mADE@20"), ("xy_2d/fde@20", "mFDE@20"), ("xy_2d/ade@50", "mADE@50"),
+            ("xy_2d/fde@50", "mFDE@50"), ("amelia_xyz/ade@50", "mADE@50 (xyz)"), ("amelia_xyz/fde@50", "mFDE@50 (xyz)"),
+            ("miss@50", "miss@50"), ("off_map", "off-map"))
+
+
+def markdown_table(results: Mapping, strategies: Sequence[str], title: str = "") -> str:
+    """Paper layout: one column per airport, one row per (strategy, metric); metres except rates."""
+    airports = [a for a in results if a != "all"] + (["all"] if "all" in results else [])
+    lines = [f"**{title}**", ""] if title else []
+    lines += ["| focal | metric | " + " | ".join(airports) + " |", "|---|---|" + "---|" * len(airports)]
+    for strategy in strategies:
+        for key, label in HEADLINE:
+            cells = []
+            for a in airports:
+                v = results.get(a, {}).get(strategy, {}).get(key)
+                cells.append("–" if v is None or v != v else (f"{v:.3f}" if key in ("miss@50", "off_map") else f"{v:.1f}"))
+            lines.append(f"| {strategy} | {label} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,69 @@
+"""Build everything a training run needs from a :class:`~descent_pyg.core.config.Config` and run it."""
+
+from __future__ import annotations
+
+import logging
+import random
+from pathlib import Path
+from typing import Dict, Mapping, Optional, Sequence
+
+import numpy as np
+import torch
+
+from descent_pyg.core.config import Config
+from descent_pyg.data.dataset import AmeliaSceneDataset
+from descent_pyg.losses import RasterSet
+from descent_pyg.maps.airfield import Airfield
+from descent_pyg.model.descent import Descent
+from descent_pyg.training.distributed import cleanup_distributed, init_distributed
+from descent_pyg.training.trainer import Trainer
+
+log = logging.getLogger(__name__)
+
+BASE_HIST_FEATURES = 6  # x, y, z, speed, cos dyaw, sin dyaw (see data.heterograph.agent_tensors)
+
+
+def seed_everything(seed: int) -> None:
+    random.seed(seed)
+    np.random.seed(seed % (2**32))
+    torch.manual_seed(seed)
+
+
+def build_model(cfg: Config) -> Descent:
+    """The network described by ``cfg`` (input sizes from the scene schema, not magic numbers)."""
+    hist_dim = BASE_HIST_FEATURES + int(cfg.scenes.encode_interp)
+    return Descent(cfg.model, hist_dim=hist_dim, fut_len=cfg.scenes.fut_len, num_points=cfg.maps.points_per_segment,
+                   hist_len=cfg.scenes.hist_len)
+
+
+def raster_set(airfields: Mapping[str, Airfield], airports: Sequence[str]) -> RasterSet:
+    """Distance rasters in ``airports`` order for the map-compliance loss."""
+    rasters = []
+    for icao in airports:
+        sdf = airfields[icao].sdf
+        rasters.append((torch.from_numpy(np.asarray(sdf.grid, dtype=np.float32)),
+                        torch.from_numpy(np.asarray(sdf.origin, dtype=np.float32)), float(sdf.resolution)))
+    return RasterSet(rasters)
+
+
+def run_training(cfg: Config, out_dir: Optional[Path] = None, resume: bool = False) -> Dict[str, float]:
+    """Train ``cfg`` (single process, or DDP under ``torchrun``); returns the last epoch record."""
+    ctx = init_distributed()
+    try:
+        seed_everything(cfg.train.seed)
+        out = Path(out_dir or cfg.train.out_dir)
+        train_ds = AmeliaSceneDataset(cfg, "train")
+        val_ds = AmeliaSceneDataset(cfg, "val")
+        if len(train_ds) == 0 or len(val_ds) == 0:
+            raise ValueError(f"empty split (train {len(train_ds)}, val {len(val_ds)} scenes): simulate more days or "
+                             "use data.split_type: random")
+        model = build_model(cfg)
+        log.info("model: %d parameters; train %d / val %d scenes", model.num_parameters(), len(train_ds), len(val_ds))
+        airfields = train_ds.airfields()
+        rasters = raster_set(airfields, train_ds.airports) if cfg.loss.sdf_weight else None
+        trainer = Trainer(cfg, model, rasters, train_ds.airports, out, ctx)
+        if resume and (out / "last.pt").is_file():
+            trainer.resume(out / "last.pt")
+        return trainer.fit(train_ds, val_ds)
+    finally:
+        cleanup_distributed(ctx)

@@ -1,0 +1,152 @@
+"""DESCENT network: shapes on batched heterographs, batching consistency, invariances, DDP-safety, overfitting."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+import torch
+from torch_geometric.data import Batch
+from torch_geometric.loader import DataLoader
+
+from descent_pyg.core.config import LossConfig, ModelConfig
+from descent_pyg.core.errors import DescentInputError
+from descent_pyg.core.keys import AGENT, AGENT_TO_AGENT
+from descent_pyg.losses import compute_losses
+from descent_pyg.model import SCENE_ENCODERS, Descent, focal_index
+from tests.scene_fixtures import move_scene, permute_scene, random_scene
+
+FUT, POINTS = 50, 20
+SMALL = ModelConfig(hidden_dim=32, num_heads=4, motion_layers=1, scene_layers=2, decoder_depth=1, dropout=0.0)
+
+
+def _scenes():
+    return [
+        random_scene(6, 40, seed=0),
+        random_scene(1, 12, seed=1),
+        random_scene(4, 25, seed=2, isolate_focal=True),
+        random_scene(9, 60, seed=3),
+    ]
+
+
+@pytest.fixture(scope="module", autouse=True)
+def one_thread():
+    """Tiny ops on a loaded 2-core machine run ~20x slower with OpenMP thread contention."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+@pytest.fixture(scope="module")
+def scenes():
+    return _scenes()
+
+
+@pytest.fixture(scope="module")
+def model():
+    torch.manual_seed(0)
+    return Descent(ModelConfig(), hist_dim=6, fut_len=FUT, num_points=POINTS).eval()
+
+
+def test_parameter_count_matches_paper_scale(model):
+    assert 3.0e6 < model.num_parameters() < 3.4e6
+
+
+def test_fixture_isolated_focal_has_no_agent_edges(scenes):
+    ei = scenes[2][AGENT_TO_AGENT].edge_index
+    assert ei.shape[1] > 0 and not bool((ei == 0).any())
+    assert scenes[1][AGENT_TO_AGENT].edge_index.shape == (2, 0)
+
+
+@pytest.mark.parametrize("name", sorted(SCENE_ENCODERS))
+def test_forward_shapes_batched(scenes, name):
+    torch.manual_seed(0)
+    cfg = dataclasses.replace(ModelConfig(), scene_encoder=name)
+    net = Descent(cfg, hist_dim=6, fut_len=FUT, num_points=POINTS).eval()
+    batch = next(iter(DataLoader(scenes, batch_size=len(scenes))))
+    with torch.no_grad():
+        out = net(batch)
+    b, k = len(scenes), cfg.num_modes
+    assert out["loc"].shape == (b, k, FUT, 3) and out["var"].shape == (b, k, FUT, 3)
+    assert out["logits"].shape == (b, k)
+    assert all(bool(torch.isfinite(out[key]).all()) for key in ("loc", "var", "logits"))
+    assert bool((out["var"] > 0).all())
+    assert torch.equal(out["focal_pos"], batch[AGENT].pos[batch[AGENT].focal])
+
+
+def test_batched_equals_single_scene(model, scenes):
+    with torch.no_grad():
+        batched = model(Batch.from_data_list(scenes))
+        for i, scene in enumerate(scenes):
+            single = model(scene)
+            torch.testing.assert_close(batched["loc"][i], single["loc"][0], atol=1e-4, rtol=1e-4)
+            torch.testing.assert_close(batched["logits"][i], single["logits"][0], atol=1e-4, rtol=1e-4)
+
+
+@pytest.mark.parametrize("name", sorted(SCENE_ENCODERS))
+def test_rigid_motion_and_permutation_invariance(scenes, name):
+    torch.manual_seed(0)
+    net = Descent(dataclasses.replace(ModelConfig(), scene_encoder=name), 6, FUT, POINTS).eval()
+    base = Batch.from_data_list(scenes)
+    moved = Batch.from_data_list([move_scene(s, angle=1.1 + i, shift=(2500.0, -1700.0)) for i, s in enumerate(scenes)])
+    permuted = Batch.from_data_list([permute_scene(s, seed=i) for i, s in enumerate(scenes)])
+    with torch.no_grad():
+        ref, mov, per = net(base), net(moved), net(permuted)
+    assert not torch.allclose(moved[AGENT].pos, base[AGENT].pos)
+    for other in (mov, per):
+        for key in ("loc", "var", "logits"):
+            torch.testing.assert_close(other[key], ref[key], atol=1e-4, rtol=1e-4)
+
+
+def test_interp_flag_input_dim():
+    net = Descent(SMALL, hist_dim=7, fut_len=FUT, num_points=POINTS)
+    out = net(Batch.from_data_list([random_scene(3, 10, seed=5, hist_dim=7), random_scene(2, 8, seed=6, hist_dim=7)]))
+    assert out["loc"].shape == (2, SMALL.num_modes, FUT, 3)
+
+
+def test_every_parameter_gets_a_gradient(scenes):
+    """DDP without find_unused_parameters needs every parameter to reach the loss."""
+    for name in sorted(SCENE_ENCODERS):
+        net = Descent(dataclasses.replace(SMALL, scene_encoder=name), 6, FUT, POINTS)
+        batch = Batch.from_data_list(scenes)
+        out = net(batch)
+        idx = out["focal_index"]
+        compute_losses(out, batch[AGENT].fut[idx], batch[AGENT].fut_mask[idx], LossConfig())["total"].backward()
+        missing = [n for n, p in net.named_parameters() if p.grad is None]
+        assert not missing, f"{name}: parameters without gradient: {missing}"
+
+
+def test_last_layer_drops_relations_to_unread_node_types():
+    from descent_pyg.model.scene_encoder import SceneEncoder
+
+    enc = SceneEncoder(32, 4, 2, 0.0, output_types=(AGENT,))
+    assert all(et[2] == AGENT for et in enc.relations[-1]) and len(enc.relations[0]) == 3
+    assert set(enc.ffns[-1]) == {AGENT}
+
+
+def test_missing_or_double_focal_is_reported(scenes):
+    bad = scenes[0].clone()
+    bad[AGENT].focal[:] = True
+    with pytest.raises(DescentInputError, match="focal"):
+        focal_index(Batch.from_data_list([scenes[1], bad]))
+
+
+def test_loss_falls_when_overfitting_one_batch():
+    torch.manual_seed(0)
+    batch = Batch.from_data_list([random_scene(4, 20, seed=10 + i, fut_valid=40 if i == 0 else None) for i in range(4)])
+    net = Descent(SMALL, hist_dim=6, fut_len=FUT, num_points=POINTS)
+    opt = torch.optim.Adam(net.parameters(), lr=3e-3)
+    cfg = LossConfig()
+    idx = focal_index(batch)
+    target, mask = batch[AGENT].fut[idx], batch[AGENT].fut_mask[idx]
+    history = []
+    for _ in range(50):
+        losses = compute_losses(net(batch), target, mask, cfg)
+        opt.zero_grad()
+        losses["total"].backward()
+        opt.step()
+        history.append((float(losses["total"].detach()), float(losses["min_ade"])))
+    (total0, ade0), (total1, ade1) = history[0], history[-1]
+    assert total1 < total0 - 5.0, history[::10]
+    assert ade1 < 0.3 * ade0, history[::10]
