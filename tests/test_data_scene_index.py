@@ -120,3 +120,9 @@ def test_save_load_airport_index(gap_file: Path, tmp_path: Path) -> None:
     assert again.scene(1).agent_ids.tolist() == first.scene(1).agent_ids.tolist()
     other = build_airport_index(root, "KBOS", SceneConfig(skip=2), NO_HOLD)
     assert len(other) == 2
+
+
+def test_bad_skip_raises(gap_file: Path) -> None:
+    from descent_pyg.core.errors import DescentInputError
+    with pytest.raises(DescentInputError, match="skip"):
+        _index(gap_file, skip=0)

@@ -14,7 +14,7 @@ from descent_pyg.core.errors import DescentInputError
 from descent_pyg.core.keys import AGENT, AGENT_TO_AGENT
 from descent_pyg.losses import compute_losses
 from descent_pyg.model import SCENE_ENCODERS, Descent, focal_index
-from tests.scene_fixtures import move_scene, permute_scene, random_scene
+from scene_fixtures import move_scene, permute_scene, random_scene
 
 FUT, POINTS = 50, 20
 SMALL = ModelConfig(hidden_dim=32, num_heads=4, motion_layers=1, scene_layers=2, decoder_depth=1, dropout=0.0)
@@ -150,3 +150,13 @@ def test_loss_falls_when_overfitting_one_batch():
     (total0, ade0), (total1, ade1) = history[0], history[-1]
     assert total1 < total0 - 5.0, history[::10]
     assert ade1 < 0.3 * ade0, history[::10]
+
+
+def test_agent_without_history_is_finite():
+    scene = random_scene(3, 10, seed=7)
+    scene[AGENT].hist_mask[1] = False
+    scene[AGENT].hist[1] = 0.0
+    net = Descent(SMALL, hist_dim=6, fut_len=FUT, num_points=POINTS).eval()
+    tokens = net.motion(scene[AGENT].hist, scene[AGENT].hist_mask)
+    assert bool(torch.isfinite(tokens).all()) and bool((tokens[1] == 0).all())
+    assert bool(torch.isfinite(net(scene)["loc"]).all())

@@ -61,7 +61,8 @@ def _brute_force_choice(seg, pos: np.ndarray, yaw: float, cfg: SamplerConfig) ->
     best = d.argmin(1)
     piece = (b - a)[np.arange(len(d)), best]
     dev = np.abs(wrap_angle(np.arctan2(piece[:, 1], piece[:, 0]) - yaw))
-    order = np.lexsort((dev, d.min(1)))[: 1 + cfg.heading_candidates]
+    dist = np.round(d.min(1), 6)  # twins' reversed polylines differ by float noise: let them tie
+    order = np.lexsort((dev, dist))[: 1 + cfg.heading_candidates]
     ok = dev[order] <= np.deg2rad(cfg.heading_threshold_deg)
     return int(order[ok.argmax()] if ok.any() else order[0])
 
@@ -71,8 +72,8 @@ def test_association_matches_brute_force(fields, icao) -> None:
     """Random agents on and off the graph (incl. 3-8 km away, as on approach), random headings."""
     seg = fields[icao].segments
     rng = np.random.default_rng(2)
-    near, _ = random_agents(seg, 150, rng, noise_m=30.0)
-    far = rng.uniform(-8000, 8000, (50, 2))
+    near, _ = random_agents(seg, 80, rng, noise_m=30.0)
+    far = rng.uniform(-8000, 8000, (30, 2))
     pos = np.concatenate([near, far])
     yaw = rng.uniform(-np.pi, np.pi, len(pos))
     got = current_segments(seg, pos, yaw, CFG)

@@ -1,7 +1,7 @@
 """Benchmark the DESCENT network on synthetic scenes: parameters, CPU forward latency, training throughput.
 
 Usage: python tools/bench_model.py [--batch 32] [--agents 10] [--segments 150] [--train-batch 128]
-       [--repeats 10] [--train-steps 3] [--scene-encoder transformer_conv|dense_attention] [--threads N]
+       [--repeats 10] [--train-steps 3 (0 skips training)] [--scene-encoder transformer_conv|dense_attention] [--threads N]
 Prints one JSON object.
 """
 
@@ -16,14 +16,15 @@ from pathlib import Path
 import torch
 from torch_geometric.data import Batch
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+ROOT = Path(__file__).resolve().parents[1]
+sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
 
 from descent_pyg.core.config import LossConfig, ModelConfig  # noqa: E402
 from descent_pyg.core.keys import AGENT  # noqa: E402
 from descent_pyg.losses import compute_losses  # noqa: E402
 from descent_pyg.model import Descent  # noqa: E402
 from descent_pyg.model.benchmark import time_calls  # noqa: E402
-from tests.scene_fixtures import random_scene  # noqa: E402
+from scene_fixtures import random_scene  # noqa: E402
 
 
 def _batch(n: int, agents: int, segments: int, seed: int) -> Batch:
@@ -53,6 +54,12 @@ def main() -> None:
     with torch.inference_mode():
         result["forward"] = {"batch": args.batch, **time_calls(lambda: model(batch), repeats=args.repeats)}
 
+    if args.train_steps > 0:
+        result["train_step"] = _train_throughput(model, args)
+    print(json.dumps(result, indent=1))
+
+
+def _train_throughput(model: Descent, args: argparse.Namespace) -> dict:
     model.train()
     train = _batch(args.train_batch, args.agents, args.segments, seed=1000)
     opt = torch.optim.AdamW(model.parameters(), lr=1e-4)
@@ -67,8 +74,7 @@ def main() -> None:
         opt.step()
 
     stats = time_calls(step, repeats=args.train_steps, warmup=1)
-    result["train_step"] = {"batch": args.train_batch, **stats, "samples_per_s": args.train_batch / (stats["median_ms"] / 1e3)}
-    print(json.dumps(result, indent=1))
+    return {"batch": args.train_batch, **stats, "samples_per_s": args.train_batch / (stats["median_ms"] / 1e3)}
 
 
 if __name__ == "__main__":

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import time
 from pathlib import Path
 
@@ -12,6 +13,7 @@ import numpy as np
 from descent_pyg.core.airports import normalize_icao
 from descent_pyg.core.config import SceneConfig
 
+log = logging.getLogger(__name__)
 PERCENTILES = (1, 5, 10, 25, 50, 75, 90, 95, 99)
 
 
@@ -33,7 +35,12 @@ def run(args: argparse.Namespace) -> int:
 
     t0 = time.perf_counter()
     icao = normalize_icao(args.airport)
-    hold_km = np.asarray(load_airfield(icao, args.data_root).hold_line_xy, dtype=np.float64) / 1000.0
+    graphs = sorted(Path(args.data_root).glob(f"graph_data_*/{icao.lower()}/semantic_graph.pkl"))
+    if not graphs:
+        log.warning("%s has no graph_data_*/%s/semantic_graph.pkl: hold lines from the shipped map",
+                    args.data_root, icao.lower())
+    field = load_airfield(icao, args.data_root if graphs else None)
+    hold_km = np.asarray(field.hold_line_xy, dtype=np.float64) / 1000.0
     index = build_airport_index(args.data_root, icao, SceneConfig(skip=args.skip), hold_km)
     n_agents = index.num_agents
     stems = [p.stem for fi, p in enumerate(index.paths) if np.any(index.scene_file == fi)]

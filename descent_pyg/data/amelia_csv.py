@@ -13,7 +13,7 @@ import logging
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Dict, List, Mapping, Optional, Tuple
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -189,17 +189,17 @@ class _Drops:
             log.warning("%s: dropped %d row(s) (%s), first at row %d field '%s'", self.path, n, reason, row, fld)
 
 
-def _to_numbers(values: List[str], dtype: type, drops: _Drops, name: str) -> np.ndarray:
-    """Vectorised string -> number; falls back to a per-item parse only when the file has bad values."""
-    arr = np.asarray(values)
+def _to_numbers(values: Sequence[str], dtype: type, drops: _Drops, name: str) -> np.ndarray:
+    """String column -> numbers; falls back to a per-item parse (marking bad items) only when needed."""
+    conv = int if dtype is np.int64 else float
     try:
-        return arr.astype(dtype)
-    except ValueError:
+        return np.fromiter(map(conv, values), dtype=dtype, count=len(values))
+    except (ValueError, OverflowError):
         out = np.zeros(len(values), dtype=dtype)
         bad = np.zeros(len(values), dtype=bool)
-        for i, s in enumerate(values):
+        for i, text in enumerate(values):
             try:
-                out[i] = dtype(float(s)) if dtype is np.int64 else float(s)
+                out[i] = int(float(text)) if dtype is np.int64 else float(text)
             except (ValueError, OverflowError):
                 bad[i] = True
         drops.drop("non_numeric", bad, name)
@@ -216,7 +216,9 @@ def _parse_columns(path: Path, rows: List[List[str]]) -> Tuple[Dict[str, np.ndar
     cols: Dict[str, np.ndarray] = {}
     for j, name in enumerate(COLUMNS):
         if name == "Interp":
-            cols[name] = np.asarray(raw[j], dtype=str)
+            flags = [text.strip() for text in raw[j]]
+            cols["_org"] = np.fromiter((f == INTERP_ORG for f in flags), dtype=bool, count=n)
+            cols["_int"] = np.fromiter((f == INTERP_INT for f in flags), dtype=bool, count=n)
         elif name in ("Frame", "ID"):
             cols[name] = _to_numbers(list(raw[j]), np.int64, drops, name)
         else:
@@ -228,8 +230,7 @@ def _parse_columns(path: Path, rows: List[List[str]]) -> Tuple[Dict[str, np.ndar
     drops.drop("speed_range", (cols["Speed"] < 0) | (cols["Speed"] > MAX_SPEED_KT), "Speed")
     type_code = np.trunc(np.where(np.isfinite(cols["Type"]), cols["Type"], -1))
     drops.drop("bad_type", (cols["Type"] < 0) | ~np.isin(type_code, KNOWN_TYPES), "Type")
-    cols["Interp"] = np.char.strip(cols["Interp"]) if n else cols["Interp"]
-    drops.drop("bad_interp", ~np.isin(cols["Interp"], (INTERP_ORG, INTERP_INT)), "Interp")
+    drops.drop("bad_interp", ~(cols["_org"] | cols["_int"]), "Interp")
     _drop_order(cols, drops)
     drops.report()
     if not drops.keep.any():
@@ -275,9 +276,9 @@ def _densify(path: Path, icao: str, unix_start: int, cols: Dict[str, Any], keep:
     present = np.zeros((n_agents, n_frames), dtype=bool)
     present[a_idx, t_idx] = True
     org = np.zeros_like(present)
-    org[a_idx, t_idx] = c["Interp"] == INTERP_ORG
+    org[a_idx, t_idx] = c["_org"]
     aircraft = np.zeros_like(present)
-    aircraft[a_idx, t_idx] = np.trunc(c["Type"]) == 0
+    aircraft[a_idx, t_idx] = c["Type"] == 0  # Amelia tests ``Type == 0`` on rows (exact)
     z_min, z_max = z_bounds
     values = np.full((n_agents, n_frames, len(SEQ_FIELDS)), np.nan)
     stacked = np.stack([c[name] for name in SEQ_FIELDS[:-1]] + [(c["Altitude"] - z_min) / (z_max - z_min)], axis=-1)

@@ -68,16 +68,19 @@ def bench_scene_index(paths: Sequence[Path], hold_lines_km: Optional[np.ndarray]
     """Time read + index (validity, criticality) per file; median over ``repeats`` runs of each file."""
     cfg = cfg or SceneConfig()
     hold = np.zeros((0, 2)) if hold_lines_km is None else hold_lines_km
-    per_file, scenes = [], []
+    per_file, cpu_per_file, scenes = [], [], []
     for path in paths:
-        times = []
+        times, cpu = [], []
         for _ in range(repeats):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             index = SceneIndex.build([read_track_file(Path(path), None)], cfg, hold)
             times.append(time.perf_counter() - t0)
+            cpu.append(time.process_time() - c0)
         per_file.append(statistics.median(times))
+        cpu_per_file.append(statistics.median(cpu))
         scenes.append(len(index))
-    return {"files": len(per_file), "median_s_per_file": statistics.median(per_file), "per_file_s": per_file,
+    return {"files": len(per_file), "median_s_per_file": statistics.median(per_file),
+            "median_cpu_s_per_file": statistics.median(cpu_per_file), "per_file_s": per_file,
             "scenes_per_file": scenes}
 
 

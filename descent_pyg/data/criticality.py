@@ -171,25 +171,6 @@ def segments_intersect(a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, b1: np.nd
     return proper | touch
 
 
-def _collisions(pi: np.ndarray, pj: np.ndarray, m: np.ndarray, d_same: np.ndarray) -> np.ndarray:
-    p, n = m.shape
-    k = np.arange(n)
-    prev = np.maximum.accumulate(np.where(m, k, -1), axis=1)
-    prev = np.concatenate([np.full((p, 1), -1), prev[:, :-1]], axis=1)
-    g = np.maximum(prev, 0)[..., None]
-    inter = segments_intersect(np.take_along_axis(pi, g, 1), pi, np.take_along_axis(pj, g, 1), pj)
-    return (m & ((d_same <= CLOSE_M) | (inter & (prev >= 0)))).sum(1)
-
-
-def _box_distance(pi: np.ndarray, pj: np.ndarray, m: np.ndarray) -> np.ndarray:
-    """Lower bound of ``min_{a,b} |p_i[a] - p_j[b]|`` over shared steps (bounding boxes). ``-> [P]``."""
-    mk = m[..., None]
-    lo_i, hi_i = np.where(mk, pi, np.inf).min(1), np.where(mk, pi, -np.inf).max(1)
-    lo_j, hi_j = np.where(mk, pj, np.inf).min(1), np.where(mk, pj, -np.inf).max(1)
-    gap = np.maximum(0.0, np.maximum(lo_j - hi_i, lo_i - hi_j))
-    return np.linalg.norm(gap, axis=-1)
-
-
 def _mttcp(pi: np.ndarray, pj: np.ndarray, vi: np.ndarray, vj: np.ndarray, m: np.ndarray) -> np.ndarray:
     """Minimum time to conflict point per pair (``inf`` without conflict points). ``[P, L, ...] -> [P]``."""
     p, n = m.shape
@@ -227,23 +208,10 @@ def interactive_pair_scores(xy_i_km: np.ndarray, xy_j_km: np.ndarray, v_i_kt: np
     Shapes:
         xy_*_km ``[P, L, 2]``, v_*_kt ``[P, L]``, mask_* ``[P, L]``, w_* ``[P]`` -> ``[P]``.
     """
-    m = mask_i & mask_j
-    ns = m.sum(1)
-    pi, pj = np.where(m[..., None], xy_i_km * KM, 0.0), np.where(m[..., None], xy_j_km * KM, 0.0)
-    vi, vj = np.where(m, v_i_kt * KNOTS_TO_MPS, 0.0), np.where(m, v_j_kt * KNOTS_TO_MPS, 0.0)
-    d_same = np.where(m, np.linalg.norm(pi - pj, axis=-1), np.inf)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        slow = (vi.sum(1) / ns <= SLOW_MPS) & (vj.sum(1) / ns <= SLOW_MPS)
-    keep = np.flatnonzero((ns >= 2) & ~slow & (d_same.min(1) <= FAR_M))
-    out = np.zeros(m.shape[0])
-    if keep.size == 0:
-        return out
-    coll = _collisions(pi[keep], pj[keep], m[keep], d_same[keep])
-    mttcp = np.full(keep.size, np.inf)
-    near = _box_distance(pi[keep], pj[keep], m[keep]) <= CLOSE_M  # cheap bound before the [L, L] test
-    mttcp[near] = _mttcp(pi[keep][near], pj[keep][near], vi[keep][near], vj[keep][near], m[keep][near])
-    out[keep] = w_i[keep] * w_j[keep] * (coll + np.minimum(CLIP_TTCP, 1.0 / (mttcp + EPS)))
-    return out
+    p, n = mask_i.shape
+    start = np.arange(p) * n
+    return interactive_windows(xy_i_km.reshape(-1, 2), xy_j_km.reshape(-1, 2), v_i_kt.ravel(), v_j_kt.ravel(),
+                               mask_i.ravel(), mask_j.ravel(), np.repeat(start, n), w_i, w_j, start, n)
 
 
 def _wsum(a: np.ndarray, start: np.ndarray, end: np.ndarray) -> np.ndarray:

@@ -23,6 +23,7 @@ from typing import Callable, Dict, List, Optional, Sequence
 import numpy as np
 
 from descent_pyg.core.config import SceneConfig
+from descent_pyg.core.errors import DescentInputError
 from descent_pyg.core.keys import EVAL_HORIZONS
 from descent_pyg.data import criticality as crit
 from descent_pyg.data.amelia_csv import SPEED, X, Y, TrackFile, airport_limits, list_track_files, read_track_file
@@ -81,6 +82,9 @@ def window_rules(tf: TrackFile, cfg: SceneConfig) -> Dict[str, np.ndarray]:
     Returns:
         ``starts [W]``, ``kept [N, W]``, ``valid [N, W]``, ``accepted [W]`` and ``reject`` counts by rule.
     """
+    if cfg.skip < 1 or cfg.hist_len < 1 or cfg.fut_len < 1:
+        raise DescentInputError(f"skip, hist_len and fut_len must be >= 1 (got {cfg.skip}, {cfg.hist_len}, "
+                                f"{cfg.fut_len})", field="scenes.skip")
     seq_len, hist = cfg.hist_len + cfg.fut_len, cfg.hist_len
     starts = np.arange(0, max(tf.num_frames - seq_len + 1, 0), cfg.skip)
     n_agents = tf.num_agents

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Callable, NamedTuple, Optional, Sequence, Tuple, Union
+from typing import Any, Callable, NamedTuple, Optional, Sequence, Tuple, Union
 
 import torch
 
@@ -28,20 +28,32 @@ class Raster(NamedTuple):
 SdfLookup = Callable[[torch.Tensor, torch.Tensor], Tuple[torch.Tensor, torch.Tensor]]
 
 
+def _as_raster(r: Any) -> Raster:
+    """A ``(grid, origin, resolution)`` tuple or any object with those attributes (e.g. the maps layer's
+    ``SDFRaster``) as float32 tensors (a float64 raster would be converted, i.e. copied, on every lookup)."""
+    grid, origin, resolution = (r.grid, r.origin, r.resolution) if hasattr(r, "grid") else r
+    return Raster(torch.as_tensor(grid, dtype=torch.float32), torch.as_tensor(origin, dtype=torch.float32), float(resolution))
+
+
 class RasterSet:
     """Distance lookup over several airports' rasters, indexed by airport index (``None`` = no raster).
 
     Args:
         rasters: one entry per airport index: a :class:`Raster`, a ``(grid, origin, resolution)`` tuple,
-            or ``None``.
+            an object with ``grid``/``origin``/``resolution`` attributes (``maps.sdf.SDFRaster``), or ``None``.
 
     Shapes:
         ``__call__(xy [B, P, 2], airport_idx [B])`` -> ``(distance [B, P], has_raster [B])``; rows without a
         raster are 0. Gradients flow to ``xy``.
     """
 
-    def __init__(self, rasters: Sequence[Optional[Union[Raster, tuple]]]) -> None:
-        self.rasters = [None if r is None else Raster(torch.as_tensor(r[0]), torch.as_tensor(r[1]), float(r[2])) for r in rasters]
+    def __init__(self, rasters: Sequence[Any]) -> None:
+        self.rasters = [None if r is None else _as_raster(r) for r in rasters]
+
+    def to(self, device: torch.device) -> "RasterSet":
+        """Move every raster to ``device`` once (lookups otherwise copy them per call)."""
+        self.rasters = [None if r is None else Raster(r.grid.to(device), r.origin.to(device), r.resolution) for r in self.rasters]
+        return self
 
     def __len__(self) -> int:
         return len(self.rasters)

@@ -126,7 +126,7 @@ def make_runways(lines: List[rw.RunwayLine], seg: SegmentTable, node_xy: np.ndar
     out = []
     for k, line in enumerate(lines):
         name, _ = rw.runway_name(line.direction, *suffix[k])
-        d = rw._low_direction(line.direction)
+        d = rw.low_direction(line.direction)
         on = np.nonzero(seg.runway_id == k)[0]
         nodes = np.unique(np.r_[seg.start_node[on], seg.end_node[on]])
         t_nodes = (node_xy[nodes] - line.point) @ d

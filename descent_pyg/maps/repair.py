@@ -84,7 +84,7 @@ def rebuild_runways(g: go.NodeGraph, merge_tol_m: float, rep: Dict[str, int]) ->
         count[m] += 1
     new_xy = g.xy.copy()
     for k, (line, m) in enumerate(zip(lines, members)):
-        t, _ = rw._offsets(line, g.xy[m])
+        t, _ = rw.axis_offsets(line, g.xy[m])
         new_xy[m] = line.point + t[:, None] * line.direction
     for v in np.nonzero(count > 1)[0]:
         on = [k for k, m in enumerate(members) if v in set(m.tolist())]
@@ -106,7 +106,7 @@ def rebuild_runways(g: go.NodeGraph, merge_tol_m: float, rep: Dict[str, int]) ->
 def _line_nodes(g: go.NodeGraph, line: rw.RunwayLine, edge_line: np.ndarray, k: int) -> np.ndarray:
     """Nodes of line ``k``: its edges' ends plus loose runway nodes lying on it."""
     own = np.unique(g.edges[edge_line == k])
-    t, perp = rw._offsets(line, g.xy)
+    t, perp = rw.axis_offsets(line, g.xy)
     loose = (g.node_type == NODE_RUNWAY) & (perp < rw.LINE_TOL_M) & (t >= line.t_min) & (t <= line.t_max)
     on_lines = np.zeros(g.num_nodes, dtype=bool)
     on_lines[np.unique(g.edges[edge_line >= 0])] = True
@@ -127,15 +127,15 @@ def _line_chains(g: go.NodeGraph, lines: List[rw.RunwayLine], members: List[np.n
     labels = np.arange(g.num_nodes)
     chains = []
     for k, (line, m) in enumerate(zip(lines, members)):
-        t, _ = rw._offsets(line, g.xy[m])
+        t, _ = rw.axis_offsets(line, g.xy[m])
         order = np.argsort(t, kind="stable")
         m, t = m[order], t[order]
         same = np.diff(t) < tol
         for i in np.nonzero(same)[0]:
             labels[labels == labels[m[i + 1]]] = labels[m[i]]
         sel = g.edges[edge_line == k]
-        ta, _ = rw._offsets(line, g.xy[sel[:, 0]])
-        tb, _ = rw._offsets(line, g.xy[sel[:, 1]])
+        ta, _ = rw.axis_offsets(line, g.xy[sel[:, 0]])
+        tb, _ = rw.axis_offsets(line, g.xy[sel[:, 1]])
         lo, hi = np.minimum(ta, tb), np.maximum(ta, tb)
         mid = 0.5 * (t[:-1] + t[1:])
         covered = ((mid[:, None] >= lo[None] - tol) & (mid[:, None] <= hi[None] + tol)).any(1)

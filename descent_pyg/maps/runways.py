@@ -70,7 +70,7 @@ def _fit(xy_a: np.ndarray, xy_b: np.ndarray) -> RunwayLine:
     return RunwayLine(centre, direction, -half, half)
 
 
-def _offsets(line: RunwayLine, xy: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+def axis_offsets(line: RunwayLine, xy: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
     """Along-axis coordinate ``t`` and perpendicular distance of points ``[K, 2]``."""
     rel = xy - line.point
     t = rel @ line.direction
@@ -102,7 +102,7 @@ def _ends(line: RunwayLine) -> np.ndarray:
 
 def _near_ends(li: RunwayLine, lj: RunwayLine) -> bool:
     """True when an end of ``lj`` lies on ``li``'s axis within ``MAX_GAP_M`` of ``li``'s extent."""
-    t, perp = _offsets(li, _ends(lj))
+    t, perp = axis_offsets(li, _ends(lj))
     gap = np.maximum(np.maximum(li.t_min - t, t - li.t_max), 0.0)
     return bool(((perp < LINE_TOL_M) & (gap < MAX_GAP_M)).any())
 
@@ -190,7 +190,7 @@ def runway_name(direction: np.ndarray, suffix: str, shift: int = 0) -> Tuple[str
     return (f"{first}/{second}" if n1 < n2 else f"{second}/{first}"), low_is_forward
 
 
-def _low_direction(d: np.ndarray) -> np.ndarray:
+def low_direction(d: np.ndarray) -> np.ndarray:
     return d if np.degrees(np.arctan2(d[1], d[0])) % 360.0 < 180.0 else -d
 
 
@@ -211,7 +211,7 @@ def parallel_suffixes(lines: List[RunwayLine]) -> Dict[int, Tuple[str, int]]:
             groups.append([k])
     out: Dict[int, Tuple[str, int]] = {}
     for grp in groups:
-        d = _low_direction(lines[grp[0]].direction)
+        d = low_direction(lines[grp[0]].direction)
         left = np.array([d[1], -d[0]])
         offs = np.array([float(lines[k].point @ left) for k in grp])
         order = np.argsort(-offs)

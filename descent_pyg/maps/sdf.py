@@ -3,8 +3,9 @@
 Built with ``scipy.ndimage.distance_transform_edt``: dense centreline samples (1 m apart) are
 rasterised into cells, each marked cell remembers one exact sample, the transform finds every cell's
 nearest marked cell, and the value is the distance from the cell's point to that cell's sample.
-Error against the exact distance is below about half a cell diagonal (≈ 3.5 m at 5 m cells) far from
-the centreline and below the sample spacing on it.
+Cells within ``BAND_CELLS`` cells of the centreline are then replaced by the exact distance to the
+nearest sample (cKDTree), so the raster is within half the sample spacing there; further out the
+error stays below about half a cell diagonal (≈ 3.5 m at 5 m cells).
 """
 
 from __future__ import annotations
@@ -14,8 +15,11 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 from scipy.ndimage import distance_transform_edt
+from scipy.spatial import cKDTree
 
 from descent_pyg.core.geometry import bilinear_lookup
+
+BAND_CELLS = 2.0  # cells nearer the centreline than this get the exact distance to the samples
 
 
 @dataclass
@@ -61,11 +65,16 @@ def build_sdf(samples: np.ndarray, bounds: np.ndarray, margin_m: float, resoluti
     cell, pts = cell[inside], samples[inside]
     if len(cell) == 0:
         raise ValueError("no centreline sample lies inside the SDF raster")
-    owner = np.full((h, w), -1, dtype=np.int64)
-    owner[cell[:, 0], cell[:, 1]] = np.arange(len(pts))
-    _, (ii, jj) = distance_transform_edt(owner < 0, return_indices=True)
-    nearest = pts[owner[ii, jj]]  # [H, W, 2]
-    gi = origin[0] + resolution * np.arange(h)
-    gj = origin[1] + resolution * np.arange(w)
-    grid = np.hypot(nearest[..., 0] - gi[:, None], nearest[..., 1] - gj[None, :])
-    return SDFRaster(grid.astype(np.float32), origin.astype(np.float64), float(resolution))
+    owner = np.full(h * w, -1, dtype=np.int32)
+    owner[cell[:, 0] * w + cell[:, 1]] = np.arange(len(pts), dtype=np.int32)
+    _, (ii, jj) = distance_transform_edt((owner < 0).reshape(h, w), return_indices=True)
+    nearest = owner[ii * w + jj]  # [H, W] index of the nearest marked cell's sample
+    rel = ((pts - origin) / resolution).astype(np.float32)  # sample positions in cell units
+    di = rel[nearest, 0] - np.arange(h, dtype=np.float32)[:, None]
+    dj = rel[nearest, 1] - np.arange(w, dtype=np.float32)[None, :]
+    grid = np.sqrt(di * di + dj * dj) * np.float32(resolution)
+    band = np.nonzero(grid < BAND_CELLS * resolution)
+    cells = origin + resolution * np.stack(band, -1)
+    exact, _ = cKDTree(samples).query(cells, distance_upper_bound=2 * BAND_CELLS * resolution)
+    grid[band] = np.minimum(grid[band], exact.astype(np.float32))
+    return SDFRaster(grid, origin.astype(np.float64), float(resolution))

@@ -25,25 +25,6 @@ def edge_features(edge_attr: torch.Tensor) -> torch.Tensor:
     )
 
 
-class RelationConv(TransformerConv):
-    """``TransformerConv`` without a root weight (the block adds its own residual).
-
-    PyG 2.8 builds ``lin_skip`` even with ``root_weight=False``; it is removed here because an unused
-    parameter makes DistributedDataParallel fail.
-
-    Shapes:
-        x ``([N_src, D], [N_dst, D])``, edge_index ``[2, E]``, edge_attr ``[E, D]`` -> ``[N_dst, D]``.
-    """
-
-    def __init__(self, dim: int, heads: int, dropout: float) -> None:
-        super().__init__(dim, dim // heads, heads=heads, edge_dim=dim, dropout=dropout, root_weight=False)
-        self.lin_skip = None
-
-    def reset_parameters(self) -> None:
-        for lin in (self.lin_key, self.lin_query, self.lin_value, self.lin_edge):
-            lin.reset_parameters()
-
-
 def _key(edge_type: EdgeType) -> str:
     return "__".join(edge_type)
 
@@ -52,8 +33,9 @@ class SceneEncoder(nn.Module):
     """Pre-LN ``HeteroConv`` blocks with one ``TransformerConv`` per relation, summed per node type.
 
     Each layer: ``x = x + Dropout(HeteroConv(LN(x)))`` for node types that receive messages, then a
-    per-node-type :class:`FeedForward`. Edge features are an MLP embedding (one per relation, shared by
-    all layers) of the relative pose in ``edge_attr``. In the last layer only relations (and
+    per-node-type :class:`FeedForward`. ``TransformerConv`` keeps PyG's default root weight (with it
+    the paper settings give 3.2M parameters). Edge features are an MLP embedding (one per relation,
+    shared by all layers) of the relative pose in ``edge_attr``. In the last layer only relations (and
     feed-forward blocks) whose destination type is in ``output_types`` are built, so every parameter
     reaches the output that the caller reads (required by DDP).
 
@@ -85,7 +67,10 @@ class SceneEncoder(nn.Module):
             node_types = sorted({et[2] for et in relations})
             self.relations.append(tuple(relations))
             self.convs.append(
-                HeteroConv({et: RelationConv(dim, heads, dropout) for et in relations}, aggr="sum")
+                HeteroConv(
+                    {et: TransformerConv(dim, dim // heads, heads=heads, edge_dim=dim, dropout=dropout) for et in relations},
+                    aggr="sum",
+                )
             )
             self.norms.append(nn.ModuleDict({nt: nn.LayerNorm(dim) for nt in (AGENT, SEGMENT)}))
             self.ffns.append(nn.ModuleDict({nt: FeedForward(dim, dropout) for nt in node_types}))

@@ -12,7 +12,9 @@ class SegmentEncoder(nn.Module):
     """Shared point MLP, max-pool, pooled feature concatenated back to every point, second MLP, max-pool.
 
     Each point is described by its position and the unit direction to the next point (the last point
-    repeats the previous direction), positions divided by ``POS_SCALE_M``.
+    repeats the previous direction), positions divided by ``POS_SCALE_M``. The second MLP's first layer
+    acts on ``[h_point, h_pooled]``; it is computed as ``W_p h_point + W_g h_pooled`` (the same linear map
+    on the concatenation), so the pooled half is applied once per segment instead of once per point.
 
     Args:
         dim: Output width ``D``.
@@ -26,7 +28,9 @@ class SegmentEncoder(nn.Module):
     def __init__(self, dim: int) -> None:
         super().__init__()
         self.first = mlp(self.POINT_FEATURES, [dim], dim, norm=True)
-        self.second = mlp(2 * dim, [dim], dim, norm=True)
+        self.second_point = nn.Linear(dim, dim)
+        self.second_pooled = nn.Linear(dim, dim, bias=False)
+        self.second = nn.Sequential(nn.LayerNorm(dim), nn.ReLU(inplace=True), nn.Linear(dim, dim))
         self.reset_parameters()
 
     def reset_parameters(self) -> None:
@@ -41,7 +45,8 @@ class SegmentEncoder(nn.Module):
         return torch.cat([points / POS_SCALE_M, direction], dim=-1)
 
     def forward(self, points: torch.Tensor) -> torch.Tensor:
-        h = self.first(self.point_features(points))  # [S, P, D]
-        pooled = h.max(dim=1, keepdim=True).values.expand_as(h)
-        h = self.second(torch.cat([h, pooled], dim=-1))  # [S, P, D]
-        return h.max(dim=1).values
+        s, p, _ = points.shape
+        h = self.first(self.point_features(points).reshape(s * p, -1))  # [S*P, D]
+        pooled = h.view(s, p, -1).amax(dim=1)  # [S, D]
+        h = self.second_point(h).view(s, p, -1) + self.second_pooled(pooled).unsqueeze(1)  # [S, P, D]
+        return self.second(h).amax(dim=1)

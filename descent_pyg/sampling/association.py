@@ -26,7 +26,7 @@ from descent_pyg.core.config import SamplerConfig
 from descent_pyg.core.geometry import point_segment_distance, wrap_angle
 from descent_pyg.sampling.index import SegmentIndex, segment_index
 
-_FIRST_QUERY = 32  # dense points asked for in the first kd-tree query
+_FIRST_QUERY = 48  # dense points asked for in the first kd-tree query
 _MAX_QUERY = 8192  # beyond this the candidate ranking is accepted as it is
 
 
@@ -86,8 +86,10 @@ def _ranked_candidates(
     r = np.arange(len(pos))[:, None]
     rows, dup = rows[r, keep], dup[r, keep]  # [B, C]
     fwd = index.phys[rows]
-    dist, tangent = _polyline_distance(index.points[fwd], pos)  # [B, C]
-    dist[dup] = np.inf
+    dist = np.full(fwd.shape, np.inf)
+    tangent = np.zeros(fwd.shape)
+    bi, ci = np.nonzero(~dup)  # only distinct candidates are measured
+    dist[bi, ci], tangent[bi, ci] = _polyline_distance(index.points[fwd[bi, ci]], pos[bi])
     ids = np.concatenate([fwd, index.reverse[fwd]], axis=1)  # [B, 2C]
     dist2 = np.concatenate([dist, dist], axis=1)
     heading = np.concatenate([tangent, tangent + np.pi], axis=1)
@@ -103,19 +105,17 @@ def _ranked_candidates(
 
 
 def _polyline_distance(polylines: np.ndarray, pos: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
-    """Exact distance from each agent to polylines, and the yaw of the nearest piece.
+    """Exact distance from each point to its polyline, and the yaw of the nearest piece.
 
     Shapes:
-        polylines ``[B, C, P, 2]``, pos ``[B, 2]`` -> dist ``[B, C]``, tangent yaw ``[B, C]``.
+        polylines ``[Q, P, 2]``, pos ``[Q, 2]`` -> dist ``[Q]``, tangent yaw ``[Q]``.
     """
-    a = polylines[:, :, :-1]  # [B, C, P-1, 2]
-    ab = polylines[:, :, 1:] - a
-    d = point_segment_distance(pos[:, None, None, :], a, polylines[:, :, 1:])  # [B, C, P-1]
+    a, b = polylines[:, :-1], polylines[:, 1:]  # [Q, P-1, 2]
+    d = point_segment_distance(pos[:, None, :], a, b)  # [Q, P-1]
     best = np.argmin(d, axis=-1)
-    b, c = np.indices(best.shape, sparse=True)
-    dist = d[b, c, best]
-    piece = ab[b, c, best]  # [B, C, 2]
-    return dist, np.arctan2(piece[..., 1], piece[..., 0])
+    q = np.arange(len(d))
+    piece = b[q, best] - a[q, best]  # [Q, 2]
+    return d[q, best], np.arctan2(piece[:, 1], piece[:, 0])
 
 
 def _choose(ids: np.ndarray, dist: np.ndarray, dev: np.ndarray, want: int, threshold: float) -> np.ndarray:

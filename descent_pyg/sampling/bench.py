@@ -14,6 +14,7 @@ import numpy as np
 
 from descent_pyg.core.airports import parse_airports
 from descent_pyg.core.config import SamplerConfig
+from descent_pyg.maps.airfield import load_airfield
 from descent_pyg.sampling.association import current_segments
 from descent_pyg.sampling.prs import compute_prs
 from descent_pyg.sampling.samplers import PRSSampler
@@ -76,8 +77,6 @@ def bench_prs(airports: Sequence[str], agents: int = 10_000, repeats: int = 1, s
         ``lookup_us`` is the CSR row of a known current segment, ``sample_us`` the whole
         ``PRSSampler.sample`` for one focal agent (association + lookup).
     """
-    from descent_pyg.maps.airfield import load_airfield  # maps sits above sampling only at run time
-
     cfg = cfg or SamplerConfig()
     per = {icao: bench_airport(load_airfield(icao), cfg, agents, repeats, seed) for icao in airports}
     return {

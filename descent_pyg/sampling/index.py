@@ -22,7 +22,7 @@ from scipy.spatial import cKDTree
 
 # Largest gap between consecutive points of the dense association tree (m). The nearest dense point of
 # a polyline is at most half this farther away than the polyline itself.
-DENSE_SPACING_M = 5.0
+DENSE_SPACING_M = 2.0
 
 _INDEX_CACHE: Dict[int, Tuple["weakref.ref[Any]", "SegmentIndex"]] = {}
 
@@ -113,7 +113,8 @@ def segment_index(table: Any) -> SegmentIndex:
     """The shared :class:`SegmentIndex` of ``table``, built on first use.
 
     Args:
-        table: A segment table object; the index lives as long as the table does.
+        table: A segment table object; the index lives as long as the table does (tables that do not
+            support weak references, e.g. ``SimpleNamespace``, are kept alive by the cache).
 
     Returns:
         The cached index.
@@ -123,5 +124,9 @@ def segment_index(table: Any) -> SegmentIndex:
     if hit is not None and hit[0]() is table:
         return hit[1]
     index = SegmentIndex(table)
-    _INDEX_CACHE[key] = (weakref.ref(table, lambda _ref, k=key: _INDEX_CACHE.pop(k, None)), index)
+    try:
+        ref: Any = weakref.ref(table, lambda _ref, k=key: _INDEX_CACHE.pop(k, None))
+    except TypeError:  # objects without weak-reference support are kept alive by the cache
+        ref = lambda: table  # noqa: E731
+    _INDEX_CACHE[key] = (ref, index)
     return index

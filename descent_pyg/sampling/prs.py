@@ -28,14 +28,15 @@ import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Dict, Optional
+from typing import Any, Optional
 
 import numpy as np
 import scipy.sparse as sp
 
-from descent_pyg.core.config import SamplerConfig
+from descent_pyg.core.config import MapConfig, SamplerConfig
 from descent_pyg.core.errors import DescentInputError
 from descent_pyg.core.keys import SEGMENT_TYPES
+from descent_pyg.maps.cache import cache_dir as maps_cache_dir
 
 log = logging.getLogger(__name__)
 
@@ -180,15 +181,6 @@ def prs_cache_key(succ: np.ndarray, seg_type: np.ndarray, runway_id: np.ndarray,
     return h.hexdigest()[:20]
 
 
-def default_cache_dir(map_cfg: Any = None) -> Path:
-    """``map_cfg.cache_dir``, else ``$DESCENT_CACHE``, else ``~/.cache/descent_pyg`` (as the maps cache)."""
-    explicit = getattr(map_cfg, "cache_dir", None)
-    if explicit:
-        return Path(explicit)
-    env = os.environ.get("DESCENT_CACHE")
-    return Path(env) if env else Path.home() / ".cache" / "descent_pyg"
-
-
 def load_prs(af: Any, cfg: SamplerConfig, cache_dir: Optional[Path] = None, use_cache: bool = True) -> PRSTable:
     """PRS table of an airfield, from the disk cache when it matches, else built (and cached).
 
@@ -196,7 +188,7 @@ def load_prs(af: Any, cfg: SamplerConfig, cache_dir: Optional[Path] = None, use_
         af: An :class:`~descent_pyg.maps.airfield.Airfield` (uses ``segments`` and ``icao``).
         cfg: Sampler configuration.
         cache_dir: Directory for the npz; default: the maps cache directory
-            (:func:`default_cache_dir` of ``af.cfg``) under ``prs/``.
+            (:func:`descent_pyg.maps.cache.cache_dir` of ``af.cfg``) under ``prs/``.
         use_cache: False builds without reading or writing the cache.
 
     Returns:
@@ -206,7 +198,7 @@ def load_prs(af: Any, cfg: SamplerConfig, cache_dir: Optional[Path] = None, use_
     args = (seg.succ, seg.seg_type, seg.runway_id)
     if not use_cache:
         return compute_prs(*args, cfg)
-    root = Path(cache_dir) if cache_dir is not None else default_cache_dir(getattr(af, "cfg", None)) / "prs"
+    root = Path(cache_dir) if cache_dir is not None else maps_cache_dir(getattr(af, "cfg", None) or MapConfig()) / "prs"
     path = root / f"{str(af.icao).lower()}_prs_{prs_cache_key(*args, cfg)}.npz"
     if path.exists():
         try:

@@ -18,7 +18,7 @@ import networkx as nx
 import numpy as np
 
 from descent_pyg.sim import routes
-from descent_pyg.sim.kinematics import estimate_time, make_path, stop_speed
+from descent_pyg.sim.kinematics import estimate_time, make_path, stop_speed_step
 from descent_pyg.sim.locks import RunwayLocks
 from descent_pyg.sim.params import FT, SimParams
 from descent_pyg.sim.scheduler import Event, RunwayConfig
@@ -32,6 +32,8 @@ MAX_ARRIVAL_DELAY_S = 1800.0
 CLIMB_OUT_MARGIN_FT = 200.0
 FOLLOW_BRAKE = 1.0
 IGNORE_FOLLOW_S = 30
+# Arrival reservations keep this much free time on each side, so departures and crossings fit in between.
+DEPARTURE_GAP_S = 0.0
 
 
 class Engine:
@@ -60,7 +62,7 @@ class Engine:
         return self.configs[max(min(t // 3600, max(self.configs)), min(self.configs))]
 
     def _free_stand(self, t: int) -> Optional[int]:
-        free = [s for s in self.world.stands.tolist() if self.stand_busy.get(s, -1) < t]
+        free = [s for s in self.world.stands.tolist() if self.stand_busy.get(s, t - 1) < t]
         return int(free[self.rng.integers(len(free))]) if free else None
 
     def _new_id(self) -> int:
@@ -101,7 +103,7 @@ class Engine:
         first = plan.gates[0]
         t_lock = t + estimate_time(plan.path, 0.0, plan.s_td, plan.path.v_lim[0]) - self.p.arrival_lock_lead_s
         dur = self.p.arrival_lock_lead_s + estimate_time(plan.path, plan.s_td, first.s_out, plan.path.limits(plan.s_td)[0]) + routes.GATE_MARGIN_S
-        slot = self.locks.earliest_slot(first.groups, t_lock, dur)
+        slot = self.locks.earliest_slot(first.groups, t_lock - DEPARTURE_GAP_S, dur + 2 * DEPARTURE_GAP_S) + DEPARTURE_GAP_S
         if slot > t_lock + 0.5:
             if slot - t_lock < MAX_ARRIVAL_DELAY_S:
                 pending.append(Event(int(math.ceil(t + slot - t_lock)), ev.kind, ev.lead, ev.dwell, ev.type_code))
@@ -155,7 +157,7 @@ class Engine:
                 if back is not None and a.id < ids[j] and np.any(ahead[back] & (ids == a.id)):
                     ahead[k, j] = False
             if ahead[k].any():
-                out[idx[k]] = stop_speed(float(dist[k][ahead[k]].min()) - p.follow_gap_m, FOLLOW_BRAKE)
+                out[idx[k]] = stop_speed_step(float(dist[k][ahead[k]].min()) - p.follow_gap_m, a.v, FOLLOW_BRAKE, p.dt)
         return out
 
     def step(self, t: int) -> None:

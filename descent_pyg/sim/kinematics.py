@@ -142,6 +142,18 @@ def stop_speed(distance: float, brake: float) -> float:
     return math.sqrt(2.0 * brake * max(distance, 0.0))
 
 
+def stop_speed_step(distance: float, v: float, brake: float, dt: float) -> float:
+    """Highest next-step speed after which the agent can still stop within ``distance`` (trapezoidal step).
+
+    Solves ``v'²/(2b) + v'·dt/2 <= distance - v·dt/2`` for ``v'``.
+    """
+    room = distance - 0.5 * v * dt
+    if room <= 0.0:
+        return 0.0
+    half = 0.5 * brake * dt
+    return -half + math.sqrt(half * half + 2.0 * brake * room)
+
+
 def speed_update(v: float, v_target: float, accel: float, brake: float, dt: float) -> float:
     """Next speed: towards ``v_target`` with acceleration and braking bounds (never negative)."""
     if v_target >= v:

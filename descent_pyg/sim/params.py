@@ -38,9 +38,9 @@ class SimParams:
     pushback_len: Range = (25.0, 60.0)
     turn_in_place_s: float = 15.0
     follow_gap_m: float = 60.0
-    follow_range_m: float = 250.0
+    follow_range_m: float = 150.0
     follow_cone_deg: float = 30.0
-    follow_timeout_s: float = 60.0
+    follow_timeout_s: float = 30.0
     stop_prob: float = 0.3
     stop_wait: Range = (5.0, 30.0)
     # runway use
@@ -76,6 +76,9 @@ class SimParams:
     # stands
     stand_min_runway_dist_m: float = 300.0
     parked_dwell: Range = (600.0, 5400.0)
+    departure_lead: Range = (60.0, 360.0)
+    arrival_dwell: Range = (30.0, 240.0)
+    vehicle_dwell: Range = (0.0, 120.0)
     warmup_s: float = 900.0
     max_brake: float = 3.0
 
@@ -97,16 +100,16 @@ class TrafficLevel:
 
 # Large hubs get more movements; movement = one arrival or one departure.
 TRAFFIC: Dict[str, TrafficLevel] = {
-    "KJFK": TrafficLevel(44.0, 0.30, 10.0, 0.08),
-    "KLAX": TrafficLevel(44.0, 0.30, 10.0, 0.08),
-    "KSFO": TrafficLevel(38.0, 0.30, 9.0, 0.08),
-    "KEWR": TrafficLevel(38.0, 0.30, 9.0, 0.08),
-    "KBOS": TrafficLevel(36.0, 0.30, 9.0, 0.08),
-    "KSEA": TrafficLevel(34.0, 0.25, 8.0, 0.08),
-    "KDCA": TrafficLevel(30.0, 0.25, 6.0, 0.08),
-    "KMDW": TrafficLevel(24.0, 0.25, 6.0, 0.08),
-    "KMSY": TrafficLevel(20.0, 0.25, 5.0, 0.08),
-    "PANC": TrafficLevel(20.0, 0.20, 5.0, 0.08),
+    "KJFK": TrafficLevel(44.0, 0.12, 10.0, 0.08),
+    "KLAX": TrafficLevel(44.0, 0.12, 10.0, 0.08),
+    "KSFO": TrafficLevel(38.0, 0.12, 9.0, 0.08),
+    "KEWR": TrafficLevel(38.0, 0.12, 9.0, 0.08),
+    "KBOS": TrafficLevel(36.0, 0.12, 9.0, 0.08),
+    "KSEA": TrafficLevel(34.0, 0.10, 8.0, 0.08),
+    "KDCA": TrafficLevel(30.0, 0.10, 6.0, 0.08),
+    "KMDW": TrafficLevel(24.0, 0.10, 6.0, 0.08),
+    "KMSY": TrafficLevel(20.0, 0.10, 5.0, 0.08),
+    "PANC": TrafficLevel(20.0, 0.08, 5.0, 0.08),
 }
 
 # Stream tags for :func:`rng_stream` (independent generators per purpose).

@@ -182,6 +182,7 @@ def arrival_plan(world: World, rng: np.random.Generator, rw: RunwayUse, forward:
     path.v_cap[taxi] = p.draw(rng, "taxi_speed")
     path.b_max[path.s > s_exit + 50.0] = p.draw(rng, "taxi_brake")
     path.v_cap = np.minimum(path.v_cap, curvature_cap(path, p.lat_accel, p.turn_window_m, p.min_turn_speed))
+    path.v_cap[-1] = 0.0
     path.finalize()
     plan = Plan("arrival", path, s_td=s_td, s_exit=s_exit, glide_tan=glide_tan)
     _random_stop(plan, rng, s_exit + 200.0, path.length - 150.0, p)
@@ -195,6 +196,7 @@ def vehicle_plan(world: World, rng: np.random.Generator, a: int, b: int) -> Plan
     nodes = world.route(a, b)
     path = make_path(world.xy[nodes], p.draw(rng, "vehicle_speed"), p.vehicle_accel, p.vehicle_brake)
     _taxi_caps(world, path, float(path.v_cap[0]))
+    path.v_cap[-1] = 0.0
     path.finalize()
     plan = Plan("vehicle", path)
     _random_stop(plan, rng, 50.0, path.length - 50.0, p)

@@ -2,8 +2,9 @@
 
 Wind: a per-day random direction that drifts each hour and sometimes shifts by 90–180°. The active
 configuration takes arrivals and departures into the wind: each (runway, direction) scores its
-headwind component plus a small bonus for paved length; arrivals use the best, departures the best in
-another lock group when one scores well enough (parallel operations), otherwise the same runway.
+headwind component plus a small bonus for paved length; arrivals use the best, departures the best
+other runway with enough headwind (preferring one that does not cross the arrival runway), otherwise
+the same runway.
 Demand per hour: Poisson arrivals and departures (half the airport's movement rate each), ground
 vehicle trips, and long-parked aircraft at stands.
 """
@@ -75,7 +76,8 @@ def choose_config(world: World, wind_from_deg: float) -> RunwayConfig:
             cands.append((head + LENGTH_BONUS * (rw.paved[1] - rw.paved[0]) / longest, head, rw.index, fwd))
     cands.sort(key=lambda c: (-c[0], c[2], not c[3]))
     arr = cands[0]
-    others = [c for c in cands if world.runways[c[2]].group != world.runways[arr[2]].group and c[1] >= MIN_HEADWIND]
+    others = [c for c in cands if c[2] != arr[2] and c[1] >= MIN_HEADWIND]
+    others.sort(key=lambda c: world.runways[c[2]].group == world.runways[arr[2]].group)
     dep = others[0] if others else arr
     return RunwayConfig(wind_from_deg, (arr[2], arr[3]), (dep[2], dep[3]))
 
@@ -88,9 +90,9 @@ def hour_events(icao: str, rng: np.random.Generator, params: SimParams, t0: int,
     for kind in ("arrival", "departure"):
         for t in rng.uniform(0, 3600, rng.poisson(lvl.movements / 2.0)):
             code = unknown() or 0
-            ev.append(Event(t0 + int(t), kind, float(rng.uniform(120.0, 900.0)), float(rng.uniform(60.0, 600.0)), code))
+            ev.append(Event(t0 + int(t), kind, params.draw(rng, "departure_lead"), params.draw(rng, "arrival_dwell"), code))
     for t in rng.uniform(0, 3600, rng.poisson(lvl.vehicles)):
-        ev.append(Event(t0 + int(t), "vehicle", 0.0, float(rng.uniform(0.0, 300.0)), unknown() or 1))
+        ev.append(Event(t0 + int(t), "vehicle", 0.0, params.draw(rng, "vehicle_dwell"), unknown() or 1))
     for t in rng.uniform(0, 3600, rng.poisson(lvl.parked_share * n_stands / 4.0)):
         ev.append(Event(t0 + int(t), "parked", 0.0, params.draw(rng, "parked_dwell"), unknown() or 0))
     ev.sort(key=lambda e: (e.t, e.kind))

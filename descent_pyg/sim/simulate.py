@@ -144,7 +144,7 @@ def simulate(
             truths, c = run_day(world, icao, day, hours, seed, params)
             rows = process_tracks(truths, airport, rng_stream(seed, icao, day, -1, STREAM_SENSOR), sensor)
             c["removed_alt"], c["removed_fence"] = int(rows.pop("removed_alt")), int(rows.pop("removed_fence"))
-            for h, part in enumerate(_split_hours(rows, hours)):
+            for h, part in enumerate(_split_hours(writer.quantise(rows), hours)):
                 if len(part["t"]) == 0:
                     log.warning("%s day %d hour %d: no rows, no file written", icao, day, h)
                     continue

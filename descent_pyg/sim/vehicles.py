@@ -12,16 +12,17 @@ from __future__ import annotations
 import math
 from typing import List, Optional
 
-from descent_pyg.sim.kinematics import speed_update, stop_speed
+from descent_pyg.sim.kinematics import speed_update, stop_speed_step
 from descent_pyg.sim.locks import RunwayLocks
 from descent_pyg.sim.routes import Plan
 
 PHASES = ("parked", "pushback", "taxi", "hold", "lineup", "takeoff", "climb", "approach", "landing", "taxi_in", "vehicle")
 P = {name: i for i, name in enumerate(PHASES)}
-AIRBORNE_RELEASE_M = 50.0
+AIRBORNE_RELEASE_M = 15.0
 GO_AROUND_M = 600.0
 AT_STOP_M = 0.5
 STOPPED_MPS = 0.05
+GROUND_PLANS = ("arrival", "vehicle")
 
 
 class Agent:
@@ -56,17 +57,17 @@ class Agent:
         return self.alt > 0.0
 
     def following_applies(self) -> bool:
-        """Car-following applies on taxiways only (not on an owned runway, not in the air)."""
+        """Car-following applies on taxiways only (not past an owned hold line, not in the air)."""
         if not self.moving_plan or self.airborne():
             return False
         pl = self.plan
         if pl.kind == "arrival" and self.s < pl.s_exit:
             return False
-        return not any(g.acquired and not g.released and g.s_in - 5.0 <= self.s <= g.s_out for g in pl.gates)
+        return not any(g.acquired and not g.released and g.s_hold - 1.0 <= self.s <= g.s_out for g in pl.gates)
 
     def _constraint(self) -> tuple:
-        """``(s_stop, object)`` of the nearest pending stop/hold ahead (``inf`` when none)."""
-        best, obj = math.inf, None
+        """``(s_stop, object)`` of the nearest pending stop/hold ahead (the path end for ground plans)."""
+        best, obj = (self.plan.path.length if self.plan.kind in GROUND_PLANS else math.inf), None
         for st in self.plan.stops:
             if not st.done and st.s >= self.s - 1e-6 and st.s < best:
                 best, obj = st.s, st
@@ -93,7 +94,8 @@ class Agent:
         """Release finished gates; arrivals take their reserved lock. Returns False on a go-around."""
         pl = self.plan
         for g in pl.gates:
-            if g.acquired and not g.released and (self.s > g.s_out + 1.0 or self.alt > AIRBORNE_RELEASE_M):
+            climbed = pl.kind != "arrival" and self.alt > AIRBORNE_RELEASE_M and self.s > g.s_in
+            if g.acquired and not g.released and (self.s > g.s_out + 1.0 or climbed):
                 locks.release(g.groups, self.id, t)
                 g.released = True
                 self.events.append((t, "release", g.role, tuple(sorted(g.groups))))
@@ -118,7 +120,7 @@ class Agent:
             if waiting is None:
                 s_stop, obj = self._constraint()
         v_lim, accel, brake = pl.path.limits(self.s)
-        target = min(v_lim, stop_speed(s_stop - self.s, brake), follow_limit) if waiting is None else 0.0
+        target = min(v_lim, stop_speed_step(s_stop - self.s, self.v, brake, dt), follow_limit) if waiting is None else 0.0
         v_new = speed_update(self.v, target, accel, brake, dt)
         s_new = min(self.s + 0.5 * (self.v + v_new) * dt, s_stop, pl.path.length)
         if s_new >= s_stop - 1e-9 and s_stop < math.inf:

@@ -17,11 +17,13 @@ import numpy as np
 
 from descent_pyg.core.airports import Airport
 from descent_pyg.core.limits import LIMIT_COLUMNS, limits_path, write_limits
+from descent_pyg.maps.amelia_pkl import write_semantic_graph_for_airport
 
 log = logging.getLogger(__name__)
 
 CSV_COLUMNS = ("Frame", "ID", "Altitude", "Speed", "Heading", "Lat", "Lon", "Range", "Bearing", "Type", "Interp", "x", "y")
-ROW_FORMAT = "%d,%d,%.2f,%.4f,%.4f,%.8f,%.8f,%.6f,%.6f,%.1f,%s,%.6f,%.6f"
+DECIMALS = {"Altitude": 2, "Speed": 4, "Heading": 4, "Lat": 8, "Lon": 8, "Range": 6, "Bearing": 6, "Type": 1, "x": 6, "y": 6}
+ROW_FORMAT = ",".join(["%d", "%d"] + [f"%.{DECIMALS[c]}f" for c in CSV_COLUMNS[2:10]] + ["%s"] + [f"%.{DECIMALS[c]}f" for c in ("x", "y")])
 GRAPH_VERSION = "a10v01os"
 RANGE_SCALE = 1000.0
 LL_OFFSET = 0.002
@@ -43,6 +45,11 @@ def csv_path(root: Path, icao: str, count: int, unix_start: int) -> Path:
 def graph_path(root: Path, icao: str) -> Path:
     """``ROOT/graph_data_a10v01os/<icao>/semantic_graph.pkl``."""
     return Path(root) / f"graph_data_{GRAPH_VERSION}" / icao.lower() / "semantic_graph.pkl"
+
+
+def quantise(rows: Mapping[str, np.ndarray]) -> Dict[str, np.ndarray]:
+    """Round every float column to its written precision (so limits match the files exactly)."""
+    return {k: (np.round(v, DECIMALS[k]) if k in DECIMALS else v) for k, v in rows.items()}
 
 
 def write_csv(path: Path, rows: Mapping[str, np.ndarray]) -> int:
@@ -119,8 +126,6 @@ def mercator_box(box: Mapping[str, float]) -> Dict[str, float]:
 
 def write_graph(root: Path, icao: str) -> Path:
     """``semantic_graph.pkl`` of one airport via the maps layer."""
-    from descent_pyg.maps.amelia_pkl import write_semantic_graph_for_airport
-
     path = graph_path(root, icao)
     path.parent.mkdir(parents=True, exist_ok=True)
     write_semantic_graph_for_airport(icao, path)

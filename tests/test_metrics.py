@@ -1,0 +1,58 @@
+"""Metrics: hand-computed minADE/minFDE, variants, miss rate, accumulator."""
+
+import math
+
+import pytest
+import torch
+
+from descent_pyg.metrics import MetricAccumulator, compute_metrics, min_ade, min_fde, miss_rate
+
+
+def _case() -> tuple:
+    gt = torch.zeros(1, 4, 3)
+    pred = torch.zeros(1, 2, 4, 3)
+    pred[0, 0, :, 0] = torch.tensor([3.0, 3.0, 3.0, 30.0])      # mode 0: 3 m off, 30 m at the end
+    pred[0, 1, :, 1] = torch.tensor([4.0, 4.0, 4.0, 4.0])       # mode 1: 4 m off everywhere
+    mask = torch.tensor([[True, True, False, False]])
+    return pred, gt, mask
+
+
+def test_min_ade_fde_masked() -> None:
+    pred, gt, mask = _case()
+    assert min_ade(pred, gt, mask).item() == pytest.approx(3.0)
+    assert min_fde(pred, gt, mask).item() == pytest.approx(3.0)  # last mask-True step is index 1
+    full = torch.ones(1, 4, dtype=torch.bool)
+    assert min_ade(pred, gt, full).item() == pytest.approx(4.0)  # mode 0: (3+3+3+30)/4 = 9.75
+    assert min_fde(pred, gt, full).item() == pytest.approx(4.0)
+
+
+def test_amelia_xyz_scales_z() -> None:
+    pred, gt, mask = _case()
+    pred[0, :, :, 2] = 0.004                                     # normalised z error 0.004 -> 4 "m"
+    assert min_ade(pred, gt, mask, "amelia_xyz").item() == pytest.approx(5.0)  # hypot(3, 4)
+    assert min_ade(pred, gt, mask, "xy_2d").item() == pytest.approx(3.0)
+
+
+def test_nan_without_valid_step_and_miss_rate() -> None:
+    pred, gt, _ = _case()
+    none = torch.zeros(1, 4, dtype=torch.bool)
+    assert math.isnan(min_ade(pred, gt, none).item()) and math.isnan(min_fde(pred, gt, none).item())
+    full = torch.ones(1, 4, dtype=torch.bool)
+    assert miss_rate(pred, gt, full, threshold_m=3.5).item() == 1.0
+    assert miss_rate(pred, gt, full, threshold_m=4.5).item() == 0.0
+
+
+def test_horizons_and_accumulator() -> None:
+    pred = torch.zeros(3, 1, 50, 3)
+    pred[..., 0] = torch.arange(50.0)                            # error grows 1 m per step
+    gt, mask = torch.zeros(3, 50, 3), torch.ones(3, 50, dtype=torch.bool)
+    mask[2] = False
+    out = compute_metrics(pred, gt, mask)
+    assert out["xy_2d/ade@20"][0].item() == pytest.approx(9.5) and out["xy_2d/fde@20"][0].item() == 19.0
+    assert out["xy_2d/ade@50"][1].item() == pytest.approx(24.5) and out["miss@50"][0].item() == 0.0
+    acc = MetricAccumulator()
+    acc.update(out, ["KBOS", "KSFO", "KBOS"], "random")
+    res = acc.compute()
+    assert res["KBOS"]["random"]["xy_2d/fde@50"] == 49.0 and res["KBOS"]["random"]["count"] == 2
+    assert res["KBOS"]["random"]["nan_excluded"]["xy_2d/fde@50"] == 1
+    assert res["all"]["random"]["xy_2d/ade@20"] == pytest.approx(9.5) and res["all"]["random"]["count"] == 3
