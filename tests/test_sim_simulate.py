@@ -85,7 +85,9 @@ def test_read_back_by_project_readers(sim_root):
         af = load_airfield(icao, data_root=root)
         assert len(af.node_xy) > 100
         tf = read_track_file(report.files[icao][0])
-        assert tf.num_rows == report.rows[icao][0] and sum(tf.dropped.values()) == 0 and tf.num_frames == 3600
+        _, rows = _rows(report.files[icao][0])
+        assert tf.num_rows == report.rows[icao][0] and sum(tf.dropped.values()) == 0
+        assert tf.num_frames == len({r[0] for r in rows}) <= 3600  # seconds with no agent leave Frame gaps, as in Amelia
 
 
 def _truth(report, icao):

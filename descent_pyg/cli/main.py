@@ -22,6 +22,8 @@ COMMANDS = (
     "descent_pyg.cli.simulate_cmd",
     "descent_pyg.cli.train_cmd",
     "descent_pyg.cli.evaluate_cmd",
+    "descent_pyg.cli.quickstart_cmd",
+    "descent_pyg.cli.bench_cmd",
 )
 
 

@@ -135,8 +135,8 @@ class AmeliaSceneDataset(Dataset):
         focal = int(part.focal[j])
         agents = agent_tensors(scene.seq, scene.mask, scene.agent_types, self.cfg.scenes)
         pos, yaw = agents["pos"].astype(np.float64), agents["yaw"].astype(np.float64)
-        seg_ids = part.sampler.sample(pos, yaw, focal)
         cur = current_segments(part.airfield.segments, pos, yaw, self.cfg.sampler)
+        seg_ids = part.sampler.sample(pos, yaw, focal, cur=cur)
         frames = part.index.track(int(part.index.scene_file[sid])).frames
         meta = {"airport": part.icao, "file": scene.file.name, "frame": int(frames[scene.start + self.cfg.scenes.hist_len - 1]),
                 "agent_id": int(scene.agent_ids[focal])}

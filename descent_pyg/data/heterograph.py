@@ -56,14 +56,18 @@ def agent_tensors(seq: np.ndarray, mask: np.ndarray, types: np.ndarray, cfg: Sce
             "fut": fut.astype(np.float32), "fut_mask": fut_mask}
 
 
-def induced_edges(edge_index: np.ndarray, node_ids: np.ndarray, num_nodes: int) -> np.ndarray:
+def induced_edges(edge_index: np.ndarray, node_ids: np.ndarray, num_nodes: int,
+                  local: Optional[np.ndarray] = None) -> np.ndarray:
     """Edges of ``edge_index`` with both ends in ``node_ids``, relabelled to positions in ``node_ids``.
+
+    ``local`` (optional) is the precomputed ``[num_nodes]`` map global id -> position (-1 outside).
 
     Shapes:
         edge_index ``[2, E]``, node_ids ``[S]`` (unique) -> ``[2, E']``.
     """
-    local = np.full(num_nodes, -1, dtype=np.int64)
-    local[node_ids] = np.arange(len(node_ids))
+    if local is None:
+        local = np.full(num_nodes, -1, dtype=np.int64)
+        local[node_ids] = np.arange(len(node_ids))
     src, dst = local[edge_index[0]], local[edge_index[1]]
     keep = (src >= 0) & (dst >= 0)
     return np.stack([src[keep], dst[keep]])
@@ -78,12 +82,16 @@ def segment_agent_edges(seg_pos: np.ndarray, agent_pos: np.ndarray, focal: int, 
     s, a = len(seg_pos), len(agent_pos)
     if s == 0:
         return np.zeros((2, 0), dtype=np.int64)
-    d = np.linalg.norm(seg_pos[:, None, :] - agent_pos[None, :, :], axis=-1)  # [S, A]
     kk = min(k, s)
-    nearest = np.argpartition(d, kk - 1, axis=0)[:kk] if kk < s else np.tile(np.arange(s)[:, None], (1, a))
-    src = [nearest[:, j] for j in range(a) if j != focal] + [np.arange(s)]
-    dst = [np.full(len(nearest), j) for j in range(a) if j != focal] + [np.full(s, focal)]
-    return np.stack([np.concatenate(src), np.concatenate(dst)]).astype(np.int64)
+    others = np.flatnonzero(np.arange(a) != focal)
+    if kk < s and len(others):
+        d = np.linalg.norm(seg_pos[:, None, :] - agent_pos[None, others, :], axis=-1)  # [S, A-1]
+        nearest = np.argpartition(d, kk - 1, axis=0)[:kk]  # [kk, A-1]
+    else:
+        nearest = np.tile(np.arange(s)[:, None], (1, len(others)))
+    src = np.concatenate([nearest.T.reshape(-1), np.arange(s)])
+    dst = np.concatenate([np.repeat(others, kk), np.full(s, focal)])
+    return np.stack([src, dst]).astype(np.int64)
 
 
 def agent_agent_edges(agent_pos: np.ndarray, radius: float) -> np.ndarray:
@@ -142,7 +150,7 @@ def build_scene_graph(
     a_pos, a_yaw = agents["pos"].astype(np.float64), agents["yaw"].astype(np.float64)
     node_pose = {K.AGENT: (a_pos, a_yaw), K.SEGMENT: (seg_pos, seg_yaw)}
     edges = {
-        K.SUCC: induced_edges(segments.succ, seg_ids, len(segments.length)),
+        K.SUCC: induced_edges(segments.succ, seg_ids, len(segments.length), local),
         K.SEG_TO_AGENT: segment_agent_edges(seg_pos, a_pos, focal, cfg.segment_neighbors),
         K.AGENT_TO_AGENT: agent_agent_edges(a_pos, cfg.agent_radius_m),
     }

@@ -40,7 +40,8 @@ class ContextSampler(ABC):
         self.cfg = cfg
         self.index = segment_index(af.segments)
 
-    def sample(self, pos: np.ndarray, yaw: np.ndarray, focal: int, union_all: Optional[bool] = None) -> np.ndarray:
+    def sample(self, pos: np.ndarray, yaw: np.ndarray, focal: int, union_all: Optional[bool] = None,
+               cur: Optional[np.ndarray] = None) -> np.ndarray:
         """Context segment ids of a scene.
 
         Args:
@@ -48,12 +49,14 @@ class ContextSampler(ABC):
             yaw: Their yaws (rad).
             focal: Row of the focal agent in ``pos``.
             union_all: Unite all agents' sets; ``None`` uses ``cfg.union_all_agents``.
+            cur: The agents' current segments (:func:`current_segments` of ``pos, yaw``) when the caller
+                has them already; samplers that need them reuse them instead of recomputing.
 
         Returns:
             Sorted unique int64 segment ids, never empty.
 
         Shapes:
-            pos ``[A, 2]``, yaw ``[A]`` -> ``[S]``.
+            pos ``[A, 2]``, yaw ``[A]``, cur ``[A]`` -> ``[S]``.
         """
         pos = np.asarray(pos, dtype=np.float64).reshape(-1, 2)
         yaw = np.asarray(yaw, dtype=np.float64).reshape(-1)
@@ -61,7 +64,7 @@ class ContextSampler(ABC):
             raise DescentInputError(f"focal agent {focal} out of range for {len(pos)} agents", field="focal")
         union = self.cfg.union_all_agents if union_all is None else union_all
         rows = np.arange(len(pos)) if union else np.array([focal])
-        ids = self._select(pos[rows], yaw[rows])
+        ids = self._select(pos[rows], yaw[rows], None if cur is None else np.asarray(cur)[rows])
         if len(ids) == 0:
             log.debug("%s sampler selected nothing; falling back to the %d nearest", self.name, self.cfg.topk)
             ids = np.sort(self.index.nearest_segments(pos[focal], self.cfg.topk))
@@ -72,11 +75,11 @@ class ContextSampler(ABC):
         return type(self).__name__
 
     @abstractmethod
-    def _select(self, pos: np.ndarray, yaw: np.ndarray) -> np.ndarray:
-        """Sorted unique ids for the given agents (may be empty).
+    def _select(self, pos: np.ndarray, yaw: np.ndarray, cur: Optional[np.ndarray] = None) -> np.ndarray:
+        """Sorted unique ids for the given agents (may be empty); ``cur`` = their current segments or None.
 
         Shapes:
-            pos ``[B, 2]``, yaw ``[B]`` -> ``[S]`` int64.
+            pos ``[B, 2]``, yaw ``[B]``, cur ``[B]`` -> ``[S]`` int64.
         """
 
 
@@ -93,14 +96,14 @@ class PRSSampler(ContextSampler):
         super().__init__(af, cfg)
         self.prs = prs if prs is not None else load_prs(af, cfg)
 
-    def _select(self, pos: np.ndarray, yaw: np.ndarray) -> np.ndarray:
-        return self.prs.union(current_segments(self.af.segments, pos, yaw, self.cfg))
+    def _select(self, pos: np.ndarray, yaw: np.ndarray, cur: Optional[np.ndarray] = None) -> np.ndarray:
+        return self.prs.union(current_segments(self.af.segments, pos, yaw, self.cfg) if cur is None else cur)
 
 
 class RadiusSampler(ContextSampler):
     """Segments with any point within ``cfg.radius_m`` of an agent."""
 
-    def _select(self, pos: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+    def _select(self, pos: np.ndarray, yaw: np.ndarray, cur: Optional[np.ndarray] = None) -> np.ndarray:
         parts = [self.index.within_radius(p, self.cfg.radius_m) for p in pos]
         return np.unique(np.concatenate(parts)) if len(parts) > 1 else parts[0]
 
@@ -108,7 +111,7 @@ class RadiusSampler(ContextSampler):
 class TopKSampler(ContextSampler):
     """The ``cfg.topk`` segments with the nearest points to an agent (exactly K when N >= K)."""
 
-    def _select(self, pos: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+    def _select(self, pos: np.ndarray, yaw: np.ndarray, cur: Optional[np.ndarray] = None) -> np.ndarray:
         return np.unique(np.concatenate([self.index.nearest_segments(p, self.cfg.topk) for p in pos]))
 
 

@@ -21,6 +21,7 @@ from descent_pyg.sim.world import HOLD_LINE_CODE, RunwayUse, World
 BEYOND_M = 12000.0
 GATE_MARGIN_S = 10.0
 GATE_FACTOR = 1.1
+LIFTOFF_CLEAR_M = 300.0
 
 
 @dataclass
@@ -152,8 +153,11 @@ def departure_plan(world: World, rng: np.random.Generator, stand: int, rw: Runwa
     plan.stops = [Stop(plan.s_push, p.turn_in_place_s, "push_turn"), Stop(plan.s_lineup, p.draw(rng, "lineup_wait"), "lineup")]
     _random_stop(plan, rng, plan.s_push + 50.0, s_entry - p.hold_search_m - 100.0, p)
     plan.gates = build_gates(world, path, nodes, node_s, rng, "hold_wait_dep")
-    if plan.gates and plan.gates[-1].s_in <= plan.s_lineup <= plan.gates[-1].s_out:
-        plan.gates[-1].role = "takeoff"
+    last = plan.gates[-1] if plan.gates else None
+    if last is not None and last.s_in <= plan.s_lineup <= last.s_out:
+        last.role = "takeoff"  # the lock is released at lift-off + AIRBORNE_RELEASE_M, not at s_out
+        s_free = min(last.s_out, plan.s_rot + LIFTOFF_CLEAR_M)
+        last.est = GATE_FACTOR * estimate_time(path, last.s_hold, s_free) + GATE_MARGIN_S + p.lineup_wait[1]
     return plan
 
 

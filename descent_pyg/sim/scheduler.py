@@ -77,7 +77,7 @@ def choose_config(world: World, wind_from_deg: float) -> RunwayConfig:
     cands.sort(key=lambda c: (-c[0], c[2], not c[3]))
     arr = cands[0]
     others = [c for c in cands if c[2] != arr[2] and c[1] >= MIN_HEADWIND]
-    others.sort(key=lambda c: world.runways[c[2]].group == world.runways[arr[2]].group)
+    others.sort(key=lambda c: (bool(world.touching[c[2], arr[2]]), world.runways[c[2]].group == world.runways[arr[2]].group))
     dep = others[0] if others else arr
     return RunwayConfig(wind_from_deg, (arr[2], arr[3]), (dep[2], dep[3]))
 

@@ -106,6 +106,7 @@ class World:
     def _assign_groups(self) -> int:
         g = nx.Graph()
         g.add_nodes_from(range(len(self.runways)))
+        self.touching = np.eye(len(self.runways), dtype=bool)
         tol = self.params.runway_group_tol_m
         for i, ri in enumerate(self.runways):
             pi = ri.paved_xy()
@@ -114,6 +115,7 @@ class World:
                 pj = self.runways[j].paved_xy()
                 if point_segment_distance(samples, pj[0], pj[1]).min() < tol:
                     g.add_edge(i, j)
+                    self.touching[i, j] = self.touching[j, i] = True
         for gid, comp in enumerate(sorted(nx.connected_components(g), key=min)):
             for i in comp:
                 self.runways[i].group = gid

@@ -1,0 +1,26 @@
+# CPU-scale config used by `descent quickstart`: same architecture as the paper, narrower (hidden 64),
+# a shallower PRS (10 forward / 2 backward segments) and a time-bounded run. Simulated traffic only.
+name: quickstart
+data:
+  airports: [KMDW]
+  split_type: day
+  scene_stride: 5
+  max_scenes_per_split: 3000
+sampler:
+  name: prs
+  forward_depth: {taxiway: 10, runway: 10, hold_line: 10}
+  backward_depth: 2
+scenes:
+  segment_neighbors: 8
+model:
+  hidden_dim: 64
+  num_heads: 4
+  dropout: 0.0
+train:
+  lr: 0.001
+  batch_size: 32
+  max_epochs: 30
+  lr_patience: 1
+  min_lr: 1.0e-6
+  max_minutes: 6.0
+  out_dir: runs/quickstart

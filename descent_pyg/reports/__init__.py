@@ -1,0 +1,1 @@
+"""End-to-end jobs that produce report folders (the quickstart)."""

@@ -1,0 +1,117 @@
+"""``descent quickstart``: the README's main job, end to end on simulated traffic.
+
+simulate a few hours at one airport -> scene index -> train DESCENT for a bounded time -> evaluate it and
+the two baselines on random and critical focal agents -> a report folder (markdown, JSON, PNGs).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+from importlib import resources
+from pathlib import Path
+from typing import Dict, Optional, Sequence
+
+import torch
+
+from descent_pyg.baselines import ConstantVelocity, MapFollowing
+from descent_pyg.core.config import Config, load_config
+from descent_pyg.data.dataset import AmeliaSceneDataset
+from descent_pyg.sim.simulate import simulate
+from descent_pyg.training.evaluate import Collected, evaluate_predictor, markdown_table, model_from_checkpoint
+from descent_pyg.training.run import run_training
+
+log = logging.getLogger(__name__)
+
+STRATEGIES = ("random", "critical")
+HEADLINE_METRIC = "xy_2d/fde@50"
+
+
+def default_config_path() -> Path:
+    """The CPU-scale quickstart YAML shipped in ``configs/cpu/quickstart.yaml`` (repo) or the package copy."""
+    repo = Path(__file__).resolve().parents[2] / "configs" / "cpu" / "quickstart.yaml"
+    return repo if repo.is_file() else Path(str(resources.files("descent_pyg") / "assets" / "quickstart.yaml"))
+
+
+def learning_curve_png(log_path: Path, out: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = [json.loads(line) for line in log_path.read_text().splitlines() if line.strip()]
+    fig, ax = plt.subplots(1, 2, figsize=(10, 4))
+    ep = [r["epoch"] for r in rows]
+    ax[0].plot(ep, [r["train/loss"] for r in rows], "o-", label="train")
+    ax[0].plot(ep, [r["val/loss"] for r in rows], "o-", label="val")
+    ax[0].set(xlabel="epoch", ylabel="loss (NLL + CE + SDF)", title="DESCENT loss (simulated traffic)")
+    ax[1].plot(ep, [r["train/min_ade"] for r in rows], "o-", label="train")
+    ax[1].plot(ep, [r["val/min_ade"] for r in rows], "o-", label="val")
+    ax[1].set(xlabel="epoch", ylabel="best-mode ADE@50 (m)", title="winner-mode ADE")
+    for a in ax:
+        a.legend()
+        a.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+
+
+def run_quickstart(out_dir: Path, airports: Sequence[str] = ("KMDW",), days: int = 4, hours: int = 2,
+                   minutes: Optional[float] = None, seed: int = 0, config: Optional[Path] = None) -> Dict:
+    """Run the whole pipeline; returns the summary dict also written to ``out_dir/results.json``."""
+    t0 = time.monotonic()
+    out_dir = Path(out_dir)
+    data_root, report = out_dir / "data", out_dir / "report"
+    report.mkdir(parents=True, exist_ok=True)
+    sim = simulate(list(airports), hours=hours, days=days, start_date="2023-06-01", seed=seed, out_root=data_root)
+    overrides = {"data.data_root": str(data_root), "data.airports": list(airports), "train.out_dir": str(out_dir / "run")}
+    if minutes is not None:
+        overrides["train.max_minutes"] = float(minutes)
+    cfg = load_config(config or default_config_path(), overrides)
+    t_sim = time.monotonic() - t0
+    record = run_training(cfg)
+    t_train = time.monotonic() - t0 - t_sim
+
+    model, cfg = model_from_checkpoint(Path(cfg.train.out_dir) / "best.pt")
+    collect = Collected()
+    results = {"DESCENT": evaluate_predictor(model, cfg, data_root, airports, STRATEGIES, "test", collect)}
+    results["constant velocity"] = evaluate_predictor(ConstantVelocity(cfg.scenes.fut_len), cfg, data_root, airports, STRATEGIES)
+    airfields = AmeliaSceneDataset(cfg, "test", data_root=data_root, airports=airports).airfields()
+    mf = MapFollowing(airfields, cfg.model.num_modes, cfg.sampler, cfg.scenes.fut_len)
+    results["map following"] = evaluate_predictor(mf, cfg, data_root, airports, STRATEGIES)
+    _write_report(report, results, record, collect, data_root, cfg, sim)
+    summary = {
+        "airports": list(airports), "simulated_files": sum(len(v) for v in sim.files.values()),
+        "train_epochs": record.get("epoch"), "seconds": {"simulate": round(t_sim, 1), "train": round(t_train, 1),
+                                                          "total": round(time.monotonic() - t0, 1)},
+        "mFDE@50_m": {name: {s: res["all"][s][HEADLINE_METRIC] for s in STRATEGIES} for name, res in results.items()},
+        "report": str(report),
+    }
+    (report / "results.json").write_text(json.dumps({"summary": summary, "results": results}, indent=2, sort_keys=True))
+    return summary
+
+
+def _write_report(report: Path, results: Dict, record: Dict, collect: Collected, data_root: Path, cfg: Config, sim) -> None:
+    md = ["# descent quickstart report", "",
+          "All figures are on **simulated** traffic (descent-pyg's simulator on the real Amelia-10 maps), not on the "
+          "real Amelia-10 trajectories.", ""]
+    for name, res in results.items():
+        md.append(markdown_table(res, STRATEGIES, title=name))
+    md += ["", f"Training: {record.get('epoch')} epochs, last val loss {record.get('val/loss', float('nan')):.3f}.", "",
+           "![learning curve](learning_curve.png)", ""]
+    learning_curve_png(Path(cfg.train.out_dir) / "log.jsonl", report / "learning_curve.png")
+    try:
+        from descent_pyg.maps.airfield import load_airfield
+        from descent_pyg.maps.stats import render_airfield
+
+        for icao in cfg.data.airports:
+            render_airfield(load_airfield(icao, data_root=data_root, cfg=cfg.maps), report / f"map_{icao.lower()}.png")
+            md.append(f"![{icao} map](map_{icao.lower()}.png)")
+        from descent_pyg.viz.predictions import plot_predictions
+
+        for path in plot_predictions(collect, data_root, report / "predictions") or []:
+            md.append(f"![prediction](predictions/{Path(path).name})")
+    except ImportError as exc:  # pictures need the [viz] extra
+        log.warning("pictures skipped: %s", exc)
+    (report / "report.md").write_text("\n".join(md) + "\n")

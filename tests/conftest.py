@@ -1,0 +1,9 @@
+"""Suite-wide settings: one intra-op thread (2-core CI machines; avoids oversubscription in subprocesses too)."""
+
+import os
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import torch  # noqa: E402
+
+torch.set_num_threads(1)
