@@ -122,13 +122,15 @@ def test_ground_agents_on_segments(sim_root):
 
 
 def _lock_intervals(tr):
+    """Per-runway ownership intervals ``(t0, t1, {runway})`` from acquire/release events (releases may be partial)."""
     out, open_ = [], {}
     for ev in tr.events:
-        if ev[1] == "acquire":
-            open_[ev[3]] = ev[0]
-        elif ev[1] == "release" and ev[3] in open_:
-            out.append((open_.pop(ev[3]), ev[0], set(ev[3])))
-    out.extend((t0, np.inf, set(g)) for g, t0 in open_.items())
+        for r in ev[3]:
+            if ev[1] == "acquire":
+                open_[r] = ev[0]
+            elif ev[1] == "release" and r in open_:
+                out.append((open_.pop(r), ev[0], {r}))
+    out.extend((t0, np.inf, {r}) for r, t0 in open_.items())
     return out
 
 

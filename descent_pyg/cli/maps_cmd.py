@@ -25,16 +25,23 @@ def cmd_list(args: argparse.Namespace) -> int:
 
 
 def cmd_stats(args: argparse.Namespace) -> int:
+    from descent_pyg.core.config import SamplerConfig
     from descent_pyg.maps.airfield import load_airfield
     from descent_pyg.maps.stats import airfield_stats
+    from descent_pyg.sampling.stats import prs_stats
 
     for icao in parse_airports(args.airport):
-        st = airfield_stats(load_airfield(icao, args.data_root, _cfg(args), use_cache=not args.no_cache))
+        af = load_airfield(icao, args.data_root, _cfg(args), use_cache=not args.no_cache)
+        st = airfield_stats(af)
+        st["prs"] = prs_stats(af, SamplerConfig(), use_cache=not args.no_cache)
         if args.json:
             print(json.dumps(st), flush=True)
         else:
             print(f"{st['airport']}: {st['num_segments']} segments {st['by_type']}, runways {st['runway_names']}, "
-                  f"{st['num_succ_edges']} succ edges, build {st['build_seconds']} s (cached {st['cached']})")
+                  f"{st['num_succ_edges']} succ edges, build {st['build_seconds']} s (cached {st['cached']}); "
+                  f"PRS size mean {st['prs']['mean']} median {st['prs']['median']} p95 {st['prs']['p95']} "
+                  f"max {st['prs']['max']} ({st['prs']['fraction_of_map']:.1%} of map), "
+                  f"precompute {st['prs']['precompute_seconds']} s")
     return 0
 
 

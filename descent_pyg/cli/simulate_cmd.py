@@ -6,7 +6,8 @@ Example::
     descent simulate --airport all --hours 1 --out data/sim --calibrate
 
 Prints one JSON object: files written per airport, event counts, seconds per simulated hour and,
-with ``--calibrate``, the calibration statistics (and one PNG per airport under ``ROOT/calibration``).
+with ``--calibrate``, the calibration statistics (and one PNG per airport, ``sim_<icao>.png``, under
+``--png-dir``, default ``ROOT/calibration``).
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--out", required=True, help="data root to write")
     p.add_argument("--no-graph", action="store_true", help="do not write semantic_graph.pkl")
     p.add_argument("--calibrate", action="store_true", help="also compute calibration statistics and PNGs")
+    p.add_argument("--png-dir", default=None, help="where --calibrate writes sim_<icao>.png (default ROOT/calibration)")
     p.set_defaults(func=run)
 
 
@@ -65,6 +67,6 @@ def run(args: argparse.Namespace) -> int:
     if args.calibrate:
         from descent_pyg.sim.calibration import calibrate
 
-        out["calibration"] = calibrate(report, Path(args.out))
+        out["calibration"] = calibrate(report, Path(args.png_dir) if args.png_dir else Path(args.out) / "calibration")
     print(json.dumps(out, indent=2, sort_keys=True))
     return 0

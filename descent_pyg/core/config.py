@@ -15,6 +15,7 @@ from typing import Any, Dict, List, Optional, Union
 
 import yaml
 
+from descent_pyg.core.airports import normalize_icao
 from descent_pyg.core.errors import DescentInputError
 
 
@@ -141,7 +142,20 @@ class Config:
 
     @classmethod
     def from_dict(cls, raw: Dict[str, Any], source: str = "<dict>") -> "Config":
-        return _build(cls, raw, source, "")
+        cfg = _build(cls, raw, source, "")
+        _check_airports(cfg.data.airports, source)
+        return cfg
+
+
+def _check_airports(codes: List[str], source: str) -> None:
+    """``data.airports`` must name registry airports (so the error names the config file, not a loader)."""
+    if not codes:
+        raise DescentInputError("no airport given", file=source, field="data.airports")
+    for i, code in enumerate(codes):
+        try:
+            normalize_icao(code)
+        except DescentInputError as exc:
+            raise DescentInputError(exc.message, file=source, field=f"data.airports[{i}]") from None
 
 
 def _check_value(tp: Any, value: Any, source: str, key: str) -> Any:

@@ -17,7 +17,7 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
-from descent_pyg.core.airports import get_airport
+from descent_pyg.core.airports import AIRPORTS, get_airport
 from descent_pyg.core.errors import DescentInputError
 from descent_pyg.core.limits import limits_path, read_limits
 
@@ -87,6 +87,8 @@ def parse_track_name(path: Path) -> Tuple[str, int]:
     icao = parts[0].upper()
     if len(parts) not in (3, 4) or len(icao) != 4 or not icao.isalnum() or not all(p.isdigit() for p in parts[1:]):
         raise DescentInputError("file name must be ICAO_count_unix.csv or ICAO_fence_count_unix.csv", file=path)
+    if icao not in AIRPORTS:
+        raise DescentInputError(f"unknown airport '{icao}' in the file name; known: {', '.join(AIRPORTS)}", file=path)
     return icao, int(parts[-1])
 
 

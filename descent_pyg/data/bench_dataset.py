@@ -9,6 +9,7 @@ worker count with the median samples per second (and the per-item ``ds[i]`` cost
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import statistics
 import time
@@ -40,31 +41,30 @@ def loader_rate(ds: AmeliaSceneDataset, workers: int, batch_size: int = 128, bat
     """Samples per second through ``DataLoader(ds, batch_size, shuffle=True, num_workers=workers)``.
 
     Returns:
-        ``{workers, median_samples_per_s, min_samples_per_s, max_samples_per_s, batches}``; the rate of
-        each batch is its size over the time between consecutive batches (after ``warmup`` batches, which
-        include the workers' start-up).
+        ``{workers, median_samples_per_s, min_samples_per_s, max_samples_per_s, windows}``: after
+        ``warmup`` batches (which include the workers' start-up), ``batches`` batches are timed in windows
+        of ``max(workers, 1)`` consecutive batches (workers deliver in bursts), each window's rate being its
+        samples over its wall time.
     """
     loader = DataLoader(ds, batch_size=batch_size, shuffle=True, num_workers=workers,
                         persistent_workers=False, generator=torch.Generator().manual_seed(0))
     rates: List[float] = []
+    window = max(workers, 1)
     it = iter(loader)
     for _ in range(warmup):
         next(it)
-    t0 = time.perf_counter()
-    for _ in range(batches):
-        try:
-            batch = next(it)
-        except StopIteration:
-            break
-        t1 = time.perf_counter()
-        rates.append(batch.num_graphs / (t1 - t0))
-        t0 = t1
+    for _ in range(max(1, batches // window)):
+        t0, n = time.perf_counter(), 0
+        for batch in itertools.islice(it, window):
+            n += batch.num_graphs
+        if n:
+            rates.append(n / (time.perf_counter() - t0))
     del it
     if not rates:
         raise ValueError(f"dataset too small for {warmup + 1} batches of {batch_size}")
     return {"workers": workers, "median_samples_per_s": round(statistics.median(rates), 1),
             "min_samples_per_s": round(min(rates), 1), "max_samples_per_s": round(max(rates), 1),
-            "batches": len(rates)}
+            "windows": len(rates)}
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:

@@ -63,6 +63,28 @@ def choose_focals(index: SceneIndex, scene_ids: np.ndarray, strategy: str, seed:
     return out
 
 
+def build_item(part: AirportScenes, sid: int, focal: int, cfg: Config,
+               sampler: Optional[ContextSampler] = None) -> HeteroData:
+    """The heterograph of scene ``sid`` of ``part`` with agent row ``focal`` as the focal agent.
+
+    Args:
+        part: The airport's scenes (index, airfield, sampler).
+        sid: Scene id in ``part.index``.
+        focal: Row of the focal agent within the scene.
+        cfg: The configuration (``scenes``, ``sampler``).
+        sampler: Overrides ``part.sampler`` (e.g. to compare samplers on one scene).
+    """
+    scene = part.index.scene(sid)
+    agents = agent_tensors(scene.seq, scene.mask, scene.agent_types, cfg.scenes)
+    pos, yaw = agents["pos"].astype(np.float64), agents["yaw"].astype(np.float64)
+    cur = current_segments(part.airfield.segments, pos, yaw, cfg.sampler)
+    seg_ids = (sampler or part.sampler).sample(pos, yaw, focal, cur=cur)
+    frames = part.index.track(int(part.index.scene_file[sid])).frames
+    meta = {"airport": part.icao, "file": scene.file.name, "frame": int(frames[scene.start + cfg.scenes.hist_len - 1]),
+            "agent_id": int(scene.agent_ids[focal])}
+    return build_scene_graph(agents, focal, seg_ids, cur, part.airfield.segments, cfg.scenes, meta)
+
+
 class AmeliaSceneDataset(Dataset):
     """Scenes of one split over one or more airports.
 
@@ -130,17 +152,7 @@ class AmeliaSceneDataset(Dataset):
 
     def get(self, idx: int) -> HeteroData:
         part, j = self.locate(idx)
-        sid = int(part.scenes[j])
-        scene = part.index.scene(sid)
-        focal = int(part.focal[j])
-        agents = agent_tensors(scene.seq, scene.mask, scene.agent_types, self.cfg.scenes)
-        pos, yaw = agents["pos"].astype(np.float64), agents["yaw"].astype(np.float64)
-        cur = current_segments(part.airfield.segments, pos, yaw, self.cfg.sampler)
-        seg_ids = part.sampler.sample(pos, yaw, focal, cur=cur)
-        frames = part.index.track(int(part.index.scene_file[sid])).frames
-        meta = {"airport": part.icao, "file": scene.file.name, "frame": int(frames[scene.start + self.cfg.scenes.hist_len - 1]),
-                "agent_id": int(scene.agent_ids[focal])}
-        return build_scene_graph(agents, focal, seg_ids, cur, part.airfield.segments, self.cfg.scenes, meta)
+        return build_item(part, int(part.scenes[j]), int(part.focal[j]), self.cfg)
 
     def airfields(self) -> Dict[str, Airfield]:
         return {p.icao: p.airfield for p in self.parts}

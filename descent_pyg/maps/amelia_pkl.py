@@ -54,8 +54,13 @@ _ALLOWED = {
 }
 
 
-class RestrictedUnpickler(pickle.Unpickler):
-    """Unpickler that only resolves the classes in ``_ALLOWED`` (numpy, networkx, builtins)."""
+class RestrictedUnpickler(pickle._Unpickler):  # type: ignore[name-defined]
+    """Unpickler that only resolves the classes in ``_ALLOWED`` (numpy, networkx, builtins).
+
+    It derives from the pure-Python unpickler, whose memo is a dict: the C unpickler sizes its memo array
+    by the largest ``PUT`` index, so a damaged byte could make it allocate gigabytes (seen in fuzzing:
+    42 s and several GB for one 150 kB file). The pure-Python one reads a real pkl at about 10 MB/s.
+    """
 
     def find_class(self, module: str, name: str) -> Any:
         if name in _ALLOWED.get(module, ()):
@@ -70,8 +75,7 @@ def read_semantic_graph(path: Union[str, Path]) -> Dict[str, Any]:
         raise DescentInputError("semantic_graph.pkl not found", file=path)
     try:
         obj = RestrictedUnpickler(io.BytesIO(path.read_bytes())).load()
-    except (pickle.UnpicklingError, EOFError, AttributeError, ImportError, IndexError, TypeError, ValueError,
-            OSError) as exc:
+    except Exception as exc:  # damaged pickles raise many types (incl. MemoryError on absurd lengths)
         raise DescentInputError(f"cannot unpickle ({exc})", file=path) from None
     if not isinstance(obj, dict):
         raise DescentInputError(f"top level is {type(obj).__name__}, expected dict", file=path)
@@ -86,6 +90,14 @@ def read_semantic_graph(path: Union[str, Path]) -> Dict[str, Any]:
 def raw_graph_from_pkl(path: Union[str, Path]) -> RawGraph:
     """The raw node graph stored in a semantic_graph.pkl's ``graph_networkx``."""
     g = read_semantic_graph(path)["graph_networkx"]
+    try:
+        return _raw_graph(g, path)
+    except (AttributeError, TypeError, KeyError) as exc:  # a damaged graph object (e.g. its adjacency not a dict)
+        raise DescentInputError(f"damaged networkx graph ({type(exc).__name__}: {exc})", file=path,
+                                field="graph_networkx") from None
+
+
+def _raw_graph(g: nx.Graph, path: Union[str, Path]) -> RawGraph:
     ids, lat, lon, types = [], [], [], []
     for row, (n, attrs) in enumerate(g.nodes(data=True), start=1):
         for key in ("x", "y", "node_type"):
@@ -97,9 +109,9 @@ def raw_graph_from_pkl(path: Union[str, Path]) -> RawGraph:
         types.append(attrs["node_type"])
     try:
         arrays = [np.asarray(v, dtype=dt) for v, dt in ((ids, np.int64), (lat, np.float64), (lon, np.float64), (types, np.int64))]
-    except (TypeError, ValueError) as exc:
+        edge_ids = np.asarray(list(g.edges()), dtype=np.int64).reshape(-1, 2)
+    except (TypeError, ValueError, OverflowError) as exc:
         raise DescentInputError(f"non-numeric node data ({exc})", file=path, field="graph_networkx") from None
-    edge_ids = np.asarray(list(g.edges()), dtype=np.int64).reshape(-1, 2)
     edge_ids = np.unique(np.sort(edge_ids, axis=1), axis=0)  # both directions -> one undirected edge
     return build_raw_graph(*arrays, edge_ids, source=path)
 

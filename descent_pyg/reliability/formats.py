@@ -33,7 +33,8 @@ def osm_node_attr(data: bytes, rng: np.random.Generator) -> Mutation:
     root = ET.fromstring(data)
     node = _choice(rng, root.findall("node"))
     attr = _choice(rng, ["id", "lat", "lon"])
-    bad = _choice(rng, ["95", "-91", "200", *GARBAGE_TOKENS])
+    out_of_range = {"id": ["1.5", "x"], "lat": ["95", "-91"], "lon": ["200", "-181"]}[attr]
+    bad = _choice(rng, [*out_of_range, *GARBAGE_TOKENS])
     if rng.random() < 0.3:
         del node.attrib[attr]
     elif rng.random() < 0.3:

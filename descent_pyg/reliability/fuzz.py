@@ -191,7 +191,7 @@ def run_case(kind: str, seeds: Mapping[str, Path], work: Path, case: int, seed: 
         return mutator.__name__, "failure", f"{type(exc).__name__}: {exc}\n{tb}"
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0)
-    if m.expect.get("error"):
+    if m.expect.get("error") and not (kind == "yaml" and not m.data.strip()):  # empty YAML = all defaults
         return mutator.__name__, "failure", "accepted a file that must be refused"
     return mutator.__name__, "loaded", None
 

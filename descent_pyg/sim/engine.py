@@ -32,8 +32,6 @@ MAX_ARRIVAL_DELAY_S = 1800.0
 CLIMB_OUT_MARGIN_FT = 200.0
 FOLLOW_BRAKE = 1.0
 IGNORE_FOLLOW_S = 30
-# Arrival reservations keep this much free time on each side, so departures and crossings fit in between.
-DEPARTURE_GAP_S = 0.0
 
 
 class Engine:
@@ -51,6 +49,7 @@ class Engine:
         self.world, self.p, self.rng, self.configs = world, params, rng, configs
         self.locks = RunwayLocks(world.n_groups)
         self.active: List[Agent] = []
+        self.scheduled: List[Agent] = []
         self.static: List[Agent] = []
         self.finished: List[Agent] = []
         self.stand_busy: Dict[int, int] = {}
@@ -69,8 +68,8 @@ class Engine:
         self.next_id += 1
         return 100000 + 7 * self.next_id + int(self.rng.integers(7))
 
-    def spawn(self, ev: Event, t: int, pending: List[Event]) -> None:
-        """Create the agent of one demand event (or re-queue a delayed arrival)."""
+    def spawn(self, ev: Event, t: int) -> None:
+        """Create the agent of one demand event (a delayed arrival waits in :attr:`scheduled`)."""
         try:
             if ev.kind == "vehicle":
                 self._spawn_vehicle(ev, t)
@@ -86,7 +85,7 @@ class Engine:
             elif ev.kind == "departure":
                 self._spawn_departure(ev, t, stand)
             else:
-                self._spawn_arrival(ev, t, stand, pending)
+                self._spawn_arrival(ev, t, stand)
         except nx.NetworkXNoPath:
             self.counts["skipped_no_route"] += 1
 
@@ -97,25 +96,24 @@ class Engine:
         self.active.append(Agent(self._new_id(), ev.type_code, plan, t, int(t + ev.lead), -1, pose))
         self.stand_busy[stand] = int(t + ev.lead + 300)
 
-    def _spawn_arrival(self, ev: Event, t: int, stand: int, pending: List[Event]) -> None:
+    def _spawn_arrival(self, ev: Event, t: int, stand: int) -> None:
+        """Book the arrival's runway window now (first come, first served); it appears once its slot allows."""
         rw_i, fwd = self.config(t).arrival
         plan = routes.arrival_plan(self.world, self.rng, self.world.runways[rw_i], fwd, stand)
         first = plan.gates[0]
         t_lock = t + estimate_time(plan.path, 0.0, plan.s_td, plan.path.v_lim[0]) - self.p.arrival_lock_lead_s
-        dur = self.p.arrival_lock_lead_s + estimate_time(plan.path, plan.s_td, first.s_out, plan.path.limits(plan.s_td)[0]) + routes.GATE_MARGIN_S
-        slot = self.locks.earliest_slot(first.groups, t_lock - DEPARTURE_GAP_S, dur + 2 * DEPARTURE_GAP_S) + DEPARTURE_GAP_S
-        if slot > t_lock + 0.5:
-            if slot - t_lock < MAX_ARRIVAL_DELAY_S:
-                pending.append(Event(int(math.ceil(t + slot - t_lock)), ev.kind, ev.lead, ev.dwell, ev.type_code))
-                self.counts["arrival_delayed"] += 1
-            else:
-                self.counts["skipped_runway_busy"] += 1
+        first.windows = {r: self.p.arrival_lock_lead_s + estimate_time(plan.path, plan.s_td, s, plan.path.limits(plan.s_td)[0]) + routes.GATE_MARGIN_S
+                         for r, s in sorted(first.clear_s.items())}
+        delay = int(math.ceil(self.locks.earliest_window(first.windows, t_lock) - t_lock - 1e-9))
+        if delay >= MAX_ARRIVAL_DELAY_S:
+            self.counts["skipped_runway_busy"] += 1
             return
-        agent = Agent(self._new_id(), ev.type_code, plan, t, t, -1, (0.0, 0.0, 0.0))
-        self.locks.reserve(first.groups, agent.id, slot, slot + dur)
+        self.counts["arrival_delayed"] += int(delay > 0)
+        agent = Agent(self._new_id(), ev.type_code, plan, t + delay, t + delay, -1, (0.0, 0.0, 0.0))
+        self.locks.reserve_windows(first.windows, agent.id, t_lock + delay)
         agent.dwell = ev.dwell
         agent.stand = stand
-        self.active.append(agent)
+        self.scheduled.append(agent)
         self.stand_busy[stand] = 10**9
 
     def _spawn_vehicle(self, ev: Event, t: int) -> None:
@@ -162,6 +160,9 @@ class Engine:
 
     def step(self, t: int) -> None:
         """Advance every active agent by one second."""
+        if self.scheduled:
+            self.active.extend(a for a in self.scheduled if a.t_on <= t)
+            self.scheduled = [a for a in self.scheduled if a.t_on > t]
         movers = [a for a in self.active if a.t_move <= t]
         limits = self._follow_limits(t, movers)
         for a, lim in zip(movers, limits):
@@ -210,7 +211,7 @@ class Engine:
     def truths(self, t_end: int) -> List[Truth]:
         """Noise-free tracks of every agent seen up to second ``t_end`` (exclusive), by agent id."""
         out = []
-        for a in sorted(self.static + self.finished + self.active, key=lambda x: x.id):
+        for a in sorted(self.static + self.finished + self.active + self.scheduled, key=lambda x: x.id):
             rows = list(a.rows)
             last = rows[-1][0] if rows else a.t_on - 1
             rows.extend((tt, a.pose[0], a.pose[1], 0.0, 0.0, a.pose[2], P["parked"]) for tt in range(last + 1, min(a.t_off + 1, t_end)))

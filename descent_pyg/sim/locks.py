@@ -1,8 +1,18 @@
-"""Runway lock groups: exclusive ownership plus arrival reservations (time windows)."""
+"""Runway locks: exclusive ownership plus a first-come-first-served timeline of reserved windows.
+
+Every runway user books a window on the timeline: an arrival when it is spawned (its window covers
+the last ``arrival_lock_lead_s`` before touchdown and the roll to the exit), a departure or a crossing
+when it has stopped at its hold line (its window covers line-up, roll and lift-off, or the crossing).
+A booking takes the earliest window free of every other booking on any of its locks, so arrivals and
+departures alternate in booking order and neither stream can starve the other; ownership is still
+exclusive, so an agent whose window has come waits until the previous user has actually left.
+Windows are per lock: a roll that only crosses another runway books (and holds) that runway only until
+it has passed the intersection.
+"""
 
 from __future__ import annotations
 
-from typing import FrozenSet, List, Optional, Tuple
+from typing import Dict, FrozenSet, List, Optional, Tuple
 
 
 class RunwayLocks:
@@ -32,21 +42,36 @@ class RunwayLocks:
             self.owner[g] = agent
 
     def release(self, groups: FrozenSet[int], agent: int, t: float) -> None:
-        """Release ownership and drop the agent's reservations that started already."""
+        """Release ownership of ``groups`` and drop the agent's reservations on them that started already."""
         for g in groups:
             if self.owner[g] == agent:
                 self.owner[g] = None
-        self.reservations = [r for r in self.reservations if not (r[2] == agent and r[0] <= t)]
+        self.reservations = [r for r in self.reservations if not (r[2] == agent and r[0] <= t and r[3] <= groups)]
 
     def earliest_slot(self, groups: FrozenSet[int], t: float, duration: float) -> float:
         """Earliest start ``>= t`` of a window of ``duration`` free of other reservations on ``groups``."""
+        return self.earliest_window({g: duration for g in groups}, t)
+
+    def earliest_window(self, windows: Dict[int, float], t: float) -> float:
+        """Earliest start ``>= t`` such that each lock ``g`` is free of reservations for ``windows[g]`` seconds."""
         start, moved = t, True
         while moved:
             moved = False
             for s, e, _, g in self.reservations:
-                if g & groups and s < start + duration and e > start:
+                if e > start and any(s < start + windows[k] for k in g if k in windows):
                     start, moved = e, True
         return start
+
+    def book(self, windows: Dict[int, float], agent: int, t: float) -> float:
+        """Reserve the earliest start ``>= t`` of per-lock windows ``{lock: seconds}``; returns the start."""
+        start = self.earliest_window(windows, t)
+        self.reserve_windows(windows, agent, start)
+        return start
+
+    def reserve_windows(self, windows: Dict[int, float], agent: int, start: float) -> None:
+        """Reserve ``[start, start + windows[g])`` on each lock ``g``."""
+        for g, dur in sorted(windows.items()):
+            self.reserve(frozenset({g}), agent, start, start + dur)
 
     def reserve(self, groups: FrozenSet[int], agent: int, start: float, end: float) -> None:
         self.reservations.append((start, end, agent, groups))

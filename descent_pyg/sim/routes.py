@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import List, Optional, Sequence
+from typing import Dict, List, Optional, Sequence, Set
 
 import numpy as np
 
@@ -37,7 +37,12 @@ class Stop:
 
 @dataclass
 class Gate:
-    """Runway stretch ``[s_in, s_out]`` touching runways (locks) ``groups``; hold at ``s_hold``."""
+    """Runway stretch ``[s_in, s_out]`` touching runways (locks) ``groups``; hold at ``s_hold``.
+
+    ``clear_s[r]`` is the arc position after which runway ``r`` lies behind the agent (its lock is then
+    released); ``windows[r]`` the seconds booked on runway ``r`` from the gate's slot; ``freed`` the
+    runways released so far.
+    """
 
     s_hold: float
     s_in: float
@@ -50,6 +55,17 @@ class Gate:
     acquired: bool = False
     released: bool = False
     since: Optional[float] = None
+    slot: Optional[float] = None
+    clear_s: Dict[int, float] = field(default_factory=dict)
+    windows: Dict[int, float] = field(default_factory=dict)
+    freed: Set[int] = field(default_factory=set)
+
+    def set_windows(self, path: Path, s_from: float, lead: float, cap: float) -> None:
+        """Per-lock booking durations: ``lead`` plus the time from ``s_from`` until each runway is passed.
+
+        ``cap`` bounds every window (the whole gate's estimate).
+        """
+        self.windows = {r: min(cap, lead + GATE_FACTOR * estimate_time(path, s_from, s) + GATE_MARGIN_S) for r, s in sorted(self.clear_s.items())}
 
 
 @dataclass
@@ -74,9 +90,12 @@ def _node_arc(pts: np.ndarray) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(np.hypot(d[:, 0], d[:, 1]))])
 
 
-def runway_intervals(world: World, path: Path) -> List[list]:
-    """Stretches ``[s_in, s_out, runway ids]`` of ``path`` on runways, merged when closer than ``interval_merge_m``."""
-    lab = world.runway_labels(path.xy)
+def runway_intervals(world: World, path: Path, lab: np.ndarray) -> List[list]:
+    """Stretches ``[s_in, s_out, runway ids]`` of ``path`` on runways, merged when closer than ``interval_merge_m``.
+
+    Shapes:
+        lab ``[K, R]``: :meth:`World.runway_labels` of ``path.xy``.
+    """
     out: List[list] = []
     on = np.flatnonzero(lab.any(1))
     if len(on) == 0:
@@ -97,7 +116,8 @@ def build_gates(world: World, path: Path, nodes: Sequence[int], node_s: np.ndarr
                 last_wait: str, reserve_first: bool = False) -> List[Gate]:
     """One gate per runway stretch of ``path``; the last gets the ``last_wait`` hold-time range."""
     p = world.params
-    intervals = runway_intervals(world, path)
+    lab = world.runway_labels(path.xy)
+    intervals = runway_intervals(world, path, lab)
     node_type = np.array([world.node_type[n] if n >= 0 else 0 for n in nodes], dtype=np.int64)
     gates: List[Gate] = []
     for k, (s_in, s_out, groups) in enumerate(intervals):
@@ -115,7 +135,21 @@ def build_gates(world: World, path: Path, nodes: Sequence[int], node_s: np.ndarr
         wait = p.draw(rng, last_wait if k == len(intervals) - 1 else "hold_wait_cross")
         est = GATE_FACTOR * estimate_time(path, s_hold, s_out) + GATE_MARGIN_S + (p.lineup_wait[1] if last_wait == "hold_wait_dep" else 0.0)
         gates.append(Gate(float(max(s_hold, 0.0)), s_in, s_out, frozenset(groups), wait, est))
+    for g in gates:
+        g.clear_s = _clear_positions(path, lab, g)
+        if not g.reserved:
+            g.set_windows(path, g.s_hold, p.lineup_wait[1] if last_wait == "hold_wait_dep" else 0.0, g.est)
     return gates
+
+
+def _clear_positions(path: Path, lab: np.ndarray, gate: Gate) -> Dict[int, float]:
+    """``{runway: arc position one sample past the gate's last point on it}`` (``s_out`` at most)."""
+    inside = (path.s >= gate.s_in) & (path.s <= gate.s_out)
+    out = {}
+    for r in sorted(gate.groups):
+        on = np.flatnonzero(inside & lab[:, r])
+        out[r] = float(min(path.s[min(on[-1] + 1, len(path.s) - 1)], gate.s_out)) if len(on) else float(gate.s_out)
+    return out
 
 
 def _taxi_caps(world: World, path: Path, speed: float) -> None:
@@ -158,6 +192,8 @@ def departure_plan(world: World, rng: np.random.Generator, stand: int, rw: Runwa
         last.role = "takeoff"  # the lock is released at lift-off + AIRBORNE_RELEASE_M, not at s_out
         s_free = min(last.s_out, plan.s_rot + LIFTOFF_CLEAR_M)
         last.est = GATE_FACTOR * estimate_time(path, last.s_hold, s_free) + GATE_MARGIN_S + p.lineup_wait[1]
+        last.clear_s = {r: min(s, s_free) for r, s in last.clear_s.items()}
+        last.set_windows(path, last.s_hold, p.lineup_wait[1], last.est)
     return plan
 
 

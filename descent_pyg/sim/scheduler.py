@@ -3,8 +3,8 @@
 Wind: a per-day random direction that drifts each hour and sometimes shifts by 90–180°. The active
 configuration takes arrivals and departures into the wind: each (runway, direction) scores its
 headwind component plus a small bonus for paved length; arrivals use the best, departures the best
-other runway with enough headwind (preferring one that does not cross the arrival runway), otherwise
-the same runway.
+other runway with at least ``MIN_HEADWIND`` (or, in a crosswind, as much headwind as the arrivals get),
+preferring one that does not cross the arrival runway, otherwise the same runway.
 Demand per hour: Poisson arrivals and departures (half the airport's movement rate each), ground
 vehicle trips, and long-parked aircraft at stands.
 """
@@ -76,7 +76,8 @@ def choose_config(world: World, wind_from_deg: float) -> RunwayConfig:
             cands.append((head + LENGTH_BONUS * (rw.paved[1] - rw.paved[0]) / longest, head, rw.index, fwd))
     cands.sort(key=lambda c: (-c[0], c[2], not c[3]))
     arr = cands[0]
-    others = [c for c in cands if c[2] != arr[2] and c[1] >= MIN_HEADWIND]
+    floor = min(MIN_HEADWIND, arr[1]) - 1e-9  # in a crosswind, any runway as much into the wind as the arrivals'
+    others = [c for c in cands if c[2] != arr[2] and c[1] >= floor]
     others.sort(key=lambda c: (bool(world.touching[c[2], arr[2]]), world.runways[c[2]].group == world.runways[arr[2]].group))
     dep = others[0] if others else arr
     return RunwayConfig(wind_from_deg, (arr[2], arr[3]), (dep[2], dep[3]))

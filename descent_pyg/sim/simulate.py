@@ -41,7 +41,10 @@ class SimReport:
         rows: rows per written CSV.
         counts: per airport event counters (takeoffs, landings, crossings, go_arounds, skipped_*, removed_*).
         seconds_per_hour: wall seconds per simulated hour (simulation + sensor + writing), per airport-day.
+        seconds_per_hour_by_airport: median of those per airport.
         truth: per airport list (one per day) of noise-free tracks, when ``keep_truth``.
+        hour_rows: per airport, the rows of each written file exactly as written (quantised
+            :data:`~descent_pyg.sim.sensor.OBS_FIELDS` arrays), when ``keep_truth``.
         worlds: per airport :class:`World`, when ``keep_truth``.
     """
 
@@ -49,7 +52,9 @@ class SimReport:
     rows: Dict[str, List[int]] = field(default_factory=dict)
     counts: Dict[str, Dict[str, int]] = field(default_factory=dict)
     seconds_per_hour: List[float] = field(default_factory=list)
+    seconds_per_hour_by_airport: Dict[str, float] = field(default_factory=dict)
     truth: Dict[str, List[List[Truth]]] = field(default_factory=dict)
+    hour_rows: Dict[str, List[Dict[str, np.ndarray]]] = field(default_factory=dict)
     worlds: Dict[str, World] = field(default_factory=dict)
 
 
@@ -69,16 +74,11 @@ def run_day(world: World, icao: str, day: int, hours: int, seed: int, params: Si
     for h in range(-1, hours):
         events += [e for e in hour_events(icao, rng_stream(seed, icao, day, h, STREAM_SCHEDULE), params, h * HOUR_S, n_st) if e.t >= -warm]
     events.sort(key=lambda e: (e.t, e.kind))
-    pending: List = []
     k = 0
     for t in range(-warm, hours * HOUR_S):
-        due = [e for e in pending if e.t <= t]
-        pending = [e for e in pending if e.t > t]
         while k < len(events) and events[k].t <= t:
-            due.append(events[k])
+            engine.spawn(events[k], t)
             k += 1
-        for ev in due:
-            engine.spawn(ev, t, pending)
         engine.step(t)
     truths = engine.truths(hours * HOUR_S)
     counts = dict(engine.counts)
@@ -153,6 +153,8 @@ def simulate(
                 nrows.append(writer.write_csv(path, part))
                 files.append(path)
                 acc.add(part)
+                if keep_truth:
+                    report.hour_rows.setdefault(icao, []).append(part)
             for k, v in c.items():
                 counts[k] = counts.get(k, 0) + int(v)
             report.seconds_per_hour.append((time.perf_counter() - t0) / hours)
@@ -163,6 +165,7 @@ def simulate(
         if write_graph:
             writer.write_graph(out_root, icao)
         report.files[icao], report.rows[icao], report.counts[icao] = files, nrows, counts
+        report.seconds_per_hour_by_airport[icao] = float(np.median(report.seconds_per_hour[-days:]))
         if keep_truth:
             report.worlds[icao] = world
     return report

@@ -81,7 +81,9 @@ class Agent:
         if t - obj.since < obj.wait:
             return "wait"
         if hasattr(obj, "groups"):
-            if not locks.can_acquire(obj.groups, self.id, t, obj.est):
+            if obj.slot is None:
+                obj.slot = locks.book(obj.windows, self.id, t)
+            if t < obj.slot or not locks.is_free(obj.groups, self.id):
                 return "wait"
             locks.acquire(obj.groups, self.id)
             obj.acquired = True
@@ -95,10 +97,13 @@ class Agent:
         pl = self.plan
         for g in pl.gates:
             climbed = pl.kind != "arrival" and self.alt > AIRBORNE_RELEASE_M and self.s > g.s_in
-            if g.acquired and not g.released and (self.s > g.s_out + 1.0 or climbed):
-                locks.release(g.groups, self.id, t)
-                g.released = True
-                self.events.append((t, "release", g.role, tuple(sorted(g.groups))))
+            if g.acquired and not g.released:
+                passed = frozenset(r for r in g.groups if r not in g.freed and (climbed or self.s > g.clear_s.get(r, g.s_out) + 1.0))
+                if passed:
+                    locks.release(passed, self.id, t)
+                    g.freed |= passed
+                    g.released = g.freed == g.groups
+                    self.events.append((t, "release", g.role, tuple(sorted(passed))))
             elif g.reserved and not g.acquired:
                 if locks.is_free(g.groups, self.id) and self.s >= pl.s_td - 90.0 * max(self.v, 1.0):
                     locks.acquire(g.groups, self.id)

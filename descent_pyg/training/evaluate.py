@@ -17,6 +17,7 @@ import torch
 from torch_geometric.loader import DataLoader
 
 from descent_pyg.core.config import Config
+from descent_pyg.core.errors import DescentInputError
 from descent_pyg.core.geometry import to_world_t
 from descent_pyg.data.dataset import AmeliaSceneDataset
 from descent_pyg.losses import RasterSet
@@ -54,10 +55,10 @@ class Collected:
     def save_npz(self, path: Path) -> None:
         """Arrays: loc/var ``[N, k, F, 3]`` (focal frame: x, y m; z normalised), probs ``[N, k]``, gt ``[N, F, 3]``,
         mask ``[N, F]`` ([ORG] steps), focal_pos ``[N, 2]`` (m, x north / y east), focal_yaw ``[N]`` (rad),
-        airport/file/focal ``[N]`` str, frame/agent_id ``[N]`` int."""
+        airport/csv_file/focal ``[N]`` str, frame (Frame value at the last history step)/agent_id ``[N]`` int."""
         path.parent.mkdir(parents=True, exist_ok=True)
         arrays = {k: np.concatenate(v) if v else np.zeros(0) for k, v in self.arrays.items()}
-        meta = {"airport": np.array(self.meta["airport"], dtype=str), "file": np.array(self.meta["file"], dtype=str),
+        meta = {"airport": np.array(self.meta["airport"], dtype=str), "csv_file": np.array(self.meta["file"], dtype=str),
                 "focal": np.array(self.meta["focal"], dtype=str), "frame": np.array(self.meta["frame"], dtype=np.int64),
                 "agent_id": np.array(self.meta["agent_id"], dtype=np.int64)}
         np.savez_compressed(path, **arrays, **meta)
@@ -93,7 +94,10 @@ def model_from_checkpoint(path: Path) -> tuple:
     ckpt = load_checkpoint(path)
     cfg = Config.from_dict(ckpt["config"], source=str(path))
     model = build_model(cfg)
-    model.load_state_dict(ckpt["model"])
+    try:
+        model.load_state_dict(ckpt["model"])
+    except (RuntimeError, TypeError, AttributeError) as exc:  # missing/unexpected keys, shape mismatch, non-dict
+        raise DescentInputError(f"weights do not fit the model of its config ({exc})", file=path, field="model") from None
     return model.eval(), cfg
 
 

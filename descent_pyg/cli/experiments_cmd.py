@@ -1,0 +1,33 @@
+"""``descent experiments ablation|multi --data-root R --out DIR --minutes M`` (simulated traffic)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from descent_pyg.core.airports import parse_airports
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("experiments", help="sampler ablation and multi-airport runs (CPU-scale configs)")
+    p.add_argument("which", choices=("ablation", "multi"))
+    p.add_argument("--data-root", required=True)
+    p.add_argument("--out", required=True)
+    p.add_argument("--minutes", type=float, default=5.0, help="training budget per model")
+    p.add_argument("--airport", nargs="+", default=None, help="ablation airports (default KBOS KSFO PANC)")
+    p.add_argument("--held-out", nargs="+", default=["KMDW", "PANC"], help="leave-one-out airports (multi)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from descent_pyg.reports import experiments as ex
+
+    root, out = Path(args.data_root), Path(args.out)
+    if args.which == "ablation":
+        res = ex.run_ablation(root, out, args.minutes, parse_airports(args.airport) if args.airport else ex.ABLATION_AIRPORTS)
+        print("\n".join(ex.headline_rows(res)))
+    else:
+        res = ex.run_multi(root, out, args.minutes, parse_airports(args.held_out))
+        print(json.dumps({k: v for k, v in res.items() if k != "curve"}, default=str)[:2000])
+    return 0

@@ -1,0 +1,100 @@
+"""Benchmark experiments on simulated traffic (issue 7): the sampler ablation, joint multi-airport training
+and leave-one-airport-out, each trained with a CPU-scale config and scored with the Amelia protocol against
+the two baselines. Every run writes ``<out>/<name>/`` (checkpoints, ``log.jsonl``) and a ``results.json``.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+from typing import Dict, List, Optional, Sequence
+
+from descent_pyg.baselines import ConstantVelocity, MapFollowing
+from descent_pyg.core.airports import AIRPORTS
+from descent_pyg.core.config import Config, load_config
+from descent_pyg.data.dataset import AmeliaSceneDataset
+from descent_pyg.training.evaluate import evaluate_predictor, model_from_checkpoint
+from descent_pyg.training.run import run_training
+
+log = logging.getLogger(__name__)
+
+ABLATION_AIRPORTS = ("KBOS", "KSFO", "PANC")
+SAMPLER_NAMES = ("prs", "radius", "topk")
+
+
+def configs_dir() -> Path:
+    return Path(__file__).resolve().parents[2] / "configs" / "cpu"
+
+
+def train_and_score(name: str, cfg_path: Path, data_root: Path, out: Path, train_airports: Sequence[str],
+                    test_airports: Sequence[str], strategies: Sequence[str], minutes: float,
+                    overrides: Optional[Dict] = None) -> Dict:
+    """Train one model (skipped when ``<out>/<name>/best.pt`` exists) and score it on ``test_airports``."""
+    run_dir = out / name
+    ov = {"data.data_root": str(data_root), "data.airports": list(train_airports), "train.out_dir": str(run_dir),
+          "train.max_minutes": float(minutes), **(overrides or {})}
+    cfg = load_config(cfg_path, ov)
+    if not (run_dir / "best.pt").is_file():
+        run_training(cfg)
+    model, cfg = model_from_checkpoint(run_dir / "best.pt")
+    res = evaluate_predictor(model, cfg, data_root, test_airports, strategies, "test")
+    curve = [json.loads(x) for x in (run_dir / "log.jsonl").read_text().splitlines() if x.strip()]
+    return {"name": name, "train_airports": list(train_airports), "results": res, "curve": curve}
+
+
+def baselines(cfg: Config, data_root: Path, airports: Sequence[str], strategies: Sequence[str]) -> Dict:
+    """Constant velocity and map following on the same test scenes."""
+    airfields = AmeliaSceneDataset(cfg, "test", data_root=data_root, airports=airports).airfields()
+    return {"constant_velocity": evaluate_predictor(ConstantVelocity(cfg.scenes.fut_len), cfg, data_root, airports, strategies),
+            "map_following": evaluate_predictor(MapFollowing(airfields, cfg.model.num_modes, cfg.sampler, cfg.scenes.fut_len),
+                                                cfg, data_root, airports, strategies)}
+
+
+def run_ablation(data_root: Path, out: Path, minutes: float, airports: Sequence[str] = ABLATION_AIRPORTS,
+                 samplers: Sequence[str] = SAMPLER_NAMES) -> Dict:
+    """Same model, three context samplers, per airport; DESCENT-PRS vs baselines on random and critical agents."""
+    results: Dict = {"ablation": {}, "baselines": {}}
+    for icao in airports:
+        for s in samplers:
+            r = train_and_score(f"ablation_{s}_{icao.lower()}", configs_dir() / f"ablation_{s}.yaml", data_root, out,
+                                [icao], [icao], ("random", "critical"), minutes)
+            results["ablation"].setdefault(icao, {})[s] = r
+            _save(out / "ablation.json", results)
+        cfg = load_config(configs_dir() / "ablation_prs.yaml", {"data.data_root": str(data_root), "data.airports": [icao]})
+        results["baselines"][icao] = baselines(cfg, data_root, [icao], ("random", "critical"))
+        _save(out / "ablation.json", results)
+    return results
+
+
+def run_multi(data_root: Path, out: Path, minutes: float, held_out: Sequence[str] = ("KMDW", "PANC"),
+              airports: Sequence[str] = AIRPORTS) -> Dict:
+    """One joint model on all airports, scored per airport; leave-one-airport-out for ``held_out``."""
+    cfg_path = configs_dir() / "ablation_prs.yaml"
+    results: Dict = {"joint": train_and_score("joint_all", cfg_path, data_root, out, airports, airports, ("random", "critical"),
+                                              minutes, {"data.balanced": True}), "loo": {}}
+    _save(out / "multi.json", results)
+    for icao in held_out:
+        rest = [a for a in airports if a != icao]
+        results["loo"][icao] = train_and_score(f"loo_{icao.lower()}", cfg_path, data_root, out, rest, [icao],
+                                               ("random", "critical"), minutes, {"data.balanced": True})
+        _save(out / "multi.json", results)
+    return results
+
+
+def _save(path: Path, obj: Dict) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(obj, indent=1, sort_keys=True))
+    tmp.replace(path)
+
+
+def headline_rows(results: Dict, metric: str = "xy_2d/fde@50", strategy: str = "critical") -> List[str]:
+    """Markdown rows of the ablation table (paper layout: samplers as rows, airports as columns)."""
+    airports = list(results["ablation"])
+    rows = ["| sampler | " + " | ".join(airports) + " |", "|---|" + "---|" * len(airports)]
+    for s in SAMPLER_NAMES:
+        cells = [f"{results['ablation'][a][s]['results'][a][strategy][metric]:.1f}" if s in results["ablation"][a] else "–"
+                 for a in airports]
+        rows.append(f"| {s} | " + " | ".join(cells) + " |")
+    return rows

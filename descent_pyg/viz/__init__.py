@@ -1,0 +1,1 @@
+"""Pictures: scene subgraph inspection and prediction plots (matplotlib imported lazily)."""

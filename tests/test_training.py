@@ -1,0 +1,101 @@
+"""Training loop, checkpoints, resume, evaluation CLI and DDP on a tiny simulated root (real code paths)."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+import yaml
+
+from conftest import tiny_config_dict
+from descent_pyg.core.config import Config
+from descent_pyg.core.errors import DescentInputError
+from descent_pyg.training.checkpoints import load_checkpoint
+from descent_pyg.training.evaluate import model_from_checkpoint
+from descent_pyg.training.run import run_training
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def trained(sim_root_4days, tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    cfg = Config.from_dict(tiny_config_dict(sim_root_4days, out))
+    record = run_training(cfg)
+    return cfg, out, record
+
+
+def test_run_writes_checkpoints_and_log(trained):
+    cfg, out, record = trained
+    assert record["epoch"] == 2
+    for name in ("best.pt", "last.pt", "log.jsonl"):
+        assert (out / name).is_file()
+    rows = [json.loads(x) for x in (out / "log.jsonl").read_text().splitlines()]
+    assert [r["epoch"] for r in rows] == [1, 2]
+    assert all(torch.isfinite(torch.tensor(r["train/loss"])) for r in rows)
+    ckpt = load_checkpoint(out / "last.pt")
+    assert set(ckpt) >= {"model", "optimizer", "scheduler", "epoch", "config", "metrics"}
+    assert ckpt["config"]["model"]["hidden_dim"] == 16
+
+
+def test_checkpoint_alone_rebuilds_model(trained):
+    _, out, _ = trained
+    model, cfg = model_from_checkpoint(out / "best.pt")
+    state = load_checkpoint(out / "best.pt")["model"]
+    assert all(torch.equal(model.state_dict()[k], v) for k, v in state.items())
+    assert cfg.model.hidden_dim == 16
+
+
+def test_resume_continues_from_last_epoch(trained, tmp_path):
+    cfg, out, _ = trained
+    cfg.train.out_dir = str(tmp_path)
+    (tmp_path / "last.pt").write_bytes((out / "last.pt").read_bytes())
+    cfg.train.max_epochs = 3
+    record = run_training(cfg, resume=True)
+    assert record["epoch"] == 3
+    assert [json.loads(x)["epoch"] for x in (tmp_path / "log.jsonl").read_text().splitlines()] == [3]
+
+
+def test_corrupted_checkpoint_is_a_clear_error(tmp_path):
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"not a checkpoint")
+    with pytest.raises(DescentInputError, match="bad.pt"):
+        load_checkpoint(bad)
+
+
+def test_evaluate_cli_json_and_export(trained, sim_root_4days, tmp_path):
+    _, out, _ = trained
+    npz = tmp_path / "pred.npz"
+    proc = subprocess.run([sys.executable, "-m", "descent_pyg.cli.main", "evaluate", "--checkpoint", str(out / "best.pt"),
+                           "--data-root", str(sim_root_4days), "--airport", "KMDW", "--focal", "random", "critical",
+                           "--json", "--export-predictions", str(npz)], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    res = json.loads(proc.stdout)
+    for strategy in ("random", "critical"):
+        node = res["KMDW"][strategy]
+        assert node["count"] > 0
+        for key in ("xy_2d/ade@20", "xy_2d/fde@50", "amelia_xyz/fde@50", "miss@50", "off_map"):
+            assert key in node and node[key] == node[key]
+    import numpy as np
+
+    z = np.load(npz)
+    n = len(z["airport"])
+    assert z["loc"].shape[:2] == (n, 4) and z["gt"].shape == (n, 50, 3) and z["mask"].shape == (n, 50)
+    assert set(z["focal"].tolist()) == {"random", "critical"}
+
+
+def test_torchrun_ddp_two_processes(sim_root_4days, tmp_path):
+    cfg = tiny_config_dict(sim_root_4days, tmp_path / "ddp")
+    cfg["train"]["max_epochs"] = 1
+    path = tmp_path / "tiny.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    proc = subprocess.run([sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node=2",
+                           str(REPO / "tools" / "train.py"), "--config", str(path)],
+                          capture_output=True, text=True, timeout=300, env=env)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    ckpt = load_checkpoint(tmp_path / "ddp" / "last.pt")
+    assert ckpt["epoch"] == 1
