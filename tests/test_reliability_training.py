@@ -37,7 +37,7 @@ run_training(Config.from_dict(json.loads(sys.argv[1])), sys.argv[2], resume=True
 
 def _cfg_dict(root: Path) -> Dict:
     d = tiny_config_dict(str(root))
-    d["data"].update({"split_type": "random", "max_scenes_per_split": 24, "scene_stride": 50})
+    d["data"].update({"airports": ["KMDW"], "split_type": "day", "max_scenes_per_split": 24, "scene_stride": 50})
     d["train"].update({"max_epochs": EPOCHS, "batch_size": 4})
     return d
 
@@ -45,7 +45,7 @@ def _cfg_dict(root: Path) -> Dict:
 @pytest.fixture(scope="session")
 def sim_root(tmp_path_factory: pytest.TempPathFactory) -> Path:
     root = tmp_path_factory.mktemp("rel_sim")
-    simulate(["KMSY"], hours=1, days=1, start_date="2023-01-01", seed=0, out_root=root)
+    simulate(["KMDW"], hours=1, days=4, start_date="2023-01-01", seed=0, out_root=root)
     return root
 
 
@@ -122,8 +122,8 @@ def test_determinism(sim_root: Path, reference_run: Path, tmp_path: Path) -> Non
     from descent_pyg.training.evaluate import evaluate_predictor, model_from_checkpoint
 
     other = tmp_path / "sim2"
-    simulate(["KMSY"], hours=1, days=1, start_date="2023-01-01", seed=0, out_root=other)
-    a, b = list_track_files(sim_root, "KMSY"), list_track_files(other, "KMSY")
+    simulate(["KMDW"], hours=1, days=4, start_date="2023-01-01", seed=0, out_root=other)
+    a, b = list_track_files(sim_root, "KMDW"), list_track_files(other, "KMDW")
     assert [p.read_bytes() for p in a] == [p.read_bytes() for p in b]
     idx = [SceneIndex.build([read_track_file(p)], SceneConfig(skip=10), np.zeros((0, 2))) for p in (a[0], b[0])]
     for key in ("scene_start", "ptr", "agent_idx", "agent_valid", "agent_scores", "scene_scores"):
@@ -134,5 +134,5 @@ def test_determinism(sim_root: Path, reference_run: Path, tmp_path: Path) -> Non
     metrics = []
     for run in (reference_run, tmp_path / "run2"):
         model, cfg = model_from_checkpoint(run / "last.pt")
-        metrics.append(evaluate_predictor(model, cfg, other, ["KMSY"], ["random"], "val"))
+        metrics.append(evaluate_predictor(model, cfg, other, ["KMDW"], ["random"], "val"))
     assert json.dumps(metrics[0], sort_keys=True, default=str) == json.dumps(metrics[1], sort_keys=True, default=str)

@@ -29,7 +29,8 @@ see :func:`descent_pyg.core.geometry.relative_pose_t`):
 Targets on ``data['agent']`` (only meaningful where ``focal``):
     - ``fut``        float ``[A, F, 3]`` future (x, y, z) in the agent's own frame (m, m, normalised)
     - ``fut_mask``   bool  ``[A, F]``    True at ``[ORG]`` ground-truth steps
-Graph-level metadata (python attributes, collated to lists): ``airport``, ``file``, ``frame``, ``agent_id``.
+Graph-level metadata: ``airport``, ``file`` (strings, collated to lists) and ``frame`` (Frame value at the
+last history step), ``agent_id`` (ints, collated to ``[B]`` tensors).
 """
 
 AGENT = "agent"

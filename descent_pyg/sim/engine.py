@@ -102,8 +102,7 @@ class Engine:
         plan = routes.arrival_plan(self.world, self.rng, self.world.runways[rw_i], fwd, stand)
         first = plan.gates[0]
         t_lock = t + estimate_time(plan.path, 0.0, plan.s_td, plan.path.v_lim[0]) - self.p.arrival_lock_lead_s
-        first.windows = {r: self.p.arrival_lock_lead_s + estimate_time(plan.path, plan.s_td, s, plan.path.limits(plan.s_td)[0]) + routes.GATE_MARGIN_S
-                         for r, s in sorted(first.clear_s.items())}
+        first.windows = self._landing_windows(plan)
         delay = int(math.ceil(self.locks.earliest_window(first.windows, t_lock) - t_lock - 1e-9))
         if delay >= MAX_ARRIVAL_DELAY_S:
             self.counts["skipped_runway_busy"] += 1
@@ -115,6 +114,14 @@ class Engine:
         agent.stand = stand
         self.scheduled.append(agent)
         self.stand_busy[stand] = 10**9
+
+    def _landing_windows(self, plan: routes.Plan) -> Dict[int, tuple]:
+        """Per-runway windows of a landing, in seconds from ``arrival_lock_lead_s`` before touchdown."""
+        lead, v_td, out = self.p.arrival_lock_lead_s, plan.path.limits(plan.s_td)[0], {}
+        for r, (s_enter, s_clear) in sorted(plan.gates[0].spans.items()):
+            a = max(0.0, lead + estimate_time(plan.path, plan.s_td, max(s_enter, plan.s_td), v_td) - routes.GATE_MARGIN_S)
+            out[r] = (a if s_enter > plan.s_td else 0.0, lead + estimate_time(plan.path, plan.s_td, s_clear, v_td) + routes.GATE_MARGIN_S)
+        return out
 
     def _spawn_vehicle(self, ev: Event, t: int) -> None:
         nodes = self.world.taxi_nodes

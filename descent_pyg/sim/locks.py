@@ -6,13 +6,16 @@ when it has stopped at its hold line (its window covers line-up, roll and lift-o
 A booking takes the earliest window free of every other booking on any of its locks, so arrivals and
 departures alternate in booking order and neither stream can starve the other; ownership is still
 exclusive, so an agent whose window has come waits until the previous user has actually left.
-Windows are per lock: a roll that only crosses another runway books (and holds) that runway only until
-it has passed the intersection.
+Windows are per lock and relative to the booking's start: a crossing or a roll books each runway from
+shortly before it is predicted to enter it until it has passed it (and releases it there), so a roll
+through an intersection blocks the crossed runway only around the intersection.
 """
 
 from __future__ import annotations
 
 from typing import Dict, FrozenSet, List, Optional, Tuple
+
+Windows = Dict[int, Tuple[float, float]]
 
 
 class RunwayLocks:
@@ -50,28 +53,50 @@ class RunwayLocks:
 
     def earliest_slot(self, groups: FrozenSet[int], t: float, duration: float) -> float:
         """Earliest start ``>= t`` of a window of ``duration`` free of other reservations on ``groups``."""
-        return self.earliest_window({g: duration for g in groups}, t)
+        return self.earliest_window({g: (0.0, duration) for g in groups}, t)
 
-    def earliest_window(self, windows: Dict[int, float], t: float) -> float:
-        """Earliest start ``>= t`` such that each lock ``g`` is free of reservations for ``windows[g]`` seconds."""
+    def earliest_window(self, windows: Windows, t: float) -> float:
+        """Earliest start ``>= t`` such that each lock ``g`` is free of reservations on ``[start + a, start + b)``.
+
+        ``windows`` maps lock -> ``(a, b)`` seconds relative to the start.
+        """
         start, moved = t, True
         while moved:
             moved = False
             for s, e, _, g in self.reservations:
-                if e > start and any(s < start + windows[k] for k in g if k in windows):
-                    start, moved = e, True
+                for k in g:
+                    if k in windows and s < start + windows[k][1] and e > start + windows[k][0]:
+                        start, moved = e - windows[k][0], True
         return start
 
-    def book(self, windows: Dict[int, float], agent: int, t: float) -> float:
-        """Reserve the earliest start ``>= t`` of per-lock windows ``{lock: seconds}``; returns the start."""
+    def window_free(self, windows: Windows, agent: int, t: float) -> bool:
+        """No other agent's reservation overlaps the windows started at ``t``."""
+        return self.earliest_window_of_others(windows, agent, t) <= t
+
+    def earliest_window_of_others(self, windows: Windows, agent: int, t: float) -> float:
+        """As :meth:`earliest_window`, ignoring ``agent``'s own reservations."""
+        own = [r for r in self.reservations if r[2] == agent]
+        self.reservations = [r for r in self.reservations if r[2] != agent]
+        try:
+            return self.earliest_window(windows, t)
+        finally:
+            self.reservations.extend(own)
+
+    def rebook(self, windows: Windows, agent: int, t: float) -> float:
+        """Drop ``agent``'s reservations and book again from ``t`` (a user that could not start on time)."""
+        self.reservations = [r for r in self.reservations if r[2] != agent]
+        return self.book(windows, agent, t)
+
+    def book(self, windows: Windows, agent: int, t: float) -> float:
+        """Reserve the earliest start ``>= t`` of per-lock windows (see :meth:`earliest_window`); returns it."""
         start = self.earliest_window(windows, t)
         self.reserve_windows(windows, agent, start)
         return start
 
-    def reserve_windows(self, windows: Dict[int, float], agent: int, start: float) -> None:
-        """Reserve ``[start, start + windows[g])`` on each lock ``g``."""
-        for g, dur in sorted(windows.items()):
-            self.reserve(frozenset({g}), agent, start, start + dur)
+    def reserve_windows(self, windows: Windows, agent: int, start: float) -> None:
+        """Reserve ``[start + a, start + b)`` on each lock ``g`` with ``windows[g] = (a, b)``."""
+        for g, (a, b) in sorted(windows.items()):
+            self.reserve(frozenset({g}), agent, start + a, start + b)
 
     def reserve(self, groups: FrozenSet[int], agent: int, start: float, end: float) -> None:
         self.reservations.append((start, end, agent, groups))

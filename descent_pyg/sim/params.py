@@ -49,9 +49,9 @@ class SimParams:
     runway_half_width_m: float = 30.0
     runway_group_tol_m: float = 60.0
     interval_merge_m: float = 100.0
-    hold_wait_dep: Range = (10.0, 60.0)
-    hold_wait_cross: Range = (5.0, 25.0)
-    lineup_wait: Range = (5.0, 20.0)
+    hold_wait_dep: Range = (0.0, 20.0)
+    hold_wait_cross: Range = (0.0, 10.0)
+    lineup_wait: Range = (3.0, 12.0)
     lineup_len_m: float = 40.0
     entry_search_m: float = 600.0
     # departure

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Dict, List, Optional, Sequence, Set
+from typing import Dict, List, Optional, Sequence, Set, Tuple
 
 import numpy as np
 
@@ -39,9 +39,9 @@ class Stop:
 class Gate:
     """Runway stretch ``[s_in, s_out]`` touching runways (locks) ``groups``; hold at ``s_hold``.
 
-    ``clear_s[r]`` is the arc position after which runway ``r`` lies behind the agent (its lock is then
-    released); ``windows[r]`` the seconds booked on runway ``r`` from the gate's slot; ``freed`` the
-    runways released so far.
+    ``spans[r]`` is ``(s_enter, s_clear)``: arc positions just before the path enters runway ``r`` and
+    just after it lies behind the agent (its lock is then released); ``windows[r]`` the seconds booked on
+    runway ``r`` relative to the gate's slot; ``freed`` the runways released so far.
     """
 
     s_hold: float
@@ -56,16 +56,25 @@ class Gate:
     released: bool = False
     since: Optional[float] = None
     slot: Optional[float] = None
-    clear_s: Dict[int, float] = field(default_factory=dict)
-    windows: Dict[int, float] = field(default_factory=dict)
+    spans: Dict[int, Tuple[float, float]] = field(default_factory=dict)
+    windows: Dict[int, Tuple[float, float]] = field(default_factory=dict)
     freed: Set[int] = field(default_factory=set)
 
     def set_windows(self, path: Path, s_from: float, lead: float, cap: float) -> None:
-        """Per-lock booking durations: ``lead`` plus the time from ``s_from`` until each runway is passed.
+        """Per-runway booking windows ``(a, b)`` in seconds from leaving ``s_from``.
 
-        ``cap`` bounds every window (the whole gate's estimate).
+        ``a``: predicted entry onto the runway less ``GATE_MARGIN_S``; ``b``: ``lead`` plus the predicted
+        time until the runway is passed (``GATE_FACTOR`` slack, plus ``GATE_MARGIN_S``), at most ``cap``.
         """
-        self.windows = {r: min(cap, lead + GATE_FACTOR * estimate_time(path, s_from, s) + GATE_MARGIN_S) for r, s in sorted(self.clear_s.items())}
+        self.windows = {}
+        for r, (s_enter, s_clear) in sorted(self.spans.items()):
+            a = max(0.0, estimate_time(path, s_from, s_enter) - GATE_MARGIN_S)
+            b = min(cap, lead + GATE_FACTOR * estimate_time(path, s_from, s_clear) + GATE_MARGIN_S)
+            self.windows[r] = (a, max(b, a + GATE_MARGIN_S))
+
+    def clear_s(self, r: int) -> float:
+        """Arc position after which runway ``r`` lies behind the agent."""
+        return self.spans[r][1] if r in self.spans else self.s_out
 
 
 @dataclass
@@ -136,19 +145,22 @@ def build_gates(world: World, path: Path, nodes: Sequence[int], node_s: np.ndarr
         est = GATE_FACTOR * estimate_time(path, s_hold, s_out) + GATE_MARGIN_S + (p.lineup_wait[1] if last_wait == "hold_wait_dep" else 0.0)
         gates.append(Gate(float(max(s_hold, 0.0)), s_in, s_out, frozenset(groups), wait, est))
     for g in gates:
-        g.clear_s = _clear_positions(path, lab, g)
+        g.spans = _runway_spans(path, lab, g)
         if not g.reserved:
             g.set_windows(path, g.s_hold, p.lineup_wait[1] if last_wait == "hold_wait_dep" else 0.0, g.est)
     return gates
 
 
-def _clear_positions(path: Path, lab: np.ndarray, gate: Gate) -> Dict[int, float]:
-    """``{runway: arc position one sample past the gate's last point on it}`` (``s_out`` at most)."""
+def _runway_spans(path: Path, lab: np.ndarray, gate: Gate) -> Dict[int, Tuple[float, float]]:
+    """``{runway: (s one sample before the gate's first point on it, s one sample past its last)}``."""
     inside = (path.s >= gate.s_in) & (path.s <= gate.s_out)
     out = {}
     for r in sorted(gate.groups):
         on = np.flatnonzero(inside & lab[:, r])
-        out[r] = float(min(path.s[min(on[-1] + 1, len(path.s) - 1)], gate.s_out)) if len(on) else float(gate.s_out)
+        if len(on):
+            out[r] = (float(path.s[max(on[0] - 1, 0)]), float(min(path.s[min(on[-1] + 1, len(path.s) - 1)], gate.s_out)))
+        else:
+            out[r] = (gate.s_in, gate.s_out)
     return out
 
 
@@ -192,7 +204,7 @@ def departure_plan(world: World, rng: np.random.Generator, stand: int, rw: Runwa
         last.role = "takeoff"  # the lock is released at lift-off + AIRBORNE_RELEASE_M, not at s_out
         s_free = min(last.s_out, plan.s_rot + LIFTOFF_CLEAR_M)
         last.est = GATE_FACTOR * estimate_time(path, last.s_hold, s_free) + GATE_MARGIN_S + p.lineup_wait[1]
-        last.clear_s = {r: min(s, s_free) for r, s in last.clear_s.items()}
+        last.spans = {r: (min(a, s_free), min(b, s_free)) for r, (a, b) in last.spans.items()}
         last.set_windows(path, last.s_hold, p.lineup_wait[1], last.est)
     return plan
 

@@ -23,6 +23,7 @@ GO_AROUND_M = 600.0
 AT_STOP_M = 0.5
 STOPPED_MPS = 0.05
 GROUND_PLANS = ("arrival", "vehicle")
+LATE_START_S = 5.0  # a runway user this late for its slot books again if its window now overlaps another's
 
 
 class Agent:
@@ -83,6 +84,8 @@ class Agent:
         if hasattr(obj, "groups"):
             if obj.slot is None:
                 obj.slot = locks.book(obj.windows, self.id, t)
+            elif t > obj.slot + LATE_START_S and not locks.window_free(obj.windows, self.id, t):
+                obj.slot = locks.rebook(obj.windows, self.id, t)  # the previous user overran: do not start late
             if t < obj.slot or not locks.is_free(obj.groups, self.id):
                 return "wait"
             locks.acquire(obj.groups, self.id)
@@ -98,7 +101,7 @@ class Agent:
         for g in pl.gates:
             climbed = pl.kind != "arrival" and self.alt > AIRBORNE_RELEASE_M and self.s > g.s_in
             if g.acquired and not g.released:
-                passed = frozenset(r for r in g.groups if r not in g.freed and (climbed or self.s > g.clear_s.get(r, g.s_out) + 1.0))
+                passed = frozenset(r for r in g.groups if r not in g.freed and (climbed or self.s > g.clear_s(r) + 1.0))
                 if passed:
                     locks.release(passed, self.id, t)
                     g.freed |= passed

@@ -49,6 +49,7 @@ class Collected:
             self.arrays[k].append(vals[k].detach().cpu().numpy())
         for k in ("airport", "file", "frame", "agent_id"):
             v = batch[k]
+            v = v.tolist() if torch.is_tensor(v) else v
             self.meta[k].extend(v if isinstance(v, (list, tuple)) else [v])
         self.meta["focal"].extend([strategy] * loc.shape[0])
 

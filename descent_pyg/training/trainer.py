@@ -23,6 +23,7 @@ from torch_geometric.loader import DataLoader
 from torch.utils.data.distributed import DistributedSampler
 
 from descent_pyg.core.config import Config
+from descent_pyg.core.errors import DescentInputError
 from descent_pyg.losses import RasterSet
 from descent_pyg.training.checkpoints import load_checkpoint, save_checkpoint
 from descent_pyg.training.distributed import DistContext, all_reduce_mean
@@ -92,11 +93,14 @@ class Trainer:
 
     def resume(self, path: Path) -> None:
         ckpt = load_checkpoint(path)
-        self.model.load_state_dict(ckpt["model"])
-        self.opt.load_state_dict(ckpt["optimizer"])
-        self.sched.load_state_dict(ckpt["scheduler"])
-        self.state = TrainState(epoch=int(ckpt["epoch"]), best_val=float(ckpt["best_val"]),
-                                nonfinite_steps=int(ckpt["nonfinite_steps"]), history=list(ckpt["history"]))
+        try:
+            self.model.load_state_dict(ckpt["model"])
+            self.opt.load_state_dict(ckpt["optimizer"])
+            self.sched.load_state_dict(ckpt["scheduler"])
+            self.state = TrainState(epoch=int(ckpt["epoch"]), best_val=float(ckpt["best_val"]),
+                                    nonfinite_steps=int(ckpt["nonfinite_steps"]), history=list(ckpt["history"]))
+        except (KeyError, RuntimeError, ValueError, TypeError) as exc:
+            raise DescentInputError(f"checkpoint does not match this model/config ({exc})", file=path) from None
         log.info("resumed from %s at epoch %d", path, self.state.epoch)
 
     def _log(self, record: Dict[str, float]) -> None:
