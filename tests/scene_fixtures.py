@@ -1,6 +1,6 @@
 """Synthetic scene heterographs that fill every key of the ``core.keys`` schema with plausible values.
 
-Used by the model and loss tests and by ``tools/bench_model.py``; real scenes come from
+Used by the model and loss tests; real scenes come from
 ``descent_pyg.data``. Positions are metres in the internal frame (x north, y east).
 """
 

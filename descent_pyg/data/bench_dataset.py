@@ -19,7 +19,7 @@ from typing import Dict, List, Optional, Sequence
 import torch
 from torch_geometric.loader import DataLoader
 
-from descent_pyg.core.config import Config
+from descent_pyg.core.config import Config, load_config
 from descent_pyg.data.dataset import AmeliaSceneDataset
 
 
@@ -76,10 +76,13 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     parser.add_argument("--batch-size", type=int, default=128)
     parser.add_argument("--batches", type=int, default=8)
     parser.add_argument("--warmup", type=int, default=2)
+    parser.add_argument("--config", type=Path, default=None, help="experiment YAML (default: paper settings)")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
-    cfg = Config.from_dict({"data": {"data_root": str(args.data_root), "airports": [args.airport]},
-                            "sampler": {"name": args.sampler}})
+    overrides = {"data.data_root": str(args.data_root), "data.airports": [args.airport], "sampler.name": args.sampler,
+                 "data.scene_stride": 1, "data.max_scenes_per_split": None}
+    cfg = load_config(args.config, overrides) if args.config else Config.from_dict(
+        {"data": {"data_root": str(args.data_root), "airports": [args.airport]}, "sampler": {"name": args.sampler}})
     ds = AmeliaSceneDataset(cfg, "train")
     print(json.dumps({"airport": args.airport, "sampler": args.sampler, "scenes": len(ds),
                       "item_ms": round(item_seconds(ds) * 1000, 3)}), flush=True)

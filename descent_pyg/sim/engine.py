@@ -109,7 +109,8 @@ class Engine:
             return
         self.counts["arrival_delayed"] += int(delay > 0)
         agent = Agent(self._new_id(), ev.type_code, plan, t + delay, t + delay, -1, (0.0, 0.0, 0.0))
-        self.locks.reserve_windows(first.windows, agent.id, t_lock + delay)
+        first.slot = t_lock + delay
+        self.locks.reserve_windows(first.windows, agent.id, first.slot)
         agent.dwell = ev.dwell
         agent.stand = stand
         self.scheduled.append(agent)

@@ -199,14 +199,31 @@ def departure_plan(world: World, rng: np.random.Generator, stand: int, rw: Runwa
     plan.stops = [Stop(plan.s_push, p.turn_in_place_s, "push_turn"), Stop(plan.s_lineup, p.draw(rng, "lineup_wait"), "lineup")]
     _random_stop(plan, rng, plan.s_push + 50.0, s_entry - p.hold_search_m - 100.0, p)
     plan.gates = build_gates(world, path, nodes, node_s, rng, "hold_wait_dep")
-    last = plan.gates[-1] if plan.gates else None
-    if last is not None and last.s_in <= plan.s_lineup <= last.s_out:
-        last.role = "takeoff"  # the lock is released at lift-off + AIRBORNE_RELEASE_M, not at s_out
-        s_free = min(last.s_out, plan.s_rot + LIFTOFF_CLEAR_M)
-        last.est = GATE_FACTOR * estimate_time(path, last.s_hold, s_free) + GATE_MARGIN_S + p.lineup_wait[1]
-        last.spans = {r: (min(a, s_free), min(b, s_free)) for r, (a, b) in last.spans.items()}
-        last.set_windows(path, last.s_hold, p.lineup_wait[1], last.est)
+    plan.gates = _takeoff_gate(plan, p.lineup_wait[1])
     return plan
+
+
+def _takeoff_gate(plan: Plan, lineup_wait: float) -> List[Gate]:
+    """Make the gate holding the line-up point the ``takeoff`` gate; fold in what the roll touches later.
+
+    Runways the path touches only after lift-off (plus ``LIFTOFF_CLEAR_M``) need no gate (the aircraft
+    is airborne); any touched before that is part of the take-off roll and is owned from the hold line.
+    """
+    path, gates = plan.path, plan.gates
+    k = next((i for i, g in enumerate(gates) if g.s_in <= plan.s_lineup <= g.s_out), None)
+    if k is None:
+        return gates
+    g, s_free = gates[k], plan.s_rot + LIFTOFF_CLEAR_M
+    for later in gates[k + 1 :]:
+        if later.s_in < s_free:
+            g.groups, g.s_out = g.groups | later.groups, max(g.s_out, later.s_out)
+            g.spans = {**later.spans, **g.spans}
+    g.role = "takeoff"  # the locks are released at lift-off + AIRBORNE_RELEASE_M at the latest
+    s_free = min(g.s_out, s_free)
+    g.est = GATE_FACTOR * estimate_time(path, g.s_hold, s_free) + GATE_MARGIN_S + lineup_wait
+    g.spans = {r: (min(a, s_free), min(b, s_free)) for r, (a, b) in g.spans.items()}
+    g.set_windows(path, g.s_hold, lineup_wait, g.est)
+    return gates[: k + 1]
 
 
 def arrival_plan(world: World, rng: np.random.Generator, rw: RunwayUse, forward: bool, stand: int) -> Plan:

@@ -1,7 +1,8 @@
 """Traffic demand and runway configuration per airport and hour.
 
 Wind: a per-day random direction that drifts each hour and sometimes shifts by 90–180°. The active
-configuration takes arrivals and departures into the wind: each (runway, direction) scores its
+configuration takes arrivals and departures into the wind: each (runway, direction) of a runway at
+least ``USABLE_LENGTH_SHARE`` of the longest scores its
 headwind component plus a small bonus for paved length; arrivals use the best, departures the best
 other runway with at least ``MIN_HEADWIND`` (or, in a crosswind, as much headwind as the arrivals get),
 preferring one that does not cross the arrival runway, otherwise the same runway.
@@ -24,6 +25,9 @@ WIND_DRIFT_DEG = 15.0
 WIND_SHIFT_P = 0.12
 MIN_HEADWIND = 0.3
 LENGTH_BONUS = 0.3
+# Airliner operations use runways at least this share of the longest paved length (a take-off roll to
+# 85 m/s at 1.8 m/s² needs about 2 km; KBOS 14/32 at 1.5 km is a light-aircraft runway).
+USABLE_LENGTH_SHARE = 0.65
 
 
 @dataclass(frozen=True)
@@ -70,6 +74,8 @@ def choose_config(world: World, wind_from_deg: float) -> RunwayConfig:
     longest = max(rw.paved[1] - rw.paved[0] for rw in world.runways)
     cands = []
     for rw in world.runways:
+        if rw.paved[1] - rw.paved[0] < USABLE_LENGTH_SHARE * longest:
+            continue
         for fwd in (True, False):
             d = rw.direction if fwd else -rw.direction
             head = math.cos(math.radians(wind_from_deg) - math.atan2(d[1], d[0]))

@@ -23,7 +23,7 @@ GO_AROUND_M = 600.0
 AT_STOP_M = 0.5
 STOPPED_MPS = 0.05
 GROUND_PLANS = ("arrival", "vehicle")
-LATE_START_S = 5.0  # a runway user this late for its slot books again if its window now overlaps another's
+LATE_START_S = 1e9  # a runway user this late for its slot books again if its window now overlaps another's
 
 
 class Agent:
@@ -108,7 +108,7 @@ class Agent:
                     g.released = g.freed == g.groups
                     self.events.append((t, "release", g.role, tuple(sorted(passed))))
             elif g.reserved and not g.acquired:
-                if locks.is_free(g.groups, self.id) and self.s >= pl.s_td - 90.0 * max(self.v, 1.0):
+                if locks.is_free(g.groups, self.id) and t >= g.slot - 1.0:
                     locks.acquire(g.groups, self.id)
                     g.acquired = True
                     self.events.append((t, "acquire", g.role, tuple(sorted(g.groups))))
