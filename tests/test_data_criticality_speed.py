@@ -11,11 +11,14 @@ import pytest
 
 from descent_pyg.data import criticality as crit
 from descent_pyg.data.criticality import (
-    CLIP_TTCP, CLOSE_M, EPS, FAR_M, KM, KNOTS_TO_MPS, PAIR_CHUNK, SLOW_MPS, _sliding, _wsum, segments_intersect,
+    CLIP_TTCP, CLOSE_M, EPS, FAR_M, KM, KNOTS_TO_MPS, SLOW_MPS, _sliding, _wsum, segments_intersect,
 )
 
 
 # ---- REFERENCE IMPLEMENTATION (pre-optimisation copy; test use only) -------------------------------------
+PAIR_CHUNK = 256
+
+
 def _reference_mttcp(pi: np.ndarray, pj: np.ndarray, vi: np.ndarray, vj: np.ndarray, m: np.ndarray) -> np.ndarray:
     p, n = m.shape
     out = np.full(p, np.inf)

@@ -2,7 +2,8 @@
 
 Cases: an airborne agent 30 km off the map, a file shorter than one window, a single agent, one agent
 left after the "first and last frame" rule, 41 agents, 40 agents plus a short-lived 41st, all
-stationary, stationary but one moving row, futures interpolated (``[INT]``) or missing, and the 2-``[ORG]``-points validity threshold.
+stationary, stationary but one moving row, futures interpolated (``[INT]``) or missing, and the
+2-``[ORG]``-points validity threshold.
 Windows are L = 60 unique frames, so a file of T frames has T - 59 windows (hand counts below).
 For the accepted scenes the real dataset, sampler and a tiny model are run end to end.
 """
@@ -10,7 +11,7 @@ For the accepted scenes the real dataset, sampler and a tiny model are run end t
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Dict, List, Sequence
+from typing import Dict, List, Optional, Sequence
 
 import numpy as np
 import pytest
@@ -56,7 +57,7 @@ INTERP_INT_FRAMES = (15, 16, 30, 45, 59, 60)  # [INT] rows of agent 1 in "interp
 
 
 def _agent(aid: int, frames: Sequence[int], xy_km: Sequence[float], vel_km: Sequence[float] = (0.005, 0.0),
-           alt_ft: float = 0.0, typ: int = 0, int_frames: Sequence[int] = (), speed_kt: float = None) -> Dict:
+           alt_ft: float = 0.0, typ: int = 0, int_frames: Sequence[int] = (), speed_kt: Optional[float] = None) -> Dict:
     """Columns of one agent moving at ``vel_km`` km per frame (1 s) from ``xy_km`` (x north, y east)."""
     f = np.asarray(frames, dtype=np.int64)
     x, y = xy_km[0] + vel_km[0] * f, xy_km[1] + vel_km[1] * f

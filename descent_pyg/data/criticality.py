@@ -33,7 +33,7 @@ SLOW_MPS = 2.0
 CLIP_WAIT, CLIP_ACC, CLIP_SPEED, CLIP_JERK, CLIP_TTCP = 20.0, 70.0, 100.0, 10.0, 10.0
 KIN_SCALE = 0.1
 DEFAULT_TYPE_WEIGHT = 1.0
-PAIR_CHUNK = 256
+BAND_CHUNK = 4096
 SCENE_SCORE_NAMES = ("crowdedness", "kinematic", "interactive", "critical")
 AGENT_SCORE_NAMES = ("kinematic", "interactive", "critical")
 
@@ -171,34 +171,101 @@ def segments_intersect(a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, b1: np.nd
     return proper | touch
 
 
-def _mttcp(pi: np.ndarray, pj: np.ndarray, vi: np.ndarray, vj: np.ndarray, m: np.ndarray) -> np.ndarray:
-    """Minimum time to conflict point per pair (``inf`` without conflict points). ``[P, L, ...] -> [P]``."""
-    p, n = m.shape
-    out = np.full(p, np.inf)
-    steps = np.arange(n)
-    xi, yi = np.ascontiguousarray(pi[..., 0]), np.ascontiguousarray(pi[..., 1])
-    xj, yj = np.ascontiguousarray(pj[..., 0]), np.ascontiguousarray(pj[..., 1])
-    for lo in range(0, p, PAIR_CHUNK):
-        sl = slice(lo, lo + PAIR_CHUNK)
-        mm = m[sl]
-        both = mm[:, :, None] & mm[:, None, :]  # [C, a, k]
-        dj2 = (xi[sl, :, None] - xj[sl, None, :]) ** 2 + (yi[sl, :, None] - yj[sl, None, :]) ** 2  # |p_i[a]-p_j[k]|^2
-        rows, a = np.nonzero(mm & ((dj2 <= CLOSE_M ** 2) & both).any(2))  # conflict points, row-major
-        if rows.size == 0:
-            continue
-        c = lo + rows
-        ok = both[rows, a]  # [R, k]
-        dj = np.hypot(xj[c] - xi[c, a][:, None], yj[c] - yi[c, a][:, None])
-        di = np.hypot(xi[c] - xi[c, a][:, None], yi[c] - yi[c, a][:, None])
-        g_star = np.minimum(np.where(ok, di, np.inf).argmin(1), np.where(ok, dj, np.inf).argmin(1))
-        ttcp = np.abs(di / (vi[c] + EPS) - dj / (vj[c] + EPS))
-        val = np.where(ok & (steps[None, :] <= g_star[:, None]), ttcp, np.inf).min(1)  # [R]
-        # A later conflict point with the same t* overwrites the slot: keep the last of each (row, t*).
-        order = np.lexsort((a, g_star, rows))
-        last = np.r_[(rows[order][1:] != rows[order][:-1]) | (g_star[order][1:] != g_star[order][:-1]), True]
-        eff = order[last]
-        np.minimum.at(out, c[eff], val[eff])
-    return out
+def _window_first_argmin(dd: np.ndarray, n: int) -> np.ndarray:
+    """First argmin (band index) of ``dd[:, q : q + n]`` for every ``q < n``. ``[C, 2n-1] -> [C, n]``.
+
+    Each window is a suffix of the first ``n`` band columns joined to a prefix of the last ``n - 1``;
+    ties go to the earlier index, as with ``argmin``.
+    """
+    j = np.arange(n)
+    b0, b1 = dd[:, :n], dd[:, n:]
+    suf = np.minimum.accumulate(b0[:, ::-1], axis=1)[:, ::-1]  # suf[q] = min b0[q:]
+    rec = b0 <= np.concatenate([suf[:, 1:], np.full((dd.shape[0], 1), np.inf)], axis=1)
+    suf_idx = np.minimum.accumulate(np.where(rec, j, n)[:, ::-1], axis=1)[:, ::-1]
+    pre = np.minimum.accumulate(b1, axis=1)  # pre[p] = min b1[:p + 1]
+    pre_prev = np.concatenate([np.full((dd.shape[0], 1), np.inf), pre[:, :-1]], axis=1)
+    pre_idx = np.maximum.accumulate(np.where(b1 < pre_prev, j[:-1], -1), axis=1)
+    pre = np.concatenate([np.full((dd.shape[0], 1), np.inf), pre], axis=1)  # window q holds b1[:q]
+    pre_idx = np.concatenate([np.full((dd.shape[0], 1), -1), pre_idx], axis=1)
+    return np.where(suf <= pre, suf_idx, n + pre_idx)
+
+
+def _range_min(b: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """``min(b[c, lo[c, q] : hi[c, q] + 1])`` from a sparse table (``lo <= hi``). ``[C, n] -> [C, Q]``."""
+    n = b.shape[1]
+    table = [b]
+    while 2 ** len(table) <= n:
+        h = 2 ** (len(table) - 1)
+        prev = table[-1]
+        table.append(np.concatenate([np.minimum(prev[:, :-h], prev[:, h:]), prev[:, n - h:]], axis=1))
+    level = np.floor(np.log2(hi - lo + 1)).astype(np.int64)
+    st = np.stack(table)  # [levels, C, n]
+    rows = np.arange(b.shape[0])[:, None]
+    return np.minimum(st[level, rows, lo], st[level, rows, hi - (2 ** level) + 1])
+
+
+def _band_entries(xi: np.ndarray, yi: np.ndarray, xj: np.ndarray, yj: np.ndarray, vi: np.ndarray, vj: np.ndarray,
+                  m: np.ndarray, a: np.ndarray, win_id: np.ndarray, n: int) -> Tuple[np.ndarray, ...]:
+    """Conflict points ``a`` against every window holding them, from one band ``|k - a| < n`` per point.
+
+    Band column ``q + j`` of row ``a`` is step ``a - n + 1 + q + j``; window ``q`` (start ``a - n + 1 + q``)
+    covers columns ``q .. q + n - 1``. Returns per (conflict point, window) entry: window id, slot
+    ``t* - 1`` within the window, the point and ``min ttcp`` over the first ``t*`` steps.
+    """
+    q = np.arange(n)
+    kk = np.clip(a[:, None] + np.arange(-(n - 1), n)[None, :], 0, m.size - 1)  # [C, 2n-1]
+    ok = m[kk]
+    xa, ya = xi[a][:, None], yi[a][:, None]
+    dj2 = (xa - xj[kk]) ** 2 + (ya - yj[kk]) ** 2  # same expression as the per-window test
+    close = ok & (dj2 <= CLOSE_M ** 2)
+    near0 = np.logical_or.accumulate(close[:, n - 1::-1], axis=1)[:, ::-1]  # any close in columns q .. n-1
+    near1 = np.logical_or.accumulate(close[:, n:], axis=1)  # any close in columns n .. n + q - 1
+    conflict = near0 | np.concatenate([np.zeros((a.size, 1), bool), near1], axis=1)
+    wid = win_id[a[:, None] + q[None, :]]  # [C, n] window id, -1 where not a scored window
+    rows, qs = np.nonzero(conflict & (wid >= 0))
+    if rows.size == 0:
+        return (np.zeros(0, np.int64),) * 3 + (np.zeros(0),)
+    keep = np.unique(rows)
+    kk, ok, a_r = kk[keep], ok[keep], a[keep]
+    xa, ya = xa[keep], ya[keep]
+    di = np.hypot(xi[kk] - xa, yi[kk] - ya)
+    dj = np.hypot(xj[kk] - xa, yj[kk] - ya)
+    ttcp = np.where(ok, np.abs(di / (vi[kk] + EPS) - dj / (vj[kk] + EPS)), np.inf)[:, :n]
+    zero = np.where(ok[:, :n] & (di[:, :n] == 0.0), q, n)  # argmin d_i: first step at cp (cp itself counts)
+    arg_i = np.minimum.accumulate(zero[:, ::-1], axis=1)[:, ::-1]
+    arg_j = _window_first_argmin(np.where(ok, dj, np.inf), n)
+    g = np.minimum(arg_i, arg_j)  # [C', n] band column of t* - 1, always <= n - 1
+    val = _range_min(ttcp, np.broadcast_to(q, g.shape), g)
+    r = np.searchsorted(keep, rows)
+    return wid[rows, qs], g[r, qs] - qs, a_r[r], val[r, qs]
+
+
+def _mttcp(xi: np.ndarray, yi: np.ndarray, xj: np.ndarray, yj: np.ndarray, vi: np.ndarray, vj: np.ndarray,
+           m: np.ndarray, starts: np.ndarray, n: int) -> np.ndarray:
+    """Minimum time to conflict point of windows ``[s, s + n)`` of flat pair tracks (``inf`` without one).
+
+    Distances are computed once per step pair with ``|k - a| < n`` (windows overlap by ``n - 1`` steps)
+    instead of once per window; the values are those of the per-window reading of §5.
+
+    Shapes:
+        x*, y* ``[F]`` m (0 off the shared mask), v* ``[F]`` m/s, m ``[F]``, starts ``[W]`` -> ``[W]``.
+    """
+    uniq, inv = np.unique(starts, return_inverse=True)
+    win_id = np.full(m.size + n, -1, dtype=np.int64)
+    win_id[uniq + n - 1] = np.arange(uniq.size)  # indexed by a + q = start + n - 1
+    cover = np.cumsum(np.bincount(uniq, minlength=m.size + n) - np.bincount(uniq + n, minlength=m.size + n))
+    points = np.flatnonzero(m & (cover[:m.size] > 0))
+    parts = [_band_entries(xi, yi, xj, yj, vi, vj, m, points[lo:lo + BAND_CHUNK], win_id, n)
+             for lo in range(0, points.size, BAND_CHUNK)]
+    out = np.full(uniq.size, np.inf)
+    if parts:
+        wid, slot, a, val = (np.concatenate(x) for x in zip(*parts))
+        key = wid * n + slot
+        last = np.full(uniq.size * n, -1, dtype=np.int64)
+        np.maximum.at(last, key, a)  # later conflict points with the same t* overwrite the slot
+        sel = a == last[key]
+        np.minimum.at(out, wid[sel], val[sel])
+    return out[inv]
 
 
 def interactive_pair_scores(xy_i_km: np.ndarray, xy_j_km: np.ndarray, v_i_kt: np.ndarray, v_j_kt: np.ndarray,
@@ -265,8 +332,7 @@ def interactive_windows(xy_i_km: np.ndarray, xy_j_km: np.ndarray, v_i_kt: np.nda
     near = np.flatnonzero(keep & (np.hypot(gap[:, 0], gap[:, 1]) <= CLOSE_M))
     mttcp = np.full(start.size, np.inf)
     if near.size:
-        t = start[near, None] + np.arange(seq_len)[None, :]
-        mttcp[near] = _mttcp(pi[t], pj[t], vi[t], vj[t], m[t])
+        mttcp[near] = _mttcp(pi[:, 0], pi[:, 1], pj[:, 0], pj[:, 1], vi, vj, m, start[near], seq_len)
     return np.where(keep, w_i * w_j * (coll + np.minimum(CLIP_TTCP, 1.0 / (mttcp + EPS))), 0.0)
 
 

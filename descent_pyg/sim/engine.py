@@ -110,7 +110,7 @@ class Engine:
         self.counts["arrival_delayed"] += int(delay > 0)
         agent = Agent(self._new_id(), ev.type_code, plan, t + delay, t + delay, -1, (0.0, 0.0, 0.0))
         first.slot = t_lock + delay
-        self.locks.reserve_windows(first.windows, agent.id, first.slot)
+        self.locks.reserve_windows(first.windows, agent.id, first.slot, priority=True)
         agent.dwell = ev.dwell
         agent.stand = stand
         self.scheduled.append(agent)
@@ -121,7 +121,7 @@ class Engine:
         lead, v_td, out = self.p.arrival_lock_lead_s, plan.path.limits(plan.s_td)[0], {}
         for r, (s_enter, s_clear) in sorted(plan.gates[0].spans.items()):
             a = max(0.0, lead + estimate_time(plan.path, plan.s_td, max(s_enter, plan.s_td), v_td) - routes.GATE_MARGIN_S)
-            out[r] = (a if s_enter > plan.s_td else 0.0, lead + estimate_time(plan.path, plan.s_td, s_clear, v_td) + routes.GATE_MARGIN_S)
+            out[r] = (a if s_enter > plan.s_td else 0.0, lead + routes.GATE_FACTOR * estimate_time(plan.path, plan.s_td, s_clear, v_td) + routes.GATE_MARGIN_S)
         return out
 
     def _spawn_vehicle(self, ev: Event, t: int) -> None:

@@ -13,7 +13,7 @@ through an intersection blocks the crossed runway only around the intersection.
 
 from __future__ import annotations
 
-from typing import Dict, FrozenSet, List, Optional, Tuple
+from typing import Dict, FrozenSet, List, Optional, Set, Tuple
 
 Windows = Dict[int, Tuple[float, float]]
 
@@ -28,6 +28,7 @@ class RunwayLocks:
     def __init__(self, n_groups: int) -> None:
         self.owner: List[Optional[int]] = [None] * n_groups
         self.reservations: List[Tuple[float, float, int, FrozenSet[int]]] = []
+        self.priority: Set[int] = set()
 
     def _reserved_by_other(self, groups: FrozenSet[int], agent: int, start: float, end: float) -> bool:
         return any(a != agent and g & groups and s < end and e > start for s, e, a, g in self.reservations)
@@ -70,17 +71,11 @@ class RunwayLocks:
         return start
 
     def window_free(self, windows: Windows, agent: int, t: float) -> bool:
-        """No other agent's reservation overlaps the windows started at ``t``."""
-        return self.earliest_window_of_others(windows, agent, t) <= t
-
-    def earliest_window_of_others(self, windows: Windows, agent: int, t: float) -> float:
-        """As :meth:`earliest_window`, ignoring ``agent``'s own reservations."""
-        own = [r for r in self.reservations if r[2] == agent]
-        self.reservations = [r for r in self.reservations if r[2] != agent]
-        try:
-            return self.earliest_window(windows, t)
-        finally:
-            self.reservations.extend(own)
+        """No arrival's (priority) reservation overlaps the windows started at ``t`` (``agent``'s own ignored)."""
+        for s, e, a, g in self.reservations:
+            if a != agent and a in self.priority and any(k in windows and s < t + windows[k][1] and e > t + windows[k][0] for k in g):
+                return False
+        return True
 
     def rebook(self, windows: Windows, agent: int, t: float) -> float:
         """Drop ``agent``'s reservations and book again from ``t`` (a user that could not start on time)."""
@@ -93,8 +88,14 @@ class RunwayLocks:
         self.reserve_windows(windows, agent, start)
         return start
 
-    def reserve_windows(self, windows: Windows, agent: int, start: float) -> None:
-        """Reserve ``[start + a, start + b)`` on each lock ``g`` with ``windows[g] = (a, b)``."""
+    def reserve_windows(self, windows: Windows, agent: int, start: float, priority: bool = False) -> None:
+        """Reserve ``[start + a, start + b)`` on each lock ``g`` with ``windows[g] = (a, b)``.
+
+        ``priority`` marks an airborne arrival, which cannot wait: a ground user whose window would
+        overlap it after a late start books again instead (:meth:`window_free`).
+        """
+        if priority:
+            self.priority.add(agent)
         for g, (a, b) in sorted(windows.items()):
             self.reserve(frozenset({g}), agent, start + a, start + b)
 

@@ -67,7 +67,7 @@ class SimParams:
     touchdown_m: Range = (250.0, 450.0)
     landing_brake: Range = (1.5, 3.0)
     exit_speed: Range = (10.0, 20.0)
-    arrival_lock_lead_s: float = 20.0
+    arrival_lock_lead_s: float = 30.0
     # ground vehicles
     vehicle_speed: Range = (5.0, 15.0)
     vehicle_accel: float = 1.0

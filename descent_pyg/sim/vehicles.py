@@ -23,7 +23,7 @@ GO_AROUND_M = 600.0
 AT_STOP_M = 0.5
 STOPPED_MPS = 0.05
 GROUND_PLANS = ("arrival", "vehicle")
-LATE_START_S = 1e9  # a runway user this late for its slot books again if its window now overlaps another's
+LATE_START_S = 5.0  # a ground runway user this late for its slot books again if it would now overlap an arrival
 
 
 class Agent:
