@@ -79,3 +79,107 @@ def _reference_interactive_windows(xy_i_km, xy_j_km, v_i_kt, v_j_kt, mask_i, mas
         mttcp[near] = _reference_mttcp(pi[t], pj[t], vi[t], vj[t], m[t])
     return np.where(keep, w_i * w_j * (coll + np.minimum(CLIP_TTCP, 1.0 / (mttcp + EPS))), 0.0)
 # ---- END REFERENCE IMPLEMENTATION --------------------------------------------------------------------------
+
+
+def _flat_pairs(rng: np.random.Generator, n_seg: int, seq_len: int, grid_km: float) -> tuple:
+    """Pair tracks laid end to end (as the scene index does), with grid-snapped positions (exact distance ties),
+    parked spells (zero steps), mask gaps and slow stretches. Returns the interactive_windows arguments."""
+    lens = rng.integers(seq_len, 3 * seq_len, n_seg)
+    f = int(lens.sum())
+    seg_start = np.repeat(np.r_[0, np.cumsum(lens)[:-1]], lens)
+    tracks = []
+    for _ in range(2):
+        steps = rng.choice([-1, 0, 0, 1, 2], (f, 2)) * grid_km
+        steps[rng.random(f) < 0.3] = 0.0  # parked steps
+        xy = np.cumsum(steps, 0)
+        xy -= np.repeat(xy[seg_start[np.r_[0, np.cumsum(lens)[:-1]]]], lens, 0)  # each segment starts at 0
+        xy += np.repeat(rng.integers(-6, 7, (n_seg, 2)) * grid_km, lens, 0)
+        tracks.append(np.round(xy / grid_km) * grid_km)
+    v_i, v_j = (np.abs(rng.normal(6, 6, f)) * rng.choice([0.0, 1.0], f, p=[0.2, 0.8]) for _ in range(2))
+    mask_i, mask_j = rng.random(f) < 0.85, rng.random(f) < 0.85
+    starts = np.concatenate([np.arange(lo, lo + n - seq_len + 1, rng.integers(1, 4))
+                             for lo, n in zip(np.r_[0, np.cumsum(lens)[:-1]], lens)])
+    w = np.ones(starts.size)  # unit weights: a window value is fractional exactly when it has an mttcp term
+    return tracks[0], tracks[1], v_i, v_j, mask_i, mask_j, seg_start, w, w, starts, seq_len
+
+
+@pytest.mark.parametrize("seq_len,grid_km,seed", [(60, 0.05, 0), (60, 0.02, 1), (7, 0.1, 2), (2, 0.1, 3)])
+def test_interactive_windows_equal_reference_on_random_tracks(seq_len: int, grid_km: float, seed: int) -> None:
+    args = _flat_pairs(np.random.default_rng(seed), 60, seq_len, grid_km)
+    got, want = crit.interactive_windows(*args), _reference_interactive_windows(*args)
+    assert np.array_equal(got, want)
+    assert np.count_nonzero(want > np.floor(want) + 1e-9) >= 5  # windows whose value has an mttcp term
+
+
+@pytest.mark.parametrize("seq_len,grid_km,seed", [(60, 0.05, 4), (5, 0.1, 5)])
+def test_mttcp_equal_reference_on_all_windows(seq_len: int, grid_km: float, seed: int) -> None:
+    xi_, xj_, vi_, vj_, mi, mj, _, _, _, starts, n = _flat_pairs(np.random.default_rng(seed), 40, seq_len, grid_km)
+    m = mi & mj
+    pi, pj = np.where(m[:, None], xi_ * KM, 0.0), np.where(m[:, None], xj_ * KM, 0.0)
+    vi, vj = np.where(m, vi_ * KNOTS_TO_MPS, 0.0), np.where(m, vj_ * KNOTS_TO_MPS, 0.0)
+    starts = np.r_[starts, starts[::7]]  # repeated windows too
+    t = starts[:, None] + np.arange(n)[None, :]
+    want = _reference_mttcp(pi[t], pj[t], vi[t], vj[t], m[t])
+    got = crit._mttcp(pi[:, 0], pi[:, 1], pj[:, 0], pj[:, 1], vi, vj, m, starts, n)
+    assert np.array_equal(got, want)
+    assert np.isfinite(want).sum() >= 20 and np.isinf(want).sum() > 0
+
+
+def test_pair_scores_equal_reference_parked_next_to_mover() -> None:
+    """A parked agent 100 m from a taxiing one: every parked step is a conflict point with the same t*."""
+    n = 60
+    mover = np.stack([0.01 * np.arange(n) - 0.3, np.zeros(n)], 1)
+    parked = np.tile([0.0, 0.1], (n, 1))
+    m = np.ones(n, bool)
+    m[[5, 17]] = False
+    args = (parked, mover, np.zeros(n), np.full(n, 20.0), m, np.ones(n, bool), np.zeros(n, int),
+            np.ones(1), np.ones(1), np.array([0]), n)
+    got, want = crit.interactive_windows(*args), _reference_interactive_windows(*args)
+    assert np.array_equal(got, want) and want[0] > 0
+
+
+@pytest.fixture(scope="module")
+def real_inputs(sim_root_4days: Path) -> tuple:
+    """The interactive_windows arguments of one simulated KMDW hour-file, captured from the real index build."""
+    from descent_pyg.core.config import SceneConfig
+    from descent_pyg.data import scene_index
+    from descent_pyg.data.amelia_csv import airport_limits, read_track_file
+
+    path = sorted((sim_root_4days / "raw_trajectories" / "kmdw").glob("*.csv"))[0]
+    tf = read_track_file(path, airport_limits(sim_root_4days, "KMDW"))
+    calls, fast = [], crit.interactive_windows
+
+    def capture(*args):
+        calls.append(args)
+        return fast(*args)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(scene_index.crit, "interactive_windows", capture)
+        out = scene_index.index_file(tf, SceneConfig(), np.zeros((0, 2)))
+        assert len(calls) == 1 and out["start"].size > 100
+        mp.setattr(scene_index.crit, "interactive_windows", _reference_interactive_windows)
+        ref = scene_index.index_file(tf, SceneConfig(), np.zeros((0, 2)))
+    for key in ("agent_scores", "scene_scores"):
+        assert np.array_equal(out[key], ref[key]), key  # the whole index, reference vs banded
+    return calls[0], out
+
+
+def test_real_file_scores_equal_reference(real_inputs: tuple) -> None:
+    args, out = real_inputs
+    got, want = crit.interactive_windows(*args), _reference_interactive_windows(*args)
+    assert np.array_equal(got, want)
+    ones = np.ones(args[-2].size)
+    unit = _reference_interactive_windows(*args[:7], ones, ones, *args[9:])
+    assert np.count_nonzero(unit > np.floor(unit) + 1e-9) > 100  # many windows with an mttcp term
+    assert np.count_nonzero(out["agent_scores"][:, 1]) > 100
+
+
+def test_real_file_mttcp_equal_reference_on_sampled_windows(real_inputs: tuple) -> None:
+    xy_i, xy_j, v_i, v_j, mask_i, mask_j, _, _, _, start, n = real_inputs[0]
+    m = mask_i & mask_j
+    pi, pj = np.where(m[:, None], xy_i * KM, 0.0), np.where(m[:, None], xy_j * KM, 0.0)
+    vi, vj = np.where(m, v_i * KNOTS_TO_MPS, 0.0), np.where(m, v_j * KNOTS_TO_MPS, 0.0)
+    starts = start[:: max(1, start.size // 3000)]  # beyond the near-window filter: also far and slow windows
+    t = starts[:, None] + np.arange(n)[None, :]
+    got = crit._mttcp(pi[:, 0], pi[:, 1], pj[:, 0], pj[:, 1], vi, vj, m, starts, n)
+    assert np.array_equal(got, _reference_mttcp(pi[t], pj[t], vi[t], vj[t], m[t]))

@@ -190,18 +190,18 @@ def _window_first_argmin(dd: np.ndarray, n: int) -> np.ndarray:
     return np.where(suf <= pre, suf_idx, n + pre_idx)
 
 
-def _range_min(b: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """``min(b[c, lo[c, q] : hi[c, q] + 1])`` from a sparse table (``lo <= hi``). ``[C, n] -> [C, Q]``."""
+def _range_min(b: np.ndarray, row: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """``min(b[row, lo : hi + 1])`` for many queries (``lo <= hi``), from a sparse table. ``[C, n], [Q] -> [Q]``."""
     n = b.shape[1]
-    table = [b]
-    while 2 ** len(table) <= n:
-        h = 2 ** (len(table) - 1)
-        prev = table[-1]
-        table.append(np.concatenate([np.minimum(prev[:, :-h], prev[:, h:]), prev[:, n - h:]], axis=1))
+    levels = int(np.log2(n)) + 1
+    table = np.empty((levels,) + b.shape, dtype=b.dtype)
+    table[0] = b
+    for lvl in range(1, levels):
+        h = 2 ** (lvl - 1)
+        table[lvl, :, :n - h] = np.minimum(table[lvl - 1, :, :n - h], table[lvl - 1, :, h:])
+        table[lvl, :, n - h:] = table[lvl - 1, :, n - h:]  # never queried (range would leave the row)
     level = np.floor(np.log2(hi - lo + 1)).astype(np.int64)
-    st = np.stack(table)  # [levels, C, n]
-    rows = np.arange(b.shape[0])[:, None]
-    return np.minimum(st[level, rows, lo], st[level, rows, hi - (2 ** level) + 1])
+    return np.minimum(table[level, row, lo], table[level, row, hi - (1 << level) + 1])
 
 
 def _band_entries(xi: np.ndarray, yi: np.ndarray, xj: np.ndarray, yj: np.ndarray, vi: np.ndarray, vj: np.ndarray,
@@ -225,19 +225,19 @@ def _band_entries(xi: np.ndarray, yi: np.ndarray, xj: np.ndarray, yj: np.ndarray
     rows, qs = np.nonzero(conflict & (wid >= 0))
     if rows.size == 0:
         return (np.zeros(0, np.int64),) * 3 + (np.zeros(0),)
-    keep = np.unique(rows)
+    first = np.r_[True, rows[1:] != rows[:-1]]  # rows come sorted from nonzero
+    keep, r = rows[first], np.cumsum(first) - 1
     kk, ok, a_r = kk[keep], ok[keep], a[keep]
     xa, ya = xa[keep], ya[keep]
-    di = np.hypot(xi[kk] - xa, yi[kk] - ya)
     dj = np.hypot(xj[kk] - xa, yj[kk] - ya)
-    ttcp = np.where(ok, np.abs(di / (vi[kk] + EPS) - dj / (vj[kk] + EPS)), np.inf)[:, :n]
-    zero = np.where(ok[:, :n] & (di[:, :n] == 0.0), q, n)  # argmin d_i: first step at cp (cp itself counts)
+    kk0, ok0 = kk[:, :n], ok[:, :n]  # t* - 1 <= the cp's own column n - 1: only these steps enter ttcp
+    di = np.hypot(xi[kk0] - xa, yi[kk0] - ya)
+    ttcp = np.where(ok0, np.abs(di / (vi[kk0] + EPS) - dj[:, :n] / (vj[kk0] + EPS)), np.inf)
+    zero = np.where(ok0 & (di == 0.0), q, n)  # argmin d_i: first step at cp (cp itself counts)
     arg_i = np.minimum.accumulate(zero[:, ::-1], axis=1)[:, ::-1]
-    arg_j = _window_first_argmin(np.where(ok, dj, np.inf), n)
-    g = np.minimum(arg_i, arg_j)  # [C', n] band column of t* - 1, always <= n - 1
-    val = _range_min(ttcp, np.broadcast_to(q, g.shape), g)
-    r = np.searchsorted(keep, rows)
-    return wid[rows, qs], g[r, qs] - qs, a_r[r], val[r, qs]
+    g = np.minimum(arg_i, _window_first_argmin(np.where(ok, dj, np.inf), n))  # [C', n] column of t* - 1
+    g = g[r, qs]
+    return wid[rows, qs], g - qs, a_r[r], _range_min(ttcp, r, qs, g)
 
 
 def _mttcp(xi: np.ndarray, yi: np.ndarray, xj: np.ndarray, yj: np.ndarray, vi: np.ndarray, vj: np.ndarray,
@@ -300,7 +300,8 @@ def interactive_windows(xy_i_km: np.ndarray, xy_j_km: np.ndarray, v_i_kt: np.nda
 
     The tracks of each agent pair are laid end to end in flat arrays (one segment per pair, covering the
     windows used). Step terms are computed once per step; window values come from cumulative sums and
-    sliding min/max filters; only windows that can hold a conflict point get the ``[L, L]`` test.
+    sliding min/max filters; only windows that can hold a conflict point get the banded
+    :func:`_mttcp`.
 
     Shapes:
         xy_* ``[F, 2]`` km, v_* ``[F]`` kt, mask_* ``[F]``, seg_start ``[F]`` (flat index where the step's

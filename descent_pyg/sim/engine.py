@@ -70,6 +70,8 @@ class Engine:
 
     def spawn(self, ev: Event, t: int) -> None:
         """Create the agent of one demand event (a delayed arrival waits in :attr:`scheduled`)."""
+        if t >= 0:
+            self.counts[f"{ev.kind}_demand"] += 1
         try:
             if ev.kind == "vehicle":
                 self._spawn_vehicle(ev, t)
@@ -111,6 +113,7 @@ class Engine:
         agent = Agent(self._new_id(), ev.type_code, plan, t + delay, t + delay, -1, (0.0, 0.0, 0.0))
         first.slot = t_lock + delay
         self.locks.reserve_windows(first.windows, agent.id, first.slot, priority=True)
+        agent.v = float(plan.path.v_lim[0])  # on final approach at approach speed
         agent.dwell = ev.dwell
         agent.stand = stand
         self.scheduled.append(agent)
@@ -120,7 +123,7 @@ class Engine:
         """Per-runway windows of a landing, in seconds from ``arrival_lock_lead_s`` before touchdown."""
         lead, v_td, out = self.p.arrival_lock_lead_s, plan.path.limits(plan.s_td)[0], {}
         for r, (s_enter, s_clear) in sorted(plan.gates[0].spans.items()):
-            a = max(0.0, lead + estimate_time(plan.path, plan.s_td, max(s_enter, plan.s_td), v_td) - routes.GATE_MARGIN_S)
+            a = 0.0 if routes.OWN_FROM_SLOT else max(0.0, lead + estimate_time(plan.path, plan.s_td, max(s_enter, plan.s_td), v_td) - routes.GATE_MARGIN_S)
             out[r] = (a if s_enter > plan.s_td else 0.0, lead + routes.GATE_FACTOR * estimate_time(plan.path, plan.s_td, s_clear, v_td) + routes.GATE_MARGIN_S)
         return out
 

@@ -70,17 +70,12 @@ class RunwayLocks:
                         start, moved = e - windows[k][0], True
         return start
 
-    def window_free(self, windows: Windows, agent: int, t: float) -> bool:
-        """No arrival's (priority) reservation overlaps the windows started at ``t`` (``agent``'s own ignored)."""
+    def window_free(self, windows: Windows, agent: int, t: float, slack: float = 0.0) -> bool:
+        """No arrival's (priority) reservation overlaps the windows started at ``t`` by more than ``slack`` s."""
         for s, e, a, g in self.reservations:
-            if a != agent and a in self.priority and any(k in windows and s < t + windows[k][1] and e > t + windows[k][0] for k in g):
+            if a != agent and a in self.priority and any(k in windows and s + slack < t + windows[k][1] and e > t + windows[k][0] for k in g):
                 return False
         return True
-
-    def rebook(self, windows: Windows, agent: int, t: float) -> float:
-        """Drop ``agent``'s reservations and book again from ``t`` (a user that could not start on time)."""
-        self.reservations = [r for r in self.reservations if r[2] != agent]
-        return self.book(windows, agent, t)
 
     def book(self, windows: Windows, agent: int, t: float) -> float:
         """Reserve the earliest start ``>= t`` of per-lock windows (see :meth:`earliest_window`); returns it."""

@@ -28,7 +28,7 @@ class SimParams:
 
     dt: float = 1.0
     # taxi
-    taxi_speed: Range = (8.0, 13.0)
+    taxi_speed: Range = (9.0, 15.0)
     taxi_accel: Range = (0.5, 0.9)
     taxi_brake: Range = (1.0, 1.5)
     lat_accel: float = 1.0
@@ -41,7 +41,7 @@ class SimParams:
     follow_range_m: float = 150.0
     follow_cone_deg: float = 30.0
     follow_timeout_s: float = 30.0
-    stop_prob: float = 0.3
+    stop_prob: float = 0.2
     stop_wait: Range = (5.0, 30.0)
     # runway use
     hold_search_m: float = 250.0
@@ -67,7 +67,7 @@ class SimParams:
     touchdown_m: Range = (250.0, 450.0)
     landing_brake: Range = (1.5, 3.0)
     exit_speed: Range = (10.0, 20.0)
-    arrival_lock_lead_s: float = 30.0
+    arrival_lock_lead_s: float = 20.0
     # ground vehicles
     vehicle_speed: Range = (5.0, 15.0)
     vehicle_accel: float = 1.0
@@ -76,7 +76,7 @@ class SimParams:
     # stands
     stand_min_runway_dist_m: float = 300.0
     parked_dwell: Range = (600.0, 5400.0)
-    departure_lead: Range = (60.0, 360.0)
+    departure_lead: Range = (30.0, 240.0)
     arrival_dwell: Range = (30.0, 240.0)
     vehicle_dwell: Range = (0.0, 120.0)
     warmup_s: float = 900.0

@@ -22,6 +22,7 @@ BEYOND_M = 12000.0
 GATE_MARGIN_S = 10.0
 GATE_FACTOR = 1.1
 LIFTOFF_CLEAR_M = 300.0
+OWN_FROM_SLOT = False
 
 
 @dataclass
@@ -41,7 +42,7 @@ class Gate:
 
     ``spans[r]`` is ``(s_enter, s_clear)``: arc positions just before the path enters runway ``r`` and
     just after it lies behind the agent (its lock is then released); ``windows[r]`` the seconds booked on
-    runway ``r`` relative to the gate's slot; ``freed`` the runways released so far.
+    runway ``r`` relative to the gate's slot; ``held`` / ``freed`` the runways acquired / released so far.
     """
 
     s_hold: float
@@ -59,6 +60,7 @@ class Gate:
     spans: Dict[int, Tuple[float, float]] = field(default_factory=dict)
     windows: Dict[int, Tuple[float, float]] = field(default_factory=dict)
     freed: Set[int] = field(default_factory=set)
+    held: Set[int] = field(default_factory=set)
 
     def set_windows(self, path: Path, s_from: float, lead: float, cap: float) -> None:
         """Per-runway booking windows ``(a, b)`` in seconds from leaving ``s_from``.
@@ -68,7 +70,7 @@ class Gate:
         """
         self.windows = {}
         for r, (s_enter, s_clear) in sorted(self.spans.items()):
-            a = max(0.0, estimate_time(path, s_from, s_enter) - GATE_MARGIN_S)
+            a = 0.0 if OWN_FROM_SLOT else max(0.0, estimate_time(path, s_from, s_enter) - GATE_MARGIN_S)
             b = min(cap, lead + GATE_FACTOR * estimate_time(path, s_from, s_clear) + GATE_MARGIN_S)
             self.windows[r] = (a, max(b, a + GATE_MARGIN_S))
 

@@ -92,7 +92,7 @@ def event_counts(truths: Sequence[Truth]) -> Dict[str, int]:
     names = {"takeoff": "takeoffs", "landing": "landings", "crossing": "crossings"}
     for tr in truths:
         for ev in tr.events:
-            if ev[1] == "acquire" and ev[0] >= 0:
+            if ev[1] == "acquire" and ev[0] >= 0 and ev[2] in names:
                 out[names[ev[2]]] += 1
     return out
 

@@ -23,7 +23,11 @@ GO_AROUND_M = 600.0
 AT_STOP_M = 0.5
 STOPPED_MPS = 0.05
 GROUND_PLANS = ("arrival", "vehicle")
-LATE_START_S = 5.0  # a ground runway user this late for its slot books again if it would now overlap an arrival
+LANDING_CROSS_ROLE = "landing_cross"  # lock event role of a runway crossed during a landing roll
+# An arrival locks its runway arrival_lock_lead_s (30 s) before touchdown but goes around only when it
+# is still not free GO_AROUND_M (about 8 s) out: a late ground user may eat this much into its window.
+ARRIVAL_SLACK_S = 15.0
+LATE_START_S = 5.0  # a ground runway user this late for its slot also waits until it would not overlap an arrival
 
 
 class Agent:
@@ -75,6 +79,10 @@ class Agent:
         for g in self.plan.gates:
             if not g.reserved and not g.acquired and g.s_hold >= self.s - 1e-6 and g.s_hold < best:
                 best, obj = g.s_hold, g
+            elif g.reserved and g.acquired:  # a landing roll never enters a crossed runway it does not own yet
+                for r in g.groups - g.held:
+                    if self.s - 1e-6 <= g.spans[r][0] < best:
+                        best, obj = g.spans[r][0], None
         return best, obj
 
     def _wait_at(self, obj: object, t: int, locks: RunwayLocks) -> Optional[str]:
@@ -84,36 +92,47 @@ class Agent:
         if hasattr(obj, "groups"):
             if obj.slot is None:
                 obj.slot = locks.book(obj.windows, self.id, t)
-            elif t > obj.slot + LATE_START_S and not locks.window_free(obj.windows, self.id, t):
-                obj.slot = locks.rebook(obj.windows, self.id, t)  # the previous user overran: do not start late
-            if t < obj.slot or not locks.is_free(obj.groups, self.id):
+            late = t > obj.slot + LATE_START_S  # the previous user overran: a late start must not delay an arrival
+            if t < obj.slot or not locks.is_free(obj.groups, self.id) or (late and not locks.window_free(obj.windows, self.id, t, ARRIVAL_SLACK_S)):
                 return "wait"
-            locks.acquire(obj.groups, self.id)
+            self._take(obj, obj.groups, obj.role, t, locks)
             obj.acquired = True
-            self.events.append((t, "acquire", obj.role, tuple(sorted(obj.groups))))
             return None
         obj.done = True
         return None
 
+    def _take(self, gate: object, groups: frozenset, role: str, t: int, locks: RunwayLocks) -> None:
+        locks.acquire(groups, self.id)
+        gate.held |= groups
+        self.events.append((t, "acquire", role, tuple(sorted(groups))))
+
     def _runway_locks(self, t: int, locks: RunwayLocks) -> bool:
-        """Release finished gates; arrivals take their reserved lock. Returns False on a go-around."""
+        """Release runways left behind; arrivals take their reserved locks. Returns False on a go-around."""
         pl = self.plan
         for g in pl.gates:
             climbed = pl.kind != "arrival" and self.alt > AIRBORNE_RELEASE_M and self.s > g.s_in
+            if g.reserved and not self._landing_locks(g, t, locks):
+                return False
             if g.acquired and not g.released:
-                passed = frozenset(r for r in g.groups if r not in g.freed and (climbed or self.s > g.clear_s(r) + 1.0))
+                passed = frozenset(r for r in g.held - g.freed if climbed or self.s > g.clear_s(r) + 1.0)
                 if passed:
                     locks.release(passed, self.id, t)
                     g.freed |= passed
                     g.released = g.freed == g.groups
                     self.events.append((t, "release", g.role, tuple(sorted(passed))))
-            elif g.reserved and not g.acquired:
-                if locks.is_free(g.groups, self.id) and t >= g.slot - 1.0:
-                    locks.acquire(g.groups, self.id)
-                    g.acquired = True
-                    self.events.append((t, "acquire", g.role, tuple(sorted(g.groups))))
-                elif self.s >= pl.s_td - GO_AROUND_M:
-                    return False
+        return True
+
+    def _landing_locks(self, g: object, t: int, locks: RunwayLocks) -> bool:
+        """The landing runway at the slot (False: go around); runways the roll crosses at their window start."""
+        if not g.acquired:
+            first = frozenset(r for r, (a, _) in g.windows.items() if a <= 0.0)
+            if locks.is_free(first, self.id) and t >= g.slot - 1.0:
+                self._take(g, first, g.role, t, locks)
+                g.acquired = True
+            return g.acquired or self.s < self.plan.s_td - GO_AROUND_M
+        for r in sorted(g.groups - g.held):
+            if t >= g.slot + g.windows[r][0] - 1.0 and locks.is_free(frozenset({r}), self.id):
+                self._take(g, frozenset({r}), LANDING_CROSS_ROLE, t, locks)
         return True
 
     def step(self, t: int, dt: float, follow_limit: float, locks: RunwayLocks) -> Optional[str]:
