@@ -162,3 +162,25 @@ def test_same_seed_byte_identical(sim_root, tmp_path):
     assert limits_path(tmp_path, "KMDW").read_bytes() == limits_path(root, "KMDW").read_bytes()
     other = simulate(["KMDW"], hours=1, days=1, start_date="2023-01-01", seed=6, out_root=tmp_path / "b", write_graph=False)
     assert other.files["KMDW"][0].read_bytes() != report.files["KMDW"][0].read_bytes()
+
+
+def test_departures_not_starved(sim_root):
+    _, report = sim_root
+    for icao in AIRPORTS:
+        c = report.counts[icao]
+        assert c["takeoffs"] >= 0.7 * c["departure_demand"] and c["landings"] >= 0.7 * c["arrival_demand"], (icao, c)
+        holds = [int((tr.phase == P["hold"]).sum()) for tr in _truth(report, icao) if tr.kind == "departure"]
+        assert max(holds) < 900, (icao, max(holds))  # no departure holds short for 15 min
+
+
+def test_calibration_of_written_hour(sim_root, tmp_path):
+    from descent_pyg.sim.calibration import calibrate
+
+    _, report = sim_root
+    stats = calibrate(report, tmp_path)
+    for icao in AIRPORTS:
+        s = stats[icao]
+        assert 50.0 < s["path50_mean_m"] < s["path50_moving_mean_m"] and 0.0 < s["stationary_share"] < 1.0
+        assert s["per_hour"]["takeoffs"] == report.counts[icao]["takeoffs"] and s["top_speed_mps"] <= 95.0
+        png = tmp_path / f"sim_{icao.lower()}.png"
+        assert png.read_bytes()[:4] == b"\x89PNG" and png.stat().st_size < 300_000

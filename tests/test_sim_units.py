@@ -54,13 +54,33 @@ def test_estimate_time_of_takeoff_roll():
 def test_locks_exclusive_and_reservations():
     locks = RunwayLocks(2)
     locks.reserve(frozenset({0}), 7, 100.0, 200.0)
-    assert locks.can_acquire(frozenset({0}), 1, 0.0, 50.0)
-    assert not locks.can_acquire(frozenset({0}), 1, 60.0, 50.0)
+    assert locks.earliest_slot(frozenset({0}), 0.0, 50.0) == 0.0
+    assert locks.earliest_slot(frozenset({0}), 60.0, 50.0) == 200.0
+    assert locks.earliest_slot(frozenset({0}), 90.0, 30.0) == 200.0 and locks.earliest_slot(frozenset({1}), 90.0, 30.0) == 90.0
     locks.acquire(frozenset({0}), 1)
-    assert not locks.can_acquire(frozenset({0}), 2, 0.0, 1.0) and locks.can_acquire(frozenset({1}), 2, 0.0, 1.0)
-    assert locks.earliest_slot(frozenset({0}), 90.0, 30.0) == 200.0
+    assert not locks.is_free(frozenset({0}), 2) and locks.is_free(frozenset({1}), 2) and locks.is_free(frozenset({0}), 1)
     locks.release(frozenset({0}), 1, 10.0)
     assert locks.is_free(frozenset({0}), 2)
+
+
+def test_lock_windows_first_come_first_served_per_runway():
+    locks = RunwayLocks(3)
+    # an arrival books runway 0 for [100, 190) and the runway its roll crosses (2) only for [140, 160)
+    locks.reserve_windows({0: (0.0, 90.0), 2: (40.0, 60.0)}, 7, 100.0, priority=True)
+    # a crossing of runway 2 that takes 30 s fits before the roll reaches the intersection ...
+    assert locks.book({2: (0.0, 30.0)}, 8, 100.0) == 100.0
+    # ... a second one does not: it gets the first free start, after the roll and the first crossing
+    assert locks.book({2: (0.0, 30.0)}, 9, 100.0) == 160.0
+    # a departure entering runway 0 after 20 s and leaving runway 1 after 5 s: offsets shift the start
+    start = locks.book({1: (0.0, 5.0), 0: (20.0, 80.0)}, 10, 50.0)
+    assert start == 170.0 and sorted(r[:2] for r in locks.reservations if r[2] == 10) == [(170.0, 175.0), (190.0, 250.0)]
+    # a late starter must not cut into the arrival's window beyond the slack
+    assert locks.window_free({2: (0.0, 30.0)}, 8, 100.0) and not locks.window_free({2: (0.0, 30.0)}, 8, 125.0)
+    assert locks.window_free({2: (0.0, 30.0)}, 8, 125.0, slack=20.0)
+    # releasing a runway that was passed drops only that runway's started reservations
+    locks.acquire(frozenset({1, 0}), 10)
+    locks.release(frozenset({1}), 10, 171.0)
+    assert locks.owner == [10, None, None] and [r[:2] for r in locks.reservations if r[2] == 10] == [(190.0, 250.0)]
 
 
 def test_dropouts_interpolated_linearly():

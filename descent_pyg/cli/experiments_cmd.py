@@ -17,6 +17,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--minutes", type=float, default=5.0, help="training budget per model")
     p.add_argument("--airport", nargs="+", default=None, help="ablation airports (default KBOS KSFO PANC)")
     p.add_argument("--held-out", nargs="+", default=["KMDW", "PANC"], help="leave-one-out airports (multi)")
+    p.add_argument("--max-scenes", type=int, default=None, help="cap on scenes per airport and split (train and test)")
     p.set_defaults(func=run)
 
 
@@ -25,9 +26,10 @@ def run(args: argparse.Namespace) -> int:
 
     root, out = Path(args.data_root), Path(args.out)
     if args.which == "ablation":
-        res = ex.run_ablation(root, out, args.minutes, parse_airports(args.airport) if args.airport else ex.ABLATION_AIRPORTS)
+        res = ex.run_ablation(root, out, args.minutes, parse_airports(args.airport) if args.airport else ex.ABLATION_AIRPORTS,
+                              max_scenes=args.max_scenes)
         print("\n".join(ex.headline_rows(res)))
     else:
-        res = ex.run_multi(root, out, args.minutes, parse_airports(args.held_out))
+        res = ex.run_multi(root, out, args.minutes, parse_airports(args.held_out), max_scenes=args.max_scenes)
         print(json.dumps({k: v for k, v in res.items() if k != "curve"}, default=str)[:2000])
     return 0

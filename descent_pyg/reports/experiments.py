@@ -52,32 +52,34 @@ def baselines(cfg: Config, data_root: Path, airports: Sequence[str], strategies:
 
 
 def run_ablation(data_root: Path, out: Path, minutes: float, airports: Sequence[str] = ABLATION_AIRPORTS,
-                 samplers: Sequence[str] = SAMPLER_NAMES) -> Dict:
+                 samplers: Sequence[str] = SAMPLER_NAMES, max_scenes: Optional[int] = None) -> Dict:
     """Same model, three context samplers, per airport; DESCENT-PRS vs baselines on random and critical agents."""
     results: Dict = {"ablation": {}, "baselines": {}}
+    cap = {} if max_scenes is None else {"data.max_scenes_per_split": max_scenes}
     for icao in airports:
         for s in samplers:
             r = train_and_score(f"ablation_{s}_{icao.lower()}", configs_dir() / f"ablation_{s}.yaml", data_root, out,
-                                [icao], [icao], ("random", "critical"), minutes)
+                                [icao], [icao], ("random", "critical"), minutes, cap)
             results["ablation"].setdefault(icao, {})[s] = r
             _save(out / "ablation.json", results)
-        cfg = load_config(configs_dir() / "ablation_prs.yaml", {"data.data_root": str(data_root), "data.airports": [icao]})
+        cfg = load_config(configs_dir() / "ablation_prs.yaml", {"data.data_root": str(data_root), "data.airports": [icao], **cap})
         results["baselines"][icao] = baselines(cfg, data_root, [icao], ("random", "critical"))
         _save(out / "ablation.json", results)
     return results
 
 
 def run_multi(data_root: Path, out: Path, minutes: float, held_out: Sequence[str] = ("KMDW", "PANC"),
-              airports: Sequence[str] = AIRPORTS) -> Dict:
+              airports: Sequence[str] = AIRPORTS, max_scenes: Optional[int] = None) -> Dict:
     """One joint model on all airports, scored per airport; leave-one-airport-out for ``held_out``."""
     cfg_path = configs_dir() / "ablation_prs.yaml"
+    ov = {"data.balanced": True, **({} if max_scenes is None else {"data.max_scenes_per_split": max_scenes})}
     results: Dict = {"joint": train_and_score("joint_all", cfg_path, data_root, out, airports, airports, ("random", "critical"),
-                                              minutes, {"data.balanced": True}), "loo": {}}
+                                              minutes, ov), "loo": {}}
     _save(out / "multi.json", results)
     for icao in held_out:
         rest = [a for a in airports if a != icao]
         results["loo"][icao] = train_and_score(f"loo_{icao.lower()}", cfg_path, data_root, out, rest, [icao],
-                                               ("random", "critical"), minutes, {"data.balanced": True})
+                                               ("random", "critical"), minutes, ov)
         _save(out / "multi.json", results)
     return results
 

@@ -123,7 +123,7 @@ class Engine:
         """Per-runway windows of a landing, in seconds from ``arrival_lock_lead_s`` before touchdown."""
         lead, v_td, out = self.p.arrival_lock_lead_s, plan.path.limits(plan.s_td)[0], {}
         for r, (s_enter, s_clear) in sorted(plan.gates[0].spans.items()):
-            a = 0.0 if routes.OWN_FROM_SLOT else max(0.0, lead + estimate_time(plan.path, plan.s_td, max(s_enter, plan.s_td), v_td) - routes.GATE_MARGIN_S)
+            a = max(0.0, lead + estimate_time(plan.path, plan.s_td, max(s_enter, plan.s_td), v_td) - routes.GATE_MARGIN_S)
             out[r] = (a if s_enter > plan.s_td else 0.0, lead + routes.GATE_FACTOR * estimate_time(plan.path, plan.s_td, s_clear, v_td) + routes.GATE_MARGIN_S)
         return out
 

@@ -5,7 +5,8 @@ the last ``arrival_lock_lead_s`` before touchdown and the roll to the exit), a d
 when it has stopped at its hold line (its window covers line-up, roll and lift-off, or the crossing).
 A booking takes the earliest window free of every other booking on any of its locks, so arrivals and
 departures alternate in booking order and neither stream can starve the other; ownership is still
-exclusive, so an agent whose window has come waits until the previous user has actually left.
+exclusive, so an agent whose window has come waits until the previous user has actually left, and a
+ground user that is late for its slot also waits while starting would cut into an arrival's window.
 Windows are per lock and relative to the booking's start: a crossing or a roll books each runway from
 shortly before it is predicted to enter it until it has passed it (and releases it there), so a roll
 through an intersection blocks the crossed runway only around the intersection.
@@ -19,7 +20,7 @@ Windows = Dict[int, Tuple[float, float]]
 
 
 class RunwayLocks:
-    """At most one owner per lock group; arrivals reserve ``[start, end)`` windows ahead of time.
+    """At most one owner per runway lock, plus the timeline of reserved ``[start, end)`` windows.
 
     Args:
         n_groups: number of lock groups of the airport.
@@ -29,13 +30,6 @@ class RunwayLocks:
         self.owner: List[Optional[int]] = [None] * n_groups
         self.reservations: List[Tuple[float, float, int, FrozenSet[int]]] = []
         self.priority: Set[int] = set()
-
-    def _reserved_by_other(self, groups: FrozenSet[int], agent: int, start: float, end: float) -> bool:
-        return any(a != agent and g & groups and s < end and e > start for s, e, a, g in self.reservations)
-
-    def can_acquire(self, groups: FrozenSet[int], agent: int, t: float, duration: float) -> bool:
-        """Free now, and no other agent's reservation starts within ``duration`` seconds."""
-        return all(self.owner[g] in (None, agent) for g in groups) and not self._reserved_by_other(groups, agent, t, t + duration)
 
     def is_free(self, groups: FrozenSet[int], agent: int) -> bool:
         """No other owner (reservations ignored: used by the reservation holder itself)."""
@@ -86,8 +80,8 @@ class RunwayLocks:
     def reserve_windows(self, windows: Windows, agent: int, start: float, priority: bool = False) -> None:
         """Reserve ``[start + a, start + b)`` on each lock ``g`` with ``windows[g] = (a, b)``.
 
-        ``priority`` marks an airborne arrival, which cannot wait: a ground user whose window would
-        overlap it after a late start books again instead (:meth:`window_free`).
+        ``priority`` marks an airborne arrival, which cannot wait: a ground user that is late for its
+        slot waits while starting would overlap such a window (:meth:`window_free`).
         """
         if priority:
             self.priority.add(agent)

@@ -3,6 +3,21 @@
 All distances are metres, speeds m/s, accelerations m/s², times seconds, altitudes metres inside the
 simulator (converted to feet/knots only by the writer). Ranges ``(lo, hi)`` are sampled uniformly per
 agent.
+
+Calibration (issue 3; ``descent simulate --airport all --hours 1 --seed 0 --calibrate``): the values
+below were tuned so that departures are not starved at the busy airports (takeoffs per hour track the
+departure demand) and the mean 50 s path of a full-window agent lands near the 300-900 m band:
+
+- runway slots (:mod:`descent_pyg.sim.locks`): every runway user books a per-runway window; the hold
+  times before booking are short (``hold_wait_dep`` 0-20 s, ``hold_wait_cross`` 0-10 s, ``lineup_wait``
+  3-12 s) because the slot itself now provides the spacing; ``arrival_lock_lead_s`` 20 s: the landing
+  runway must be free 20 s (about 1400 m) before touchdown, and a go-around follows when it still is
+  not about 8 s out (``GO_AROUND_M``);
+- taxi: ``taxi_speed`` 9-15 m/s on straights (issue: 8-15 m/s), curvature-limited at ``lat_accel``;
+  ``stop_prob`` 0.2 random stops of 5-30 s;
+- stands: a departure is visible ``departure_lead`` 30-240 s before pushback (transponder switched on
+  shortly before pushback); arrivals stay ``arrival_dwell`` 30-240 s after parking; long-parked aircraft
+  (``parked_dwell`` 10-90 min) make up ``TRAFFIC.parked_share`` of the stands.
 """
 
 from __future__ import annotations

@@ -22,7 +22,6 @@ BEYOND_M = 12000.0
 GATE_MARGIN_S = 10.0
 GATE_FACTOR = 1.1
 LIFTOFF_CLEAR_M = 300.0
-OWN_FROM_SLOT = False
 
 
 @dataclass
@@ -70,7 +69,7 @@ class Gate:
         """
         self.windows = {}
         for r, (s_enter, s_clear) in sorted(self.spans.items()):
-            a = 0.0 if OWN_FROM_SLOT else max(0.0, estimate_time(path, s_from, s_enter) - GATE_MARGIN_S)
+            a = max(0.0, estimate_time(path, s_from, s_enter) - GATE_MARGIN_S)
             b = min(cap, lead + GATE_FACTOR * estimate_time(path, s_from, s_clear) + GATE_MARGIN_S)
             self.windows[r] = (a, max(b, a + GATE_MARGIN_S))
 

@@ -87,8 +87,11 @@ class World:
         self.n_groups = len(self.runways)
         self.n_crossing_sets = self._assign_groups()
         self.route_graph = self._routing_graph()
+        ap = airfield.airport
+        self.in_fence = np.asarray(ap.inside_fence(*ap.frame.metric_to_latlon(self.xy)), dtype=bool)  # [N] node visible
         self.stands = self._find_stands()
-        self.taxi_nodes = np.array(sorted(n for n in self.graph.nodes if self.node_type[n] == TAXIWAY_CODE and self.runway_distance(self.xy[n:n + 1])[0] > 2 * params.runway_half_width_m))
+        taxi = [n for n in self.graph.nodes if self.node_type[n] == TAXIWAY_CODE and self.in_fence[n]]
+        self.taxi_nodes = np.array(sorted(n for n in taxi if self.runway_distance(self.xy[n:n + 1])[0] > 2 * params.runway_half_width_m))
         log.info("world %s: %d runways (%d crossing sets), %d stands", airfield.airport.icao, len(self.runways), self.n_crossing_sets, len(self.stands))
 
     def _runway_use(self, index: int, rw: object) -> RunwayUse:
@@ -146,14 +149,14 @@ class World:
         return lab
 
     def _find_stands(self) -> np.ndarray:
-        """Dead-end taxiway nodes away from the runways, topped up with spaced apron-like taxiway nodes.
+        """Dead-end taxiway nodes inside the geofence and away from the runways, topped up with spaced apron-like taxiway nodes.
 
         The shipped maps have few dead ends (3-97), so up to ``STAND_TARGET`` stands are completed with
         degree-2 taxiway nodes at least ``stand_min_runway_dist_m`` from every paved runway and
         ``STAND_SPACING_M`` from each other, farthest from the runways first.
         """
         p = self.params
-        taxi = np.array([n for n in self.graph.nodes if self.node_type[n] == TAXIWAY_CODE], dtype=np.int64)
+        taxi = np.array([n for n in self.graph.nodes if self.node_type[n] == TAXIWAY_CODE and self.in_fence[n]], dtype=np.int64)
         if len(taxi) == 0:
             return taxi
         far = self.runway_distance(self.xy[taxi]) > p.stand_min_runway_dist_m
