@@ -19,6 +19,7 @@ from descent_pyg.sim.writer import CSV_COLUMNS, graph_path
 
 AIRPORTS = ("KMDW", "KBOS")
 MAX_ACCEL, MAX_BRAKE = 2.4, 3.0
+EDGE_MOVEMENTS = 4
 
 
 @pytest.fixture(scope="session")
@@ -168,7 +169,8 @@ def test_departures_not_starved(sim_root):
     _, report = sim_root
     for icao in AIRPORTS:
         c = report.counts[icao]
-        assert c["takeoffs"] >= 0.7 * c["departure_demand"] and c["landings"] >= 0.7 * c["arrival_demand"], (icao, c)
+        # demand of the hour vs movements in it: a few are still taxiing/approaching at the hour's end
+        assert c["takeoffs"] >= c["departure_demand"] - EDGE_MOVEMENTS and c["landings"] >= c["arrival_demand"] - EDGE_MOVEMENTS, (icao, c)
         holds = [int((tr.phase == P["hold"]).sum()) for tr in _truth(report, icao) if tr.kind == "departure"]
         assert max(holds) < 900, (icao, max(holds))  # no departure holds short for 15 min
 

@@ -15,9 +15,14 @@ departure demand) and the mean 50 s path of a full-window agent lands near the 3
   not about 8 s out (``GO_AROUND_M``);
 - taxi: ``taxi_speed`` 9-15 m/s on straights (issue: 8-15 m/s), curvature-limited at ``lat_accel``;
   ``stop_prob`` 0.2 random stops of 5-30 s;
-- stands: a departure is visible ``departure_lead`` 30-240 s before pushback (transponder switched on
-  shortly before pushback); arrivals stay ``arrival_dwell`` 30-240 s after parking; long-parked aircraft
-  (``parked_dwell`` 10-90 min) make up ``TRAFFIC.parked_share`` of the stands.
+- stands (all inside the geofence, see :meth:`World._find_stands`): a departure is visible
+  ``departure_lead`` 20-180 s before pushback (transponder switched on shortly before pushback);
+  arrivals stay visible ``arrival_dwell`` 10-120 s after parking; long-parked aircraft that keep
+  broadcasting (``parked_dwell`` 10-90 min) occupy ``TRAFFIC.parked_share`` = 3 % of the stands. Most
+  parked aircraft do not broadcast, and each one that does adds a whole hour of stationary windows;
+  at 10-12 % (the earlier value) the stationary share reached 0.5-0.7 once stands were inside the fence;
+- ground vehicles (Type 1): 7.5-15 trips per hour, 1.5x the earlier volume, so that a typical frame
+  holds more movers at the small fields.
 """
 
 from __future__ import annotations
@@ -91,8 +96,8 @@ class SimParams:
     # stands
     stand_min_runway_dist_m: float = 300.0
     parked_dwell: Range = (600.0, 5400.0)
-    departure_lead: Range = (30.0, 240.0)
-    arrival_dwell: Range = (30.0, 240.0)
+    departure_lead: Range = (20.0, 180.0)
+    arrival_dwell: Range = (10.0, 120.0)
     vehicle_dwell: Range = (0.0, 120.0)
     warmup_s: float = 900.0
     max_brake: float = 3.0
@@ -105,7 +110,14 @@ class SimParams:
 
 @dataclass(frozen=True)
 class TrafficLevel:
-    """Per-airport traffic volume (per hour unless stated)."""
+    """Per-airport traffic volume (per hour unless stated).
+
+    Attributes:
+        movements: arrivals + departures per hour (Poisson, half each).
+        parked_share: share of the stands holding a long-parked aircraft that broadcasts.
+        vehicles: ground-vehicle trips per hour.
+        unknown_share: share of tracks reported as Type 2 (unknown).
+    """
 
     movements: float
     parked_share: float
@@ -115,16 +127,16 @@ class TrafficLevel:
 
 # Large hubs get more movements; movement = one arrival or one departure.
 TRAFFIC: Dict[str, TrafficLevel] = {
-    "KJFK": TrafficLevel(44.0, 0.12, 10.0, 0.08),
-    "KLAX": TrafficLevel(44.0, 0.12, 10.0, 0.08),
-    "KSFO": TrafficLevel(38.0, 0.12, 9.0, 0.08),
-    "KEWR": TrafficLevel(38.0, 0.12, 9.0, 0.08),
-    "KBOS": TrafficLevel(36.0, 0.12, 9.0, 0.08),
-    "KSEA": TrafficLevel(34.0, 0.10, 8.0, 0.08),
-    "KDCA": TrafficLevel(30.0, 0.10, 6.0, 0.08),
-    "KMDW": TrafficLevel(24.0, 0.10, 6.0, 0.08),
-    "KMSY": TrafficLevel(20.0, 0.10, 5.0, 0.08),
-    "PANC": TrafficLevel(20.0, 0.08, 5.0, 0.08),
+    "KJFK": TrafficLevel(44.0, 0.03, 15.0, 0.08),
+    "KLAX": TrafficLevel(44.0, 0.03, 15.0, 0.08),
+    "KSFO": TrafficLevel(38.0, 0.03, 13.5, 0.08),
+    "KEWR": TrafficLevel(38.0, 0.03, 13.5, 0.08),
+    "KBOS": TrafficLevel(36.0, 0.03, 13.5, 0.08),
+    "KSEA": TrafficLevel(34.0, 0.03, 12.0, 0.08),
+    "KDCA": TrafficLevel(30.0, 0.03, 9.0, 0.08),
+    "KMDW": TrafficLevel(24.0, 0.03, 9.0, 0.08),
+    "KMSY": TrafficLevel(20.0, 0.03, 7.5, 0.08),
+    "PANC": TrafficLevel(20.0, 0.03, 7.5, 0.08),
 }
 
 # Stream tags for :func:`rng_stream` (independent generators per purpose).

@@ -30,6 +30,8 @@ TAXIWAY_CODE = 4
 MIN_PAVED_M = 300.0
 STAND_TARGET = 120
 STAND_SPACING_M = 60.0
+MIN_STANDS = 20
+STAND_RELAX = (1.0, 0.67, 0.5, 0.33)  # shares of stand_min_runway_dist_m tried in turn
 
 
 @dataclass
@@ -153,21 +155,29 @@ class World:
 
         The shipped maps have few dead ends (3-97), so up to ``STAND_TARGET`` stands are completed with
         degree-2 taxiway nodes at least ``stand_min_runway_dist_m`` from every paved runway and
-        ``STAND_SPACING_M`` from each other, farthest from the runways first.
+        ``STAND_SPACING_M`` from each other, farthest from the runways first. Stands outside the fence
+        would be invisible (their rows are removed), so only nodes inside it count; where that leaves
+        fewer than ``MIN_STANDS`` (compact fields such as KDCA), the runway distance is relaxed in steps.
         """
         p = self.params
         taxi = np.array([n for n in self.graph.nodes if self.node_type[n] == TAXIWAY_CODE and self.in_fence[n]], dtype=np.int64)
         if len(taxi) == 0:
             return taxi
-        far = self.runway_distance(self.xy[taxi]) > p.stand_min_runway_dist_m
+        rdist = self.runway_distance(self.xy[taxi])
         line_d = np.full(len(taxi), np.inf)
         for rw in self.runways:
             line_d = np.minimum(line_d, point_segment_distance(self.xy[taxi], rw.line_a, rw.line_b))
         deg = np.array([self.graph.degree(n) for n in taxi.tolist()])
-        ok = far & (line_d > p.runway_half_width_m * 2)
+        for frac in STAND_RELAX:
+            chosen = self._stands_at(taxi, rdist, deg, (rdist > frac * p.stand_min_runway_dist_m) & (line_d > p.runway_half_width_m * 2))
+            if len(chosen) >= MIN_STANDS:
+                break
+        log.info("%s: %d stands at >= %.0f m from runways", self.af.airport.icao, len(chosen), frac * p.stand_min_runway_dist_m)
+        return chosen
+
+    def _stands_at(self, taxi: np.ndarray, rdist: np.ndarray, deg: np.ndarray, ok: np.ndarray) -> np.ndarray:
         chosen = taxi[ok & (deg == 1)].tolist()
-        order = np.argsort(-self.runway_distance(self.xy[taxi]), kind="stable")
-        for k in order.tolist():
+        for k in np.argsort(-rdist, kind="stable").tolist():
             if len(chosen) >= STAND_TARGET:
                 break
             if not (ok[k] and deg[k] == 2):
