@@ -115,3 +115,20 @@ def test_mercator_box_and_rng_streams():
     a = rng_stream(3, "KBOS", 0, 1, 1).random(3)
     assert np.array_equal(a, rng_stream(3, "KBOS", 0, 1, 1).random(3))
     assert not np.array_equal(a, rng_stream(3, "KBOS", 0, 2, 1).random(3))
+
+
+def test_earliest_window_terminates_on_rounding_edges():
+    """Regression: a start exactly at a reservation's end minus the window offset must not loop forever
+    ((e - a) + a rounds below e for these values; found as a hang at KBOS, 2023-06-04, seed 0)."""
+    from descent_pyg.sim.locks import RunwayLocks
+
+    locks = RunwayLocks(3)
+    for start, end, agent, g in [(-258.0, -167.5, 1, 0), (-208.0, -176.3, 1, 2), (-167.0, -96.3, 2, 0),
+                                 (-154.0, -132.6, 2, 1), (-131.0, -104.0, 2, 2)]:
+        locks.reserve(frozenset({g}), agent, start, end)
+    windows = {0: (35.0, 73.7), 1: (2.0, 92.4), 2: (51.0, 90.2)}
+    start = locks.earliest_window(windows, -226.0)
+    for s, e, _, g in locks.reservations:
+        for k in g:
+            a, b = windows[k]
+            assert not (s < start + b - 1e-9 and e > start + a + 1e-9)

@@ -61,7 +61,11 @@ class RunwayLocks:
             for s, e, _, g in self.reservations:
                 for k in g:
                     if k in windows and s < start + windows[k][1] and e > start + windows[k][0]:
-                        start, moved = e - windows[k][0], True
+                        # Only strictly later starts count: (e - a) + a can round below e, which would
+                        # otherwise re-trigger the same reservation forever.
+                        later = e - windows[k][0]
+                        if later > start:
+                            start, moved = later, True
         return start
 
     def window_free(self, windows: Windows, agent: int, t: float, slack: float = 0.0) -> bool:
