@@ -44,3 +44,19 @@ def test_latency_and_training_benchmarks(sim_root_4days):
     tr = bench_train(batch_size=4, steps=1, data_root=sim_root_4days, airport="KMDW",
                      cfg=Config.from_dict(tiny_config_dict(sim_root_4days, "unused")))
     assert tr["samples_per_s"] > 0
+
+
+def test_experiment_tables_render_paper_layout():
+    from descent_pyg.reports.experiments import render_tables
+
+    def res(a, v):
+        return {a: {s: {"xy_2d/fde@20": v / 2, "xy_2d/fde@50": v} for s in ("random", "critical")}}
+
+    ablation = {"ablation": {"KBOS": {s: {"results": res("KBOS", v)} for s, v in (("prs", 100.0), ("radius", 120.0))}},
+                "baselines": {"KBOS": {"constant_velocity": res("KBOS", 200.0), "map_following": res("KBOS", 150.0)}}}
+    multi = {"joint": {"results": {**res("KBOS", 110.0), **res("PANC", 90.0)}}, "loo": {"PANC": {"results": res("PANC", 95.0)}}}
+    text = render_tables(ablation, multi)
+    assert "| prs | 100.0 |" in text and "| radius | 120.0 |" in text and "| topk | – |" in text
+    assert "| constant_velocity | critical | 100.0 / 200.0 |" in text
+    assert "| joint | 110.0 / 110.0 | 90.0 / 90.0 |" in text
+    assert "| leave-PANC-out (trained on the other nine) | – | 95.0 / 95.0 |" in text

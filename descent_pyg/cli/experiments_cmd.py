@@ -7,12 +7,13 @@ import json
 from pathlib import Path
 
 from descent_pyg.core.airports import parse_airports
+from descent_pyg.core.errors import DescentInputError
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("experiments", help="sampler ablation and multi-airport runs (CPU-scale configs)")
-    p.add_argument("which", choices=("ablation", "multi"))
-    p.add_argument("--data-root", required=True)
+    p.add_argument("which", choices=("ablation", "multi", "report"), help="report: markdown tables from <out>/*.json")
+    p.add_argument("--data-root", default=None, help="data root (ablation, multi)")
     p.add_argument("--out", required=True)
     p.add_argument("--minutes", type=float, default=5.0, help="training budget per model")
     p.add_argument("--airport", nargs="+", default=None, help="ablation airports (default KBOS KSFO PANC)")
@@ -24,7 +25,14 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from descent_pyg.reports import experiments as ex
 
-    root, out = Path(args.data_root), Path(args.out)
+    out = Path(args.out)
+    if args.which == "report":
+        load = lambda name: json.loads((out / name).read_text()) if (out / name).is_file() else None  # noqa: E731
+        print(ex.render_tables(load("ablation.json"), load("multi.json")))
+        return 0
+    if args.data_root is None:
+        raise DescentInputError("--data-root is required", field="--data-root")
+    root = Path(args.data_root)
     if args.which == "ablation":
         res = ex.run_ablation(root, out, args.minutes, parse_airports(args.airport) if args.airport else ex.ABLATION_AIRPORTS,
                               max_scenes=args.max_scenes)

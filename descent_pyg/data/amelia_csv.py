@@ -19,13 +19,13 @@ import numpy as np
 
 from descent_pyg.core.airports import AIRPORTS, get_airport
 from descent_pyg.core.errors import DescentInputError
+from descent_pyg.core.keys import SEQ_FIELDS
 from descent_pyg.core.limits import limits_path, read_limits
 
 log = logging.getLogger(__name__)
 
 COLUMNS = ("Frame", "ID", "Altitude", "Speed", "Heading", "Lat", "Lon", "Range", "Bearing", "Type", "Interp", "x", "y")
 # Amelia's scene feature order (SEQ_IDX, D = 9); z = normalised altitude.
-SEQ_FIELDS = ("Speed", "Heading", "Lat", "Lon", "Range", "Bearing", "x", "y", "z")
 SPEED, HEADING, LAT, LON, RANGE, BEARING, X, Y, Z = range(9)
 FLOAT_COLUMNS = ("Altitude", "Speed", "Heading", "Lat", "Lon", "Range", "Bearing", "Type", "x", "y")
 INTERP_ORG, INTERP_INT = "[ORG]", "[INT]"

@@ -19,6 +19,7 @@ import numpy as np
 
 from descent_pyg.core.airports import get_airport
 from descent_pyg.core.config import SceneConfig
+from descent_pyg.core.keys import KNOTS_TO_MPS
 from descent_pyg.data.amelia_csv import COLUMNS, read_track_file
 from descent_pyg.data.scene_index import SceneIndex
 
@@ -46,8 +47,8 @@ def write_synthetic_hour_file(path: Path, n_agents: int = 15, n_frames: int = 36
             speed_kt = rng.uniform(0, 30) if slot % 4 else 0.0
             head = rng.uniform(0, 2 * np.pi)
             x0, y0 = rng.uniform(-1.5, 1.5, size=2)
-            x = x0 + np.cos(head) * speed_kt * 0.51444445 * tt / 1000.0
-            y = y0 + np.sin(head) * speed_kt * 0.51444445 * tt / 1000.0
+            x = x0 + np.cos(head) * speed_kt * KNOTS_TO_MPS * tt / 1000.0
+            y = y0 + np.sin(head) * speed_kt * KNOTS_TO_MPS * tt / 1000.0
             lat, lon = frame.xy_km_to_latlon(x, y)
             rng_km, brg = np.hypot(x, y), np.arctan2(y, x)
             interp = np.where(rng.random(tt.size) < 0.1, "[INT]", "[ORG]")

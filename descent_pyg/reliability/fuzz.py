@@ -26,7 +26,7 @@ from descent_pyg.core.airports import normalize_icao, parse_airports
 from descent_pyg.core.config import load_config
 from descent_pyg.core.errors import DescentInputError
 from descent_pyg.core.limits import read_limits
-from descent_pyg.data.amelia_csv import COLUMNS, SEQ_FIELDS, TrackFile, altitude_bounds, read_track_file
+from descent_pyg.data.amelia_csv import SEQ_FIELDS, TrackFile, altitude_bounds, read_track_file
 from descent_pyg.maps.amelia_pkl import raw_graph_from_pkl
 from descent_pyg.maps.osm import read_osm
 from descent_pyg.reliability import formats

@@ -91,6 +91,47 @@ def _save(path: Path, obj: Dict) -> None:
     tmp.replace(path)
 
 
+def _cell(res: Dict, airport: str, strategy: str, metric: str) -> str:
+    v = res.get(airport, {}).get(strategy, {}).get(metric)
+    return "–" if v is None or v != v else f"{v:.1f}"
+
+
+def render_tables(ablation: Optional[Dict], multi: Optional[Dict]) -> str:
+    """Markdown tables (paper layout, airports as columns) from ``ablation.json`` / ``multi.json``."""
+    out: List[str] = []
+    if ablation:
+        out += ["Sampler ablation, mFDE@50 (m) on critical focal agents:", ""] + headline_rows(ablation) + [""]
+        airports = list(ablation["ablation"])
+        out += ["DESCENT (PRS) against the baselines, mFDE@20 / mFDE@50 (m):", "",
+                "| predictor | focal | " + " | ".join(airports) + " |", "|---|---|" + "---|" * len(airports)]
+        for name in ("DESCENT (PRS)", "constant_velocity", "map_following"):
+            for strategy in ("random", "critical"):
+                cells = []
+                for a in airports:
+                    res = (ablation["ablation"][a].get("prs", {}).get("results", {}) if name.startswith("DESCENT")
+                           else ablation["baselines"].get(a, {}).get(name, {}))
+                    cells.append(f"{_cell(res, a, strategy, 'xy_2d/fde@20')} / {_cell(res, a, strategy, 'xy_2d/fde@50')}")
+                out.append(f"| {name} | {strategy} | " + " | ".join(cells) + " |")
+        out.append("")
+    if multi:
+        joint = multi["joint"]["results"]
+        airports = [a for a in joint if a != "all"]
+        out += ["Joint model on all ten airports, mFDE@50 (m), random / critical focal agents:", "",
+                "| | " + " | ".join(airports) + " |", "|---|" + "---|" * len(airports)]
+        out.append("| joint | " + " | ".join(f"{_cell(joint, a, 'random', 'xy_2d/fde@50')} / "
+                                            f"{_cell(joint, a, 'critical', 'xy_2d/fde@50')}" for a in airports) + " |")
+        single = {a: r["prs"]["results"] for a, r in (ablation or {}).get("ablation", {}).items() if "prs" in r}
+        out.append("| single-airport (PRS ablation model) | " + " | ".join(
+            (f"{_cell(single[a], a, 'random', 'xy_2d/fde@50')} / {_cell(single[a], a, 'critical', 'xy_2d/fde@50')}"
+             if a in single else "–") for a in airports) + " |")
+        for a, r in multi.get("loo", {}).items():
+            out.append(f"| leave-{a}-out (trained on the other nine) | " + " | ".join(
+                (f"{_cell(r['results'], a, 'random', 'xy_2d/fde@50')} / {_cell(r['results'], a, 'critical', 'xy_2d/fde@50')}"
+                 if b == a else "–") for b in airports) + " |")
+        out.append("")
+    return "\n".join(out)
+
+
 def headline_rows(results: Dict, metric: str = "xy_2d/fde@50", strategy: str = "critical") -> List[str]:
     """Markdown rows of the ablation table (paper layout: samplers as rows, airports as columns)."""
     airports = list(results["ablation"])

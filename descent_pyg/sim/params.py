@@ -33,9 +33,10 @@ from typing import Dict, Tuple
 import numpy as np
 
 from descent_pyg.core.airports import AIRPORTS
+from descent_pyg.core.keys import KNOTS_TO_MPS
 
 FT = 0.3048
-KNOT = 0.51444445
+KNOT = KNOTS_TO_MPS  # m/s per knot
 NM = 1852.0
 EXTENSION_M = 1609.0  # AmeliaMaps extends each runway line by this much past both paved ends
 
