@@ -60,3 +60,9 @@ def test_experiment_tables_render_paper_layout():
     assert "| constant_velocity | critical | 100.0 / 200.0 |" in text
     assert "| joint | 110.0 / 110.0 | 90.0 / 90.0 |" in text
     assert "| leave-PANC-out (trained on the other nine) | – | 95.0 / 95.0 |" in text
+
+
+def test_packaged_quickstart_config_is_the_repo_config():
+    """The wheel carries a copy of configs/cpu/quickstart.yaml (package data cannot reach configs/)."""
+    assert (REPO / "configs" / "cpu" / "quickstart.yaml").read_text() == \
+        (REPO / "descent_pyg" / "assets" / "quickstart.yaml").read_text()

@@ -18,7 +18,6 @@ import numpy as np
 from torch_geometric.data import Dataset, HeteroData
 
 from descent_pyg.core.config import Config
-from descent_pyg.data.amelia_csv import list_track_files
 from descent_pyg.data.focal import select_focal
 from descent_pyg.data.heterograph import agent_tensors, build_scene_graph
 from descent_pyg.data.scene_index import SceneIndex, build_airport_index
@@ -118,9 +117,9 @@ class AmeliaSceneDataset(Dataset):
     def _load_airport(self, icao: str) -> AirportScenes:
         cfg = self.cfg
         af = load_airfield(icao, data_root=self.data_root, cfg=cfg.maps)
-        if not list_track_files(self.data_root, icao):
-            log.warning("no trajectory files for %s under %s", icao, self.data_root)
         index = build_airport_index(self.data_root, icao, cfg.scenes, af.hold_line_xy / 1000.0)
+        if not index.paths:
+            log.warning("no trajectory files for %s under %s", icao, self.data_root)
         ids = split_scene_ids(index, icao, self.split, cfg.data.split_type, cfg.data.split_seed)
         ids = ids[:: max(1, cfg.data.scene_stride)]
         if cfg.data.max_scenes_per_split is not None and len(ids) > cfg.data.max_scenes_per_split:

@@ -7,6 +7,7 @@ full-attention scene encoder as the reference ratio.
 
 from __future__ import annotations
 
+import copy
 import statistics
 import tempfile
 import time
@@ -54,7 +55,7 @@ def _scenes(cfg: Config, data_root: Optional[Path], airport: str, n: int, tmp: t
 def bench_train(batch_size: int = 128, steps: int = 3, data_root: Optional[Path] = None, airport: str = "KMDW",
                 cfg: Optional[Config] = None) -> Dict:
     """Training samples per second (forward + loss + backward + AdamW step) on real scene batches."""
-    cfg = cfg or Config()
+    cfg = copy.deepcopy(cfg) if cfg is not None else Config()  # the caller's config is left as it was
     tmp = tempfile.TemporaryDirectory()
     items, build_ms = _scenes(cfg, data_root, airport, batch_size, tmp)
     batch = Batch.from_data_list(items)
@@ -77,7 +78,7 @@ def bench_train(batch_size: int = 128, steps: int = 3, data_root: Optional[Path]
 def bench_latency(agents: Sequence[int] = (32, 64, 128), data_root: Optional[Path] = None, airport: str = "KMDW",
                   repeats: int = 20, warmup: int = 3, device: str = "cpu", cfg: Optional[Config] = None) -> Dict:
     """Median forward latency (ms) per batch size, for the sparse (TransformerConv) and dense encoders."""
-    cfg = cfg or Config()
+    cfg = copy.deepcopy(cfg) if cfg is not None else Config()  # the caller's config is left as it was
     tmp = tempfile.TemporaryDirectory()
     items, build_ms = _scenes(cfg, data_root, airport, max(agents), tmp)
     dev = torch.device(device)
