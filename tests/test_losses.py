@@ -54,11 +54,33 @@ def test_nll_and_cross_entropy_match_hand_computation():
     out = _out(loc, var=4.0)
     out["logits"] = torch.tensor([[0.0, math.log(3.0)]])
     mask = torch.ones(1, F, dtype=torch.bool)
-    losses = compute_losses(out, target, mask, LossConfig())
+    losses = compute_losses(out, target, mask, LossConfig(reg_weight=0.0))
     assert float(losses["nll"]) == pytest.approx(3 * 0.5 * (math.log(2 * math.pi) + math.log(4.0)), rel=1e-5)
     assert float(losses["cls"]) == pytest.approx(-math.log(1 / 4), rel=1e-5)
     assert float(losses["min_ade"]) == 0.0
     assert float(losses["total"]) == pytest.approx(float(losses["nll"] + losses["cls"]), rel=1e-5)
+
+
+def test_regression_term_matches_hand_computation():
+    """Smooth-L1 of the best mode's x, y error / reg_scale_m: quadratic below the scale, linear above."""
+    target = torch.zeros(1, F, 3)
+    loc = torch.zeros(1, 2, F, 3)
+    loc[0, 0, :, 0] = 5.0  # best mode: 5 m off in x at every step -> 0.5 * 0.5^2 per step
+    loc[0, 0, -1, 0] = 30.0  # ... except the last step, 30 m off -> 3 - 0.5 (but that step is masked)
+    loc[0, 1] = 100.0
+    mask = torch.ones(1, F, dtype=torch.bool)
+    mask[0, -1] = False
+    cfg = LossConfig(reg_scale_m=10.0)
+    losses = compute_losses(_out(loc, var=1.0), target, mask, cfg)
+    assert float(losses["reg"]) == pytest.approx(0.5 * 0.5**2, rel=1e-5)
+    mask[0, -1] = True
+    losses = compute_losses(_out(loc, var=1.0), target, mask, cfg)
+    assert int(best_mode(loc, target, mask)[0]) == 0
+    assert float(losses["reg"]) == pytest.approx(((F - 1) * 0.125 + 2.5) / F, rel=1e-5)
+    total = cfg.nll_weight * losses["nll"] + cfg.cls_weight * losses["cls"] + cfg.reg_weight * losses["reg"]
+    assert float(losses["total"]) == pytest.approx(float(total), rel=1e-5)
+    off = compute_losses(_out(loc, var=1.0), target, mask, dataclasses.replace(cfg, reg_weight=0.0))
+    assert float(off["total"]) == pytest.approx(float(losses["nll"] + losses["cls"]), rel=1e-5)
 
 
 def test_all_masked_samples_contribute_nothing_and_stay_finite():
@@ -98,7 +120,7 @@ def _sdf_grad(lateral_m: float, cfg: LossConfig, yaw: float = 0.0) -> torch.Tens
     loc.requires_grad_(True)
     out = _out(loc)
     out["focal_yaw"] = torch.tensor([yaw])
-    sdf_only = dataclasses.replace(cfg, nll_weight=0.0, cls_weight=0.0, sdf_weight=1.0)
+    sdf_only = dataclasses.replace(cfg, nll_weight=0.0, cls_weight=0.0, reg_weight=0.0, sdf_weight=1.0)
     losses = compute_losses(out, torch.zeros(1, F, 3), torch.ones(1, F, dtype=torch.bool), sdf_only, sdf=[_runway_raster()])
     losses["total"].backward()
     return losses["sdf"], loc.grad
@@ -126,7 +148,7 @@ def test_sdf_per_airport_rasters_and_missing_raster():
     loc = torch.zeros(2, K, F, 3)
     loc[..., 1] = 60.0
     out = _out(loc)
-    cfg = dataclasses.replace(LossConfig(sdf_free_m=10.0), nll_weight=0.0, cls_weight=0.0, sdf_weight=1.0)
+    cfg = dataclasses.replace(LossConfig(sdf_free_m=10.0), nll_weight=0.0, cls_weight=0.0, reg_weight=0.0, sdf_weight=1.0)
     target, mask = torch.zeros(2, F, 3), torch.ones(2, F, dtype=torch.bool)
     rasters = RasterSet([None, _runway_raster()])
     both = compute_losses(out, target, mask, cfg, sdf=rasters, airport_idx=torch.tensor([1, 1]))
@@ -146,7 +168,7 @@ def test_sdf_per_airport_rasters_and_missing_raster():
 def test_sdf_best_mode_only():
     loc = torch.zeros(1, K, F, 3)
     loc[0, 1:, :, 1] = 60.0  # only the non-best modes are off the map
-    cfg = dataclasses.replace(LossConfig(sdf_free_m=10.0), nll_weight=0.0, cls_weight=0.0, sdf_weight=1.0)
+    cfg = dataclasses.replace(LossConfig(sdf_free_m=10.0), nll_weight=0.0, cls_weight=0.0, reg_weight=0.0, sdf_weight=1.0)
     args = (_out(loc), torch.zeros(1, F, 3), torch.ones(1, F, dtype=torch.bool))
     all_modes = compute_losses(*args, cfg, sdf=[_runway_raster()])
     best_only = compute_losses(*args, dataclasses.replace(cfg, sdf_best_mode_only=True), sdf=[_runway_raster()])

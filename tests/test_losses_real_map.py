@@ -21,7 +21,7 @@ def kbos():
 
 
 def _sdf_only(cfg: LossConfig) -> LossConfig:
-    return dataclasses.replace(cfg, nll_weight=0.0, cls_weight=0.0, sdf_weight=1.0)
+    return dataclasses.replace(cfg, nll_weight=0.0, cls_weight=0.0, reg_weight=0.0, sdf_weight=1.0)
 
 
 def test_real_raster_on_and_off_the_airfield(kbos):

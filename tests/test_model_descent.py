@@ -136,7 +136,7 @@ def test_loss_falls_when_overfitting_one_batch():
     torch.manual_seed(0)
     batch = Batch.from_data_list([random_scene(4, 20, seed=10 + i, fut_valid=40 if i == 0 else None) for i in range(4)])
     net = Descent(SMALL, hist_dim=6, fut_len=FUT, num_points=POINTS)
-    opt = torch.optim.Adam(net.parameters(), lr=3e-3)
+    opt = torch.optim.Adam(net.parameters(), lr=1e-3)
     cfg = LossConfig()
     idx = focal_index(batch)
     target, mask = batch[AGENT].fut[idx], batch[AGENT].fut_mask[idx]
@@ -160,3 +160,23 @@ def test_agent_without_history_is_finite():
     tokens = net.motion(scene[AGENT].hist, scene[AGENT].hist_mask)
     assert bool(torch.isfinite(tokens).all()) and bool((tokens[1] == 0).all())
     assert bool(torch.isfinite(net(scene)["loc"]).all())
+
+
+@pytest.mark.parametrize("anchor", [True, False])
+def test_velocity_anchor_predicts_constant_velocity_when_the_head_is_silent(anchor):
+    """With the location head's last layer zeroed, the anchored model predicts constant velocity along the
+    focal heading (speed from the last history step); without the anchor it predicts standing still."""
+    scene = random_scene(3, 12, seed=3)
+    net = Descent(dataclasses.replace(SMALL, velocity_anchor=anchor), hist_dim=6, fut_len=FUT, num_points=POINTS).eval()
+    last = net.heads.loc[-1]
+    torch.nn.init.zeros_(last.weight)
+    torch.nn.init.zeros_(last.bias)
+    out = net(scene)
+    focal = int(focal_index(scene)[0])
+    speed = float(scene[AGENT].hist[focal, -1, 3])
+    assert speed > 1.0
+    steps = torch.arange(1, FUT + 1, dtype=torch.float32)
+    expected_x = speed * steps if anchor else torch.zeros(FUT)
+    for mode in range(SMALL.num_modes):
+        assert torch.allclose(out["loc"][0, mode, :, 0], expected_x, atol=1e-4)
+        assert torch.allclose(out["loc"][0, mode, :, 1:], torch.zeros(FUT, 2), atol=1e-6)

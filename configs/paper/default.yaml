@@ -13,6 +13,14 @@ model:
   scene_layers: 4
   decoder_depth: 3
   num_modes: 4
+  # Not in the paper (README "Deviations from the paper"): modes are deviations from constant velocity.
+  velocity_anchor: true
+loss:
+  nll_weight: 1.0
+  cls_weight: 1.0
+  sdf_weight: 0.1
+  # Not in the paper: a smooth-L1 term on the best mode (the NLL alone barely moved the means); 0 = paper loss.
+  reg_weight: 1.0
 train:
   lr: 1.0e-4
   batch_size: 128

@@ -90,14 +90,25 @@ class ModelConfig:
     scene_encoder: str = "transformer_conv"
     min_std: float = 0.1  # floor of the predicted std of x, y (m)
     min_std_z: float = 1e-3  # floor of the predicted std of z (normalised altitude)
+    # Not in the paper: modes are predicted as deviations from constant velocity along the focal heading
+    # (BENCHMARKS.md, "loss and anchor"); false gives the paper's direct displacement heads.
+    velocity_anchor: bool = True
 
 
 @dataclass
 class LossConfig:
-    """Winner-takes-all NLL + confidence cross-entropy + SDF map compliance."""
+    """Winner-takes-all NLL + confidence cross-entropy + SDF map compliance (+ a best-mode regression term).
+
+    ``reg_weight`` is not in the paper. A Gaussian NLL alone moves the means only through
+    ``error / variance``, and with the wide variances of the first epochs the means barely moved in our CPU runs
+    (BENCHMARKS.md, "why the regression term"). A smooth-L1 term on the best mode's x, y gives them a
+    variance-free gradient; ``reg_weight: 0`` restores the paper's loss exactly.
+    """
 
     nll_weight: float = 1.0
     cls_weight: float = 1.0
+    reg_weight: float = 1.0
+    reg_scale_m: float = 10.0  # smooth-L1 on x, y / reg_scale_m (quadratic below reg_scale_m, linear above)
     sdf_weight: float = 0.1
     sdf_free_m: float = 10.0
     min_std: float = 0.1  # NLL clamps the std of x, y (m) at least to this

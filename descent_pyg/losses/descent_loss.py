@@ -42,11 +42,13 @@ def compute_losses(
     focal_yaw: Optional[torch.Tensor] = None,
     airport_idx: Optional[torch.Tensor] = None,
 ) -> Dict[str, torch.Tensor]:
-    """Winner-takes-all Gaussian NLL + confidence cross-entropy + SDF map compliance.
+    """Winner-takes-all Gaussian NLL + confidence cross-entropy + SDF map compliance + best-mode regression.
 
     - best mode: the lowest mean x, y displacement over the valid steps (winner-takes-all);
     - ``nll``: Gaussian NLL (x, y, z; std clamped at ``cfg.min_std`` m / ``cfg.min_std_z``) of the best mode,
       summed over dims, averaged over valid steps;
+    - ``reg``: smooth-L1 of the best mode's x, y error divided by ``cfg.reg_scale_m``, summed over x, y,
+      averaged over valid steps (a variance-free gradient for the means; ``cfg.reg_weight = 0`` disables it);
     - ``cls``: cross-entropy of ``logits`` toward the best mode;
     - ``sdf``: predictions (all modes, or the best only with ``cfg.sdf_best_mode_only``) moved to the world
       frame with ``focal_pos``/``focal_yaw`` (default: taken from ``out``), looked up in the airport's
@@ -66,7 +68,7 @@ def compute_losses(
         airport_idx: ``[B]`` long index into the rasters (default: all 0).
 
     Returns:
-        ``total`` (differentiable) and detached ``nll``, ``cls``, ``sdf``, ``min_ade`` (best-mode mean
+        ``total`` (differentiable) and detached ``nll``, ``cls``, ``reg``, ``sdf``, ``min_ade`` (best-mode mean
         2D displacement, m) and ``num_valid`` (samples that counted).
     """
     loc, var, logits = out["loc"], out["var"], out["logits"]
@@ -85,6 +87,9 @@ def compute_losses(
     nll_steps = 0.5 * (_LOG_2PI + var_b.log() + (target - loc[rows, best]).square() / var_b).sum(-1)  # [B, F]
     nll_steps = torch.where(mask, nll_steps, torch.zeros_like(nll_steps))
     nll = _sample_mean(nll_steps.sum(-1) / steps.clamp_min(1.0), counted, num_valid)
+    err = (loc[rows, best, :, :2] - target[..., :2]) / cfg.reg_scale_m  # [B, F, 2]
+    reg_steps = F.smooth_l1_loss(err, torch.zeros_like(err), reduction="none").sum(-1) * valid  # [B, F]
+    reg = _sample_mean(reg_steps.sum(-1) / steps.clamp_min(1.0), counted, num_valid)
     cls = _sample_mean(F.cross_entropy(logits, best, reduction="none"), counted, num_valid)
     min_ade = _sample_mean(ade[rows, best], counted, num_valid)
 
@@ -98,11 +103,12 @@ def compute_losses(
         per_sample = penalty[rows, best] if cfg.sdf_best_mode_only else penalty.mean(-1)  # [B]
         sdf_term = _sample_mean(per_sample, counted * has.to(loc.dtype), num_valid)
 
-    total = cfg.nll_weight * nll + cfg.cls_weight * cls + cfg.sdf_weight * sdf_term
+    total = cfg.nll_weight * nll + cfg.cls_weight * cls + cfg.reg_weight * reg + cfg.sdf_weight * sdf_term
     return {
         "total": total,
         "nll": nll.detach(),
         "cls": cls.detach(),
+        "reg": reg.detach(),
         "sdf": sdf_term.detach(),
         "min_ade": min_ade.detach(),
         "num_valid": num_valid.detach(),

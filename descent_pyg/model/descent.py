@@ -13,7 +13,7 @@ from descent_pyg.core.keys import AGENT, HIST_LEN, SEGMENT
 from descent_pyg.model.decoder import ModeDecoder
 from descent_pyg.model.embeddings import TokenEmbedding
 from descent_pyg.model.heads import PredictionHeads
-from descent_pyg.model.motion_encoder import MotionEncoder
+from descent_pyg.model.motion_encoder import MotionEncoder, focal_speed
 from descent_pyg.model.registry import build_scene_encoder
 from descent_pyg.model.segment_encoder import SegmentEncoder
 from descent_pyg.model.tokens import focal_index, scene_tokens
@@ -68,7 +68,8 @@ class Descent(nn.Module):
         x = {AGENT: self.motion(agent.hist, agent.hist_mask), SEGMENT: self.segments(seg.points)}
         x = self.scene(self.embed(x, data, focal), data)
         dense, valid, _ = scene_tokens(x[AGENT], x[SEGMENT], data)  # [B, N, D], [B, N]
-        out = self.heads(self.decoder(x[AGENT][focal], dense, valid))
+        speed = focal_speed(agent.hist, agent.hist_mask, focal) if self.cfg.velocity_anchor else None
+        out = self.heads(self.decoder(x[AGENT][focal], dense, valid), speed)
         out.update(focal_index=focal, focal_pos=agent.pos[focal], focal_yaw=agent.yaw[focal])
         return out
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Dict
+from typing import Dict, Optional
 
 import torch
 import torch.nn.functional as F
@@ -18,6 +18,8 @@ class PredictionHeads(nn.Module):
 
     The location head predicts per-step x, y displacements in units of ``SPEED_SCALE_MPS`` x 1 s (so a
     constant output of 1.0 is 10 m/s at Amelia's 1 Hz), accumulated over time into metres, and z as is.
+    With ``speed`` given (the velocity anchor), each step also moves ``speed`` m along the focal agent's
+    heading (+x of its frame), so the network predicts the deviation from constant velocity.
     Standard deviations are ``softplus(raw) * scale + floor`` per dim
     (same scale; floors ``min_std`` m for x, y and ``min_std_z`` for z), returned squared as variances.
 
@@ -45,9 +47,11 @@ class PredictionHeads(nn.Module):
     def reset_parameters(self) -> None:
         reset_module(self)
 
-    def forward(self, modes: torch.Tensor) -> Dict[str, torch.Tensor]:
+    def forward(self, modes: torch.Tensor, speed: Optional[torch.Tensor] = None) -> Dict[str, torch.Tensor]:
         b, k, _ = modes.shape
         raw_loc = self.loc(modes).view(b, k, self.fut_len, OUT_DIMS) * self.step
+        if speed is not None:
+            raw_loc = raw_loc + F.pad(speed.view(b, 1, 1, 1), (0, OUT_DIMS - 1))  # + speed m/step along x
         loc = torch.cat([raw_loc[..., :2].cumsum(dim=2), raw_loc[..., 2:]], dim=-1)  # [B, k, F, 3]
         raw = self.std(modes).view(b, k, self.fut_len, OUT_DIMS)
         std = F.softplus(raw) * self.scale + self.floor

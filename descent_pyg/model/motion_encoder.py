@@ -57,3 +57,13 @@ class MotionEncoder(nn.Module):
         x = self.norm(x)
         w = hist_mask.unsqueeze(-1).to(x.dtype)  # [A, H, 1]
         return (x * w).sum(1) / w.sum(1).clamp_min(1.0)  # [A, D]; zero for agents without history
+
+
+def focal_speed(hist: torch.Tensor, hist_mask: torch.Tensor, focal: torch.Tensor) -> torch.Tensor:
+    """Speed (m/s) of each focal agent at the last history step (0 where that step is invalid).
+
+    Shapes:
+        hist ``[A, H, D_hist]``, hist_mask ``[A, H]``, focal ``[B]`` long -> ``[B]``.
+    """
+    last = hist[focal, -1, _SPEED]
+    return torch.where(hist_mask[focal, -1], last, torch.zeros_like(last))

@@ -31,6 +31,9 @@ from descent_pyg.training.step import forward_losses, loss_scalars
 
 log = logging.getLogger(__name__)
 
+# Loss terms averaged per epoch (``total`` is logged as ``loss``).
+_LOSS_KEYS = ("total", "nll", "cls", "reg", "sdf", "min_ade")
+
 
 class TrainingDiverged(RuntimeError):
     """Raised when more than ``train.max_nonfinite_steps`` steps produced a NaN/inf loss."""
@@ -127,10 +130,10 @@ class Trainer:
             count += n
             if train and deadline is not None and time.monotonic() > deadline:
                 break
-        stats = torch.tensor([sums.get(k, 0.0) for k in ("total", "nll", "cls", "sdf", "min_ade")] + [count], dtype=torch.float64)
+        stats = torch.tensor([sums.get(k, 0.0) for k in _LOSS_KEYS] + [count], dtype=torch.float64)
         stats = all_reduce_mean(stats, self.ctx)
         n = max(float(stats[-1]), 1.0)
-        return {k: float(v) / n for k, v in zip(("loss", "nll", "cls", "sdf", "min_ade"), stats[:-1])}
+        return {("loss" if k == "total" else k): float(v) / n for k, v in zip(_LOSS_KEYS, stats[:-1])}
 
     def _optimise(self, total: torch.Tensor) -> bool:
         """One optimiser step; skips (and counts) non-finite losses."""
