@@ -180,3 +180,25 @@ def test_velocity_anchor_predicts_constant_velocity_when_the_head_is_silent(anch
     for mode in range(SMALL.num_modes):
         assert torch.allclose(out["loc"][0, mode, :, 0], expected_x, atol=1e-4)
         assert torch.allclose(out["loc"][0, mode, :, 1:], torch.zeros(FUT, 2), atol=1e-6)
+
+
+def test_segment_encoder_deduplication_is_exact_and_keeps_gradients():
+    """Repeated point sets are encoded once; tokens and gradients equal the plain per-segment PointNet."""
+    from descent_pyg.model.segment_encoder import SegmentEncoder
+
+    torch.manual_seed(0)
+    enc = SegmentEncoder(16)
+    base = torch.randn(5, POINTS, 2) * 10
+    points = base[torch.tensor([0, 1, 0, 2, 3, 1, 4, 0])].clone()
+    out, ref = enc(points), enc.encode(points)
+    assert out.shape == (8, 16) and torch.equal(out, ref)
+    weights = torch.randn(8, 16)
+    (out * weights).sum().backward()
+    grad_dedupe = [p.grad.clone() for p in enc.parameters()]
+    enc.zero_grad()
+    (ref * weights).sum().backward()
+    for g, p in zip(grad_dedupe, enc.parameters()):
+        assert torch.allclose(g, p.grad, atol=1e-5)
+    wanted = points.clone().requires_grad_(True)  # a gradient w.r.t. the points: no de-duplication
+    enc(wanted).sum().backward()
+    assert wanted.grad is not None and wanted.grad.shape == points.shape

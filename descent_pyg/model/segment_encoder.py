@@ -16,6 +16,11 @@ class SegmentEncoder(nn.Module):
     acts on ``[h_point, h_pooled]``; it is computed as ``W_p h_point + W_g h_pooled`` (the same linear map
     on the concatenation), so the pooled half is applied once per segment instead of once per point.
 
+    A segment's token depends only on its points in its own frame, and a batch repeats segments (the
+    scenes of one airport share most of their context; straight segments of equal length look alike), so
+    the encoder runs once per distinct point set and gathers the tokens back (exactly the same output and
+    parameter gradients; skipped when ``points`` itself requires a gradient).
+
     Args:
         dim: Output width ``D``.
 
@@ -45,8 +50,15 @@ class SegmentEncoder(nn.Module):
         return torch.cat([points / POS_SCALE_M, direction], dim=-1)
 
     def forward(self, points: torch.Tensor) -> torch.Tensor:
+        if points.shape[0] > 1 and not points.requires_grad:  # (unique has no derivative w.r.t. its input)
+            distinct, inverse = torch.unique(points.flatten(1), dim=0, return_inverse=True)  # [U, P*2], [S]
+            return self.encode(distinct.view(-1, *points.shape[1:]))[inverse]
+        return self.encode(points)
+
+    def encode(self, points: torch.Tensor) -> torch.Tensor:
+        """The PointNet on every segment of ``points`` ``[S, P, 2]`` -> ``[S, D]`` (no de-duplication)."""
         s, p, _ = points.shape
         h = self.first(self.point_features(points).reshape(s * p, -1))  # [S*P, D]
-        pooled = h.view(s, p, -1).amax(dim=1)  # [S, D]
+        pooled = h.view(s, p, -1).max(dim=1).values  # [S, D]; max's backward is a cheap scatter (amax's is not)
         h = self.second_point(h).view(s, p, -1) + self.second_pooled(pooled).unsqueeze(1)  # [S, P, D]
-        return self.second(h).amax(dim=1)
+        return self.second(h).max(dim=1).values
