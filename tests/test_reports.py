@@ -66,3 +66,17 @@ def test_packaged_quickstart_config_is_the_repo_config():
     """The wheel carries a copy of configs/cpu/quickstart.yaml (package data cannot reach configs/)."""
     assert (REPO / "configs" / "cpu" / "quickstart.yaml").read_text() == \
         (REPO / "descent_pyg" / "assets" / "quickstart.yaml").read_text()
+
+
+def test_ablation_gives_every_sampler_the_same_epochs(sim_root_4days, tmp_path):
+    """`experiments ablation --epochs N`: the real configs and trainer, tiny data; each model trains N epochs."""
+    from descent_pyg.reports.experiments import render_tables, run_ablation
+
+    res = run_ablation(sim_root_4days, tmp_path / "abl", minutes=5.0, airports=["KMDW"], samplers=("prs", "topk"),
+                       max_scenes=16, epochs=1)
+    for sampler in ("prs", "topk"):
+        run = res["ablation"]["KMDW"][sampler]
+        assert [r["epoch"] for r in run["curve"]] == [1]
+        assert run["results"]["KMDW"]["critical"]["count"] > 0
+    assert set(res["baselines"]["KMDW"]) == {"constant_velocity", "map_following"}
+    assert "| prs |" in render_tables(json.loads((tmp_path / "abl" / "ablation.json").read_text()), None)

@@ -15,7 +15,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("which", choices=("ablation", "multi", "report"), help="report: markdown tables from <out>/*.json")
     p.add_argument("--data-root", default=None, help="data root (ablation, multi)")
     p.add_argument("--out", required=True)
-    p.add_argument("--minutes", type=float, default=5.0, help="training budget per model")
+    p.add_argument("--minutes", type=float, default=5.0, help="training budget per model (a cap with --epochs)")
+    p.add_argument("--epochs", type=int, default=None, help="the same number of epochs for every model")
     p.add_argument("--airport", nargs="+", default=None, help="ablation airports (default KBOS KSFO PANC)")
     p.add_argument("--held-out", nargs="+", default=["KMDW", "PANC"], help="leave-one-out airports (multi)")
     p.add_argument("--max-scenes", type=int, default=None, help="cap on scenes per airport and split (train and test)")
@@ -35,9 +36,10 @@ def run(args: argparse.Namespace) -> int:
     root = Path(args.data_root)
     if args.which == "ablation":
         res = ex.run_ablation(root, out, args.minutes, parse_airports(args.airport) if args.airport else ex.ABLATION_AIRPORTS,
-                              max_scenes=args.max_scenes)
+                              max_scenes=args.max_scenes, epochs=args.epochs)
         print("\n".join(ex.headline_rows(res)))
     else:
-        res = ex.run_multi(root, out, args.minutes, parse_airports(args.held_out), max_scenes=args.max_scenes)
+        res = ex.run_multi(root, out, args.minutes, parse_airports(args.held_out), max_scenes=args.max_scenes,
+                           epochs=args.epochs)
         print(json.dumps({k: v for k, v in res.items() if k != "curve"}, default=str)[:2000])
     return 0

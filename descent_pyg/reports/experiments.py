@@ -51,28 +51,42 @@ def baselines(cfg: Config, data_root: Path, airports: Sequence[str], strategies:
                                                 cfg, data_root, airports, strategies)}
 
 
+def run_overrides(max_scenes: Optional[int], epochs: Optional[int]) -> Dict:
+    """Config overrides shared by every model of an experiment (scene cap, fixed epoch count)."""
+    ov: Dict = {} if max_scenes is None else {"data.max_scenes_per_split": max_scenes}
+    if epochs is not None:
+        ov["train.max_epochs"] = int(epochs)
+    return ov
+
+
 def run_ablation(data_root: Path, out: Path, minutes: float, airports: Sequence[str] = ABLATION_AIRPORTS,
-                 samplers: Sequence[str] = SAMPLER_NAMES, max_scenes: Optional[int] = None) -> Dict:
-    """Same model, three context samplers, per airport; DESCENT-PRS vs baselines on random and critical agents."""
+                 samplers: Sequence[str] = SAMPLER_NAMES, max_scenes: Optional[int] = None,
+                 epochs: Optional[int] = None) -> Dict:
+    """Same model, three context samplers, per airport; DESCENT-PRS vs baselines on random and critical agents.
+
+    ``epochs`` gives every model the same number of epochs (``minutes`` then only caps a run), so samplers
+    are compared at equal training, not at equal wall time.
+    """
     results: Dict = {"ablation": {}, "baselines": {}}
-    cap = {} if max_scenes is None else {"data.max_scenes_per_split": max_scenes}
+    cap = run_overrides(max_scenes, epochs)
     for icao in airports:
         for s in samplers:
             r = train_and_score(f"ablation_{s}_{icao.lower()}", configs_dir() / f"ablation_{s}.yaml", data_root, out,
                                 [icao], [icao], ("random", "critical"), minutes, cap)
             results["ablation"].setdefault(icao, {})[s] = r
             _save(out / "ablation.json", results)
-        cfg = load_config(configs_dir() / "ablation_prs.yaml", {"data.data_root": str(data_root), "data.airports": [icao], **cap})
+        cfg = load_config(configs_dir() / "ablation_prs.yaml", {"data.data_root": str(data_root), "data.airports": [icao],
+                                                                 **run_overrides(max_scenes, None)})
         results["baselines"][icao] = baselines(cfg, data_root, [icao], ("random", "critical"))
         _save(out / "ablation.json", results)
     return results
 
 
 def run_multi(data_root: Path, out: Path, minutes: float, held_out: Sequence[str] = ("KMDW", "PANC"),
-              airports: Sequence[str] = AIRPORTS, max_scenes: Optional[int] = None) -> Dict:
+              airports: Sequence[str] = AIRPORTS, max_scenes: Optional[int] = None, epochs: Optional[int] = None) -> Dict:
     """One joint model on all airports, scored per airport; leave-one-airport-out for ``held_out``."""
     cfg_path = configs_dir() / "ablation_prs.yaml"
-    ov = {"data.balanced": True, **({} if max_scenes is None else {"data.max_scenes_per_split": max_scenes})}
+    ov = {"data.balanced": True, **run_overrides(max_scenes, epochs)}
     results: Dict = {"joint": train_and_score("joint_all", cfg_path, data_root, out, airports, airports, ("random", "critical"),
                                               minutes, ov), "loo": {}}
     _save(out / "multi.json", results)
