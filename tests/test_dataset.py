@@ -1,15 +1,19 @@
 """AmeliaSceneDataset on a real simulated root: schema, batching offsets, current segment, PRS context."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import torch
 from torch_geometric.loader import DataLoader
 
 from descent_pyg.core import keys as K
-from descent_pyg.core.config import Config
-from descent_pyg.data.dataset import AmeliaSceneDataset
-from descent_pyg.data.heterograph import segment_agent_edges
+from descent_pyg.core.config import Config, SceneConfig
+from descent_pyg.core.geometry import relative_pose, to_local, wrap_angle
+from descent_pyg.data.dataset import AirportScenes, AmeliaSceneDataset, build_item
+from descent_pyg.data.heterograph import agent_tensors, segment_agent_edges
 from descent_pyg.sampling.association import current_segments
+from descent_pyg.sampling.samplers import build_sampler
 
 H, F = K.HIST_LEN, K.FUT_LEN
 
@@ -113,3 +117,131 @@ def test_segment_agent_edges_match_reference(s, a, focal, k):
     rng = np.random.default_rng(s * 7 + a)
     seg, ag = rng.normal(0, 100, (s, 2)), rng.normal(0, 100, (a, 2))
     assert np.array_equal(segment_agent_edges(seg, ag, focal, k), _segment_agent_edges_reference(seg, ag, focal, k))
+
+
+def _reference_agents(seq, mask, types, cfg):
+    """The agent attributes computed step by step as before the speed-up (pins agent_tensors)."""
+    h = cfg.hist_len
+    xy = seq[:, :, [K.SEQ_X, K.SEQ_Y]] * 1000.0
+    z, yaw_all = seq[:, :, K.SEQ_Z], np.radians(seq[:, :, K.SEQ_HEADING])
+    exists = np.isfinite(xy).all(-1) & np.isfinite(z) & np.isfinite(yaw_all)
+    pos, yaw, z_now = xy[:, h - 1], yaw_all[:, h - 1], z[:, h - 1]
+    hist_xy = to_local(xy[:, :h], pos, yaw)
+    dyaw = wrap_angle(yaw_all[:, :h] - yaw[:, None])
+    feats = [hist_xy[..., 0], hist_xy[..., 1], z[:, :h] - z_now[:, None], seq[:, :h, K.SEQ_SPEED] * K.KNOTS_TO_MPS,
+             np.cos(dyaw), np.sin(dyaw)] + ([(~mask[:, :h]).astype(np.float64)] if cfg.encode_interp else [])
+    hist = np.nan_to_num(np.stack(feats, -1), nan=0.0, posinf=0.0, neginf=0.0)
+    hist[~exists[:, :h]] = 0.0
+    fut = np.nan_to_num(np.concatenate([to_local(xy[:, h:], pos, yaw), (z[:, h:] - z_now[:, None])[..., None]], -1))
+    cls = [K.AMELIA_TYPE_TO_CLASS.get(int(t), K.GROUND_VEHICLE) for t in types]
+    return {"hist": hist.astype(np.float32), "hist_mask": exists[:, :h], "pos": pos.astype(np.float32),
+            "yaw": yaw.astype(np.float32), "z": np.nan_to_num(z_now).astype(np.float32), "cls": np.array(cls, np.int64),
+            "fut": fut.astype(np.float32), "fut_mask": mask[:, h:] & exists[:, h:]}
+
+
+def _reference_item(part, sid, focal, cfg):
+    """Stores, keys, values and edge order of an item, from per-scene gathers and per-relation loops."""
+    scene, seg = part.index.scene(sid), part.airfield.segments
+    agents = _reference_agents(scene.seq, scene.mask, scene.agent_types, cfg.scenes)
+    pos, yaw = agents["pos"].astype(np.float64), agents["yaw"].astype(np.float64)
+    cur = current_segments(seg, pos, yaw, cfg.sampler)
+    ids = part.sampler.sample(pos, yaw, focal, cur=cur)
+    local = np.full(len(seg.length), -1)
+    local[ids] = np.arange(len(ids))
+    focal_mask = np.arange(len(pos)) == focal
+    agent = {**agents, "focal": focal_mask, "cur_seg": local[cur], "num_nodes": len(pos)}
+    segment = {"points": seg.local_points[ids].astype(np.float32), "pos": seg.center[ids].astype(np.float32),
+               "yaw": seg.heading[ids].astype(np.float32), "seg_type": seg.seg_type[ids].astype(np.int64),
+               "length": seg.length[ids].astype(np.float32), "global_id": ids.astype(np.int64), "num_nodes": len(ids)}
+    inside = (local[seg.succ[0]] >= 0) & (local[seg.succ[1]] >= 0)
+    sp, sy = seg.center[ids], seg.heading[ids]
+    s2a = _segment_agent_edges_reference(sp, pos, focal, cfg.scenes.segment_neighbors)
+    d = np.linalg.norm(pos[:, None] - pos[None, :], axis=-1)
+    a2a = np.stack(np.nonzero((d < cfg.scenes.agent_radius_m) & ~np.eye(len(pos), dtype=bool)))
+    edges = {K.SUCC: (local[seg.succ[:, inside]], sp, sy, sp, sy), K.SEG_TO_AGENT: (s2a, sp, sy, pos, yaw),
+             K.AGENT_TO_AGENT: (a2a, pos, yaw, pos, yaw)}
+    out = {K.AGENT: agent, K.SEGMENT: segment}
+    for et, (ei, p0, y0, p1, y1) in edges.items():
+        out[et] = {"edge_index": ei, "edge_attr": relative_pose(p0[ei[0]], y0[ei[0]], p1[ei[1]], y1[ei[1]])}
+    return out
+
+
+@pytest.mark.parametrize("overrides", [{}, {"sampler": {"union_all_agents": True}, "scenes": {"encode_interp": True}},
+                                       {"sampler": {"forward_depth": {"taxiway": 10, "runway": 10, "hold_line": 10},
+                                                    "backward_depth": 2}, "scenes": {"segment_neighbors": 8}}])
+def test_items_equal_reference_build(prs_ds, overrides):
+    """Built items equal a plain per-scene construction: same stores, keys (in order), dtypes and values."""
+    cfg = Config.from_dict({"data": {"data_root": str(prs_ds.data_root), "airports": ["KMDW"]}, **overrides})
+    part = prs_ds.parts[0]
+    if overrides:
+        part = AirportScenes(part.icao, part.airfield, build_sampler(part.airfield, cfg.sampler), part.index,
+                          part.scenes, part.focal)
+    for j in np.linspace(0, len(part.scenes) - 1, 10).astype(int):
+        sid, focal = int(part.scenes[j]), int(part.focal[j])
+        got, ref = build_item(part, sid, focal, cfg), _reference_item(part, sid, focal, cfg)
+        assert [s._key for s in got.node_stores] == [K.AGENT, K.SEGMENT]
+        assert [s._key for s in got.edge_stores] == [K.SUCC, K.SEG_TO_AGENT, K.AGENT_TO_AGENT]
+        for key, want in ref.items():
+            store = got[key]
+            assert list(store.keys()) == list(want.keys()), key
+            for name, value in want.items():
+                have = store[name]
+                if name == "num_nodes":
+                    assert have == value
+                    continue
+                exp = torch.from_numpy(np.ascontiguousarray(value))
+                assert have.dtype == exp.dtype and torch.equal(have, exp), (key, name)
+        assert (got.airport, got.agent_id) == ("KMDW", int(part.index.scene(sid).agent_ids[focal]))
+
+
+@pytest.mark.parametrize("interp", [False, True])
+def test_agent_tensors_match_reference_with_non_finite_values(interp):
+    """NaN / inf inputs are zeroed (history), NaN-only zeroed (future, z) exactly as the reference does."""
+    rng = np.random.default_rng(5)
+    seq = rng.normal(0.0, 1.0, (6, H + F, 9))
+    seq[..., K.SEQ_HEADING] = rng.uniform(0, 360, (6, H + F))
+    seq[0, 3, K.SEQ_X] = np.nan
+    seq[1, 2, K.SEQ_SPEED] = np.inf
+    seq[2, H + 4, K.SEQ_Y] = np.nan
+    seq[3, H - 1, K.SEQ_Z] = np.nan
+    seq[4, 5, K.SEQ_HEADING] = -np.inf
+    mask = rng.random((6, H + F)) > 0.2
+    types = np.array([0, 1, 2, 3, -1, 0])
+    cfg = replace(SceneConfig(), encode_interp=interp)
+    got, ref = agent_tensors(seq, mask, types, cfg), _reference_agents(seq, mask, types, cfg)
+    assert list(got) == list(ref)
+    for key in ref:
+        assert got[key].dtype == ref[key].dtype and np.array_equal(got[key], ref[key], equal_nan=False), key
+
+
+def _assert_same_item(a, b):
+    assert [getattr(s, "_key", None) for s in a.stores] == [getattr(s, "_key", None) for s in b.stores]
+    for sa, sb in zip(a.stores, b.stores):
+        assert list(sa.keys()) == list(sb.keys())
+        for key in sa.keys():
+            x, y = sa[key], sb[key]
+            if isinstance(x, torch.Tensor):
+                assert x.dtype == y.dtype and torch.equal(x, y), key
+            else:
+                assert x == y, key
+
+
+def test_getitems_equals_getitem_and_loader_batches(prs_ds):
+    """The bulk path DataLoader uses (one call per batch) builds exactly the items of ``ds[i]``."""
+    ids = [int(i) for i in np.random.default_rng(1).permutation(len(prs_ds))[:24]] + [0, 0]
+    for i, item in zip(ids, prs_ds.__getitems__(ids)):
+        _assert_same_item(item, prs_ds[i])
+    sub = prs_ds[::3]  # an index_select view: positions go through its indices()
+    _assert_same_item(sub.__getitems__([2])[0], prs_ds[6])
+    batch = next(iter(DataLoader(prs_ds, batch_size=8, shuffle=False)))
+    ref = next(iter(DataLoader([prs_ds[i] for i in range(8)], batch_size=8, shuffle=False)))
+    _assert_same_item(batch, ref)
+    def tag(d):
+        d.tag = 1
+        return d
+
+    prs_ds.transform = tag
+    try:
+        assert [d.tag for d in prs_ds.__getitems__([3, 5])] == [1, 1]
+    finally:
+        prs_ds.transform = None

@@ -10,13 +10,16 @@ import numpy as np
 import pytest
 
 from descent_pyg.core.config import SamplerConfig
-from descent_pyg.core.geometry import point_segment_distance, wrap_angle
+from descent_pyg.core.geometry import point_segment_distance, relative_pose, wrap_angle
 from descent_pyg.maps.airfield import load_airfield
+from descent_pyg.sampling import association
 from descent_pyg.sampling.association import current_segments
+from descent_pyg.sampling.index import segment_index
 from descent_pyg.sampling.bench import bench_airport, random_agents
 from descent_pyg.sampling.khop import induced_succ_edges, prs_khop
 from descent_pyg.sampling.prs import compute_prs, load_prs
 from descent_pyg.sampling.samplers import PRSSampler, build_sampler
+from descent_pyg.sampling.segment_arrays import segment_arrays
 from descent_pyg.sampling.stats import prs_stats
 
 AIRPORTS = ("KMSY", "KDCA", "KSFO")
@@ -133,6 +136,62 @@ def test_induced_succ_edges(fields, prs) -> None:
     inside = np.isin(succ[0], ids) & np.isin(succ[1], ids)
     assert np.array_equal(np.sort(eid.numpy()), np.flatnonzero(inside))
     assert np.array_equal(ids[local.numpy()], succ[:, eid.numpy()])
+
+
+@pytest.mark.parametrize("icao", AIRPORTS)
+def test_polyline_distance_bitwise_equals_geometry(fields, icao) -> None:
+    """The precomputed-piece distance is point_segment_distance over the polyline, bit for bit."""
+    index = segment_index(fields[icao].segments)
+    rng = np.random.default_rng(3)
+    rows = rng.integers(0, len(index.phys), 4000)
+    pos = index.points[index.phys[rows], rng.integers(0, index.points.shape[1], 4000)] + rng.normal(0, 20, (4000, 2))
+    pos[:500] = index.points[index.phys[rows[:500]], 0]  # exactly on a polyline vertex
+    dist, yaw = association._polyline_distance(index, rows, pos)
+    poly = index.points[index.phys[rows]]  # [Q, P, 2]
+    a, b = poly[:, :-1], poly[:, 1:]
+    ref = point_segment_distance(pos[:, None, :], a, b)  # [Q, P-1]
+    best = np.argmin(ref, axis=-1)
+    q = np.arange(len(rows))
+    piece = b[q, best] - a[q, best]
+    assert np.array_equal(dist, ref[q, best])
+    assert np.array_equal(yaw, np.arctan2(piece[:, 1], piece[:, 0]))
+
+
+def test_grouped_association_equals_one_call_per_group(fields) -> None:
+    """One call over many scenes (groups) returns exactly what one call per scene returns."""
+    seg = fields["KSFO"].segments
+    rng = np.random.default_rng(4)
+    longest = np.argsort(-seg.length)[:60]  # alone on a long segment: few candidates, fewer exact ranks
+    lone = seg.center[longest] + rng.normal(0, 3, (60, 2))
+    near = seg.center[rng.integers(0, len(seg.length), 120)] + rng.normal(0, 15, (120, 2))
+    pos = np.concatenate([lone[:30], np.stack([lone[30:], near[:30]], 1).reshape(-1, 2), near[30:]])
+    yaw = rng.uniform(-np.pi, np.pi, len(pos))
+    sizes = np.r_[np.ones(30, int), np.full(30, 2), rng.multinomial(90, np.ones(20) / 20)]
+    sizes = sizes[sizes > 0]
+    groups = np.repeat(np.arange(len(sizes)) * 3 + 1, sizes)
+    index = segment_index(seg)
+    _, _, _, m, _ = association._ranked_candidates(index, pos, yaw, np.repeat(np.arange(len(sizes)), sizes), 48, 6)
+    assert (m < 6).any() and (m == 6).any()  # both regimes of the exact-rank count occur
+    bounds = np.r_[0, np.cumsum(sizes)]
+    for cfg in (CFG, replace(CFG, heading_candidates=1, heading_threshold_deg=20.0)):
+        each = [current_segments(seg, pos[a:b], yaw[a:b], cfg) for a, b in zip(bounds[:-1], bounds[1:])]
+        assert np.array_equal(current_segments(seg, pos, yaw, cfg, groups=groups), np.concatenate(each))
+
+
+@pytest.mark.parametrize("icao", ["KSFO", "KDCA"])
+def test_segment_arrays_induced_succ(fields, prs, icao) -> None:
+    """Induced succ edges and their attributes equal k-hop's subgraph and a per-set relative_pose."""
+    seg = fields[icao].segments
+    arrays = segment_arrays(seg)
+    assert arrays is segment_arrays(seg)  # cached per table
+    for s in np.random.default_rng(0).choice(len(seg.length), 40, replace=False):
+        ids = prs[icao].row(int(s)).astype(np.int64)
+        ei, ea = arrays.induced_succ(arrays.local_ids(ids))
+        local, _ = induced_succ_edges(seg.succ, ids)
+        assert ei.dtype == np.int64 and np.array_equal(ei, local.numpy())
+        pos, yaw = seg.center[ids], seg.heading[ids]
+        ref = relative_pose(pos[ei[0]], yaw[ei[0]], pos[ei[1]], yaw[ei[1]])
+        assert ea.dtype == np.float32 and np.array_equal(ea, ref)
 
 
 @pytest.mark.parametrize("icao", ["KSFO"])

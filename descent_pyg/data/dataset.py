@@ -73,15 +73,41 @@ def build_item(part: AirportScenes, sid: int, focal: int, cfg: Config,
         cfg: The configuration (``scenes``, ``sampler``).
         sampler: Overrides ``part.sampler`` (e.g. to compare samplers on one scene).
     """
-    scene = part.index.scene(sid)
-    agents = agent_tensors(scene.seq, scene.mask, scene.agent_types, cfg.scenes)
-    pos, yaw = agents["pos"].astype(np.float64), agents["yaw"].astype(np.float64)
-    cur = current_segments(part.airfield.segments, pos, yaw, cfg.sampler)
-    seg_ids = (sampler or part.sampler).sample(pos, yaw, focal, cur=cur)
-    frames = part.index.track(int(part.index.scene_file[sid])).frames
-    meta = {"airport": part.icao, "file": scene.file.name, "frame": int(frames[scene.start + cfg.scenes.hist_len - 1]),
-            "agent_id": int(scene.agent_ids[focal])}
-    return build_scene_graph(agents, focal, seg_ids, cur, part.airfield.segments, cfg.scenes, meta)
+    return build_items(part, [sid], [focal], cfg, sampler)[0]
+
+
+def build_items(part: AirportScenes, sids: Sequence[int], focals: Sequence[int], cfg: Config,
+                sampler: Optional[ContextSampler] = None) -> List[HeteroData]:
+    """:func:`build_item` of several scenes of one airport, with the per-agent work done once for all.
+
+    The agents of all scenes go through :func:`agent_tensors` (row-wise) and
+    :func:`current_segments` (grouped by scene) in one call each; every item equals the one built
+    alone.
+    """
+    scenes, metas = [], []
+    for sid, focal in zip(sids, focals):  # the metadata is read while the scene's track file is cached
+        scene = part.index.scene(int(sid))
+        frames = part.index.track(int(part.index.scene_file[sid])).frames
+        scenes.append(scene)
+        metas.append({"airport": part.icao, "file": scene.file.name,
+                      "frame": int(frames[scene.start + cfg.scenes.hist_len - 1]),
+                      "agent_id": int(scene.agent_ids[focal])})
+    if not scenes:
+        return []
+    ptr = np.cumsum([0] + [sc.num_agents for sc in scenes])
+    agents_all = agent_tensors(np.concatenate([sc.seq for sc in scenes]), np.concatenate([sc.mask for sc in scenes]),
+                               np.concatenate([sc.agent_types for sc in scenes]), cfg.scenes)
+    pos_all, yaw_all = agents_all["pos"].astype(np.float64), agents_all["yaw"].astype(np.float64)
+    groups = np.repeat(np.arange(len(scenes)), np.diff(ptr))
+    cur_all = current_segments(part.airfield.segments, pos_all, yaw_all, cfg.sampler, groups=groups)
+    items = []
+    for i, (focal, meta) in enumerate(zip(focals, metas)):
+        rows = slice(int(ptr[i]), int(ptr[i + 1]))
+        agents = {name: value[rows] for name, value in agents_all.items()}
+        cur = cur_all[rows]
+        seg_ids = (sampler or part.sampler).sample(pos_all[rows], yaw_all[rows], int(focal), cur=cur)
+        items.append(build_scene_graph(agents, int(focal), seg_ids, cur, part.airfield.segments, cfg.scenes, meta))
+    return items
 
 
 class AmeliaSceneDataset(Dataset):
@@ -152,6 +178,20 @@ class AmeliaSceneDataset(Dataset):
     def get(self, idx: int) -> HeteroData:
         part, j = self.locate(idx)
         return build_item(part, int(part.scenes[j]), int(part.focal[j]), self.cfg)
+
+    def __getitems__(self, idx: Sequence[int]) -> List[HeteroData]:
+        """``[self[i] for i in idx]`` (what ``DataLoader`` asks for one batch), built per airport in bulk."""
+        out: List[Optional[HeteroData]] = [None] * len(idx)
+        groups: Dict[int, tuple] = {}
+        for slot, i in enumerate(idx):
+            part, j = self.locate(int(self.indices()[int(i)]))
+            slots, rows = groups.setdefault(id(part), (part, [], []))[1:]
+            slots.append(slot)
+            rows.append(j)
+        for part, slots, rows in groups.values():
+            for slot, item in zip(slots, build_items(part, part.scenes[rows], part.focal[rows], self.cfg)):
+                out[slot] = item if self.transform is None else self.transform(item)
+        return out
 
     def airfields(self) -> Dict[str, Airfield]:
         return {p.icao: p.airfield for p in self.parts}

@@ -18,19 +18,20 @@ function never returns "none".
 
 from __future__ import annotations
 
-from typing import Any, Tuple
+from typing import Any, Optional, Tuple
 
 import numpy as np
 
 from descent_pyg.core.config import SamplerConfig
-from descent_pyg.core.geometry import point_segment_distance, wrap_angle
+from descent_pyg.core.geometry import wrap_angle
 from descent_pyg.sampling.index import SegmentIndex, segment_index
 
 _FIRST_QUERY = 48  # dense points asked for in the first kd-tree query
 _MAX_QUERY = 8192  # beyond this the candidate ranking is accepted as it is
 
 
-def current_segments(table: Any, pos: np.ndarray, yaw: np.ndarray, cfg: SamplerConfig) -> np.ndarray:
+def current_segments(table: Any, pos: np.ndarray, yaw: np.ndarray, cfg: SamplerConfig,
+                     groups: Optional[np.ndarray] = None) -> np.ndarray:
     """Current directed segment of every agent.
 
     Args:
@@ -38,50 +39,60 @@ def current_segments(table: Any, pos: np.ndarray, yaw: np.ndarray, cfg: SamplerC
         pos: Agent positions, internal metric frame (m).
         yaw: Agent yaws (rad).
         cfg: Sampler configuration (``heading_threshold_deg``, ``heading_candidates``).
+        groups: Optional group (e.g. scene) of each agent. The number of ranks that must be exact
+            depends on the widest candidate list among the agents queried together; with ``groups``
+            it is taken per group, so one call over many scenes returns exactly what one call per
+            scene returns.
 
     Returns:
         Segment ids, int64.
 
     Shapes:
-        pos ``[A, 2]``, yaw ``[A]`` -> ``[A]``.
+        pos ``[A, 2]``, yaw ``[A]``, groups ``[A]`` -> ``[A]``.
     """
     pos = np.asarray(pos, dtype=np.float64).reshape(-1, 2)
     yaw = np.asarray(yaw, dtype=np.float64).reshape(-1)
     out = np.empty(len(pos), dtype=np.int64)
     if len(pos) == 0:
         return out
+    if groups is None:
+        group = np.zeros(len(pos), dtype=np.int64)
+    else:
+        group = np.unique(np.asarray(groups).reshape(-1), return_inverse=True)[1].reshape(-1)
     index = segment_index(table)
     want = 1 + max(0, int(cfg.heading_candidates))
     threshold = np.deg2rad(cfg.heading_threshold_deg)
     todo = np.arange(len(pos))
     k = _FIRST_QUERY
     while len(todo):
-        ids, dist, dev, settled = _ranked_candidates(index, pos[todo], yaw[todo], k, want)
+        ids, dist, dev, m, settled = _ranked_candidates(index, pos[todo], yaw[todo], group[todo], k, want)
         if k >= _MAX_QUERY:
             settled[:] = True
-        out[todo[settled]] = _choose(ids[settled], dist[settled], dev[settled], want, threshold)
+        out[todo[settled]] = _choose(ids[settled], dist[settled], dev[settled], m[settled], threshold)
         todo = todo[~settled]
         k *= 4
     return out
 
 
 def _ranked_candidates(
-    index: SegmentIndex, pos: np.ndarray, yaw: np.ndarray, k: int, want: int
-) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    index: SegmentIndex, pos: np.ndarray, yaw: np.ndarray, group: np.ndarray, k: int, want: int
+) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Directed candidates ranked by (distance, heading deviation).
 
     Shapes:
-        pos ``[B, 2]``, yaw ``[B]`` -> ids, dist, dev ``[B, 2C]`` (invalid: id -1, dist inf) and
-        settled ``[B]`` bool (the first ``want`` ranks are exact).
+        pos ``[B, 2]``, yaw ``[B]``, group ``[B]`` -> ids, dist, dev ``[B, 2C]`` (invalid: id -1, dist
+        inf), m ``[B]`` (ranks that must be exact: ``min(want, 2 * widest candidate list of the
+        group)``) and settled ``[B]`` bool (the first ``m`` ranks are exact).
     """
     total = len(index.dense_owner)
     k = min(k, total)
     pdist, pidx = index.dense_tree.query(pos, k=k)
     pdist, pidx = pdist.reshape(len(pos), k), pidx.reshape(len(pos), k)
-    rows = np.sort(index.dense_owner[np.minimum(pidx, total - 1)], axis=1)  # [B, k] rows of phys
+    rows = np.sort(index.dense_owner[pidx], axis=1)  # [B, k] rows of phys (k <= total: no missing neighbours)
     dup = np.zeros_like(rows, dtype=bool)
     dup[:, 1:] = rows[:, 1:] == rows[:, :-1]
-    width = int((~dup).sum(axis=1).max())
+    count = (~dup).sum(axis=1)  # [B] distinct candidates
+    width = int(count.max())
     keep = np.argsort(dup, axis=1, kind="stable")[:, :width]  # distinct rows first
     r = np.arange(len(pos))[:, None]
     rows, dup = rows[r, keep], dup[r, keep]  # [B, C]
@@ -89,7 +100,7 @@ def _ranked_candidates(
     dist = np.full(fwd.shape, np.inf)
     tangent = np.zeros(fwd.shape)
     bi, ci = np.nonzero(~dup)  # only distinct candidates are measured
-    dist[bi, ci], tangent[bi, ci] = _polyline_distance(index.points[fwd[bi, ci]], pos[bi])
+    dist[bi, ci], tangent[bi, ci] = _polyline_distance(index, rows[bi, ci], pos[bi])
     ids = np.concatenate([fwd, index.reverse[fwd]], axis=1)  # [B, 2C]
     dist2 = np.concatenate([dist, dist], axis=1)
     heading = np.concatenate([tangent, tangent + np.pi], axis=1)
@@ -99,32 +110,41 @@ def _ranked_candidates(
     ids[~np.isfinite(dist2)] = -1
     # An unseen polyline is at least (farthest seen dense point - half spacing) away.
     bound = pdist[:, -1] - 0.5 * index.dense_gap
-    m = min(want, ids.shape[1])
-    settled = (dist2[:, m - 1] <= bound) | (k >= total)
-    return ids, dist2, dev, settled
+    group_width = np.zeros(int(group.max()) + 1, dtype=np.int64)
+    np.maximum.at(group_width, group, count)
+    m = np.minimum(want, 2 * group_width[group])  # [B]
+    settled = (dist2[r[:, 0], m - 1] <= bound) | (k >= total)
+    return ids, dist2, dev, m, settled
 
 
-def _polyline_distance(polylines: np.ndarray, pos: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
-    """Exact distance from each point to its polyline, and the yaw of the nearest piece.
+def _polyline_distance(index: SegmentIndex, rows: np.ndarray, pos: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """Exact distance from each point to a polyline of ``index.phys``, and the yaw of the nearest piece.
+
+    The same arithmetic as :func:`~descent_pyg.core.geometry.point_segment_distance` over the pieces
+    (bit for bit), on the pieces' vectors and squared lengths precomputed in the index, with the
+    two-component sums written out (a numpy reduction over a length-2 axis is several times slower).
 
     Shapes:
-        polylines ``[Q, P, 2]``, pos ``[Q, 2]`` -> dist ``[Q]``, tangent yaw ``[Q]``.
+        rows ``[Q]`` (rows of ``index.phys``), pos ``[Q, 2]`` -> dist ``[Q]``, tangent yaw ``[Q]``.
     """
-    a, b = polylines[:, :-1], polylines[:, 1:]  # [Q, P-1, 2]
-    d = point_segment_distance(pos[:, None, :], a, b)  # [Q, P-1]
+    start, vec = index.piece_start[rows], index.piece_vec[rows]  # [Q, P-1, 2]
+    px, py = pos[:, None, 0], pos[:, None, 1]  # [Q, 1]
+    sx, sy, vx, vy = start[..., 0], start[..., 1], vec[..., 0], vec[..., 1]  # [Q, P-1]
+    t = np.clip(((px - sx) * vx + (py - sy) * vy) / index.piece_norm2[rows], 0.0, 1.0)
+    dx, dy = px - (sx + t * vx), py - (sy + t * vy)
+    d = np.sqrt(dx * dx + dy * dy)  # [Q, P-1]
     best = np.argmin(d, axis=-1)
     q = np.arange(len(d))
-    piece = b[q, best] - a[q, best]  # [Q, 2]
-    return d[q, best], np.arctan2(piece[:, 1], piece[:, 0])
+    return d[q, best], index.piece_yaw[rows, best]
 
 
-def _choose(ids: np.ndarray, dist: np.ndarray, dev: np.ndarray, want: int, threshold: float) -> np.ndarray:
-    """First heading-consistent candidate among the first ``want``, else the nearest.
+def _choose(ids: np.ndarray, dist: np.ndarray, dev: np.ndarray, m: np.ndarray, threshold: float) -> np.ndarray:
+    """First heading-consistent candidate among each agent's first ``m``, else the nearest.
 
     Shapes:
-        ids, dist, dev ``[B, 2C]`` -> ``[B]``.
+        ids, dist, dev ``[B, 2C]``, m ``[B]`` -> ``[B]``.
     """
-    m = min(want, ids.shape[1])
-    ok = (dev[:, :m] <= threshold) & np.isfinite(dist[:, :m])
+    top = int(m.max(initial=1))
+    ok = (dev[:, :top] <= threshold) & np.isfinite(dist[:, :top]) & (np.arange(top)[None, :] < m[:, None])
     first = np.where(ok.any(axis=1), ok.argmax(axis=1), 0)
     return ids[np.arange(len(ids)), first]

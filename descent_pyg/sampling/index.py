@@ -15,7 +15,7 @@ every sampler and every call on the same airfield shares the trees.
 from __future__ import annotations
 
 import weakref
-from typing import Any, Dict, Tuple
+from typing import Any, Callable, Dict, Tuple
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -24,7 +24,7 @@ from scipy.spatial import cKDTree
 # a polyline is at most half this farther away than the polyline itself.
 DENSE_SPACING_M = 2.0
 
-_INDEX_CACHE: Dict[int, Tuple["weakref.ref[Any]", "SegmentIndex"]] = {}
+_INDEX_CACHE: Dict[int, Tuple[Any, "SegmentIndex"]] = {}
 
 
 class SegmentIndex:
@@ -40,6 +40,8 @@ class SegmentIndex:
         phys: ``[M]`` int64 physical segment ids (the smaller id of each twin pair).
         dense_tree: cKDTree over the densified polylines of ``phys``; ``dense_owner`` gives the row in
             ``phys`` of each dense point; ``dense_gap`` is the largest gap between consecutive points.
+        piece_start, piece_vec: ``[M, P-1, 2]`` start and vector of each polyline piece of ``phys``;
+            piece_norm2 ``[M, P-1]`` its squared length (at least 1e-12), piece_yaw ``[M, P-1]`` its yaw.
     """
 
     def __init__(self, table: Any) -> None:
@@ -54,6 +56,11 @@ class SegmentIndex:
         dense, owner, self.dense_gap = _densify(points[self.phys], DENSE_SPACING_M)
         self.dense_tree = cKDTree(dense)
         self.dense_owner = owner
+        start, end = points[self.phys, :-1], points[self.phys, 1:]  # [M, P-1, 2] polyline pieces
+        self.piece_start = start
+        self.piece_vec = end - start
+        self.piece_norm2 = np.maximum((self.piece_vec * self.piece_vec).sum(-1), 1e-12)  # [M, P-1]
+        self.piece_yaw = np.arctan2(self.piece_vec[..., 1], self.piece_vec[..., 0])  # [M, P-1]
 
     def nearest_segments(self, xy: np.ndarray, k: int) -> np.ndarray:
         """The ``k`` segments with the nearest points to one position, nearest first.
@@ -119,14 +126,23 @@ def segment_index(table: Any) -> SegmentIndex:
     Returns:
         The cached index.
     """
+    return per_table(_INDEX_CACHE, table, SegmentIndex)
+
+
+def per_table(cache: Dict[int, Tuple[Any, Any]], table: Any, build: Callable[[Any], Any]) -> Any:
+    """``build(table)``, computed once per table object and kept in ``cache`` while the table lives.
+
+    The entry is keyed by identity and dropped when the table is garbage-collected (tables without
+    weak-reference support are kept alive by the cache).
+    """
     key = id(table)
-    hit = _INDEX_CACHE.get(key)
+    hit = cache.get(key)
     if hit is not None and hit[0]() is table:
         return hit[1]
-    index = SegmentIndex(table)
+    value = build(table)
     try:
-        ref: Any = weakref.ref(table, lambda _ref, k=key: _INDEX_CACHE.pop(k, None))
+        ref: Any = weakref.ref(table, lambda _ref, k=key: cache.pop(k, None))
     except TypeError:  # objects without weak-reference support are kept alive by the cache
         ref = lambda: table  # noqa: E731
-    _INDEX_CACHE[key] = (ref, index)
-    return index
+    cache[key] = (ref, value)
+    return value
