@@ -32,6 +32,7 @@ MAX_ARRIVAL_DELAY_S = 1800.0
 CLIMB_OUT_MARGIN_FT = 200.0
 FOLLOW_BRAKE = 1.0
 IGNORE_FOLLOW_S = 30
+VEHICLE_START_TRIES = 5  # start nodes drawn until one has a destination reachable without crossing a runway
 
 
 class Engine:
@@ -128,11 +129,17 @@ class Engine:
         return out
 
     def _spawn_vehicle(self, ev: Event, t: int) -> None:
-        nodes = self.world.taxi_nodes
-        a = int(nodes[self.rng.integers(len(nodes))])
-        dist = np.linalg.norm(self.world.xy[nodes] - self.world.xy[a], axis=1)
+        """A trip between taxiway nodes ``vehicle_trip_m`` apart, kept off the runways where the start allows."""
+        nodes, comp = self.world.taxi_nodes, self.world.free_component
         lo, hi = self.p.vehicle_trip_m
-        pool = nodes[(dist > lo) & (dist < hi)]
+        for _ in range(VEHICLE_START_TRIES):
+            a = int(nodes[self.rng.integers(len(nodes))])
+            dist = np.linalg.norm(self.world.xy[nodes] - self.world.xy[a], axis=1)
+            in_range = (dist > lo) & (dist < hi)
+            same_side = in_range & (comp[nodes] == comp[a])
+            if same_side.any():
+                break
+        pool = nodes[same_side] if same_side.any() else nodes[in_range]
         if len(pool) == 0:
             self.counts["skipped_no_route"] += 1
             return

@@ -7,9 +7,12 @@ A booking takes the earliest window free of every other booking on any of its lo
 departures alternate in booking order and neither stream can starve the other; ownership is still
 exclusive, so an agent whose window has come waits until the previous user has actually left, and a
 ground user that is late for its slot also waits while starting would cut into an arrival's window.
-Windows are per lock and relative to the booking's start: a crossing or a roll books each runway from
-shortly before it is predicted to enter it until it has passed it (and releases it there), so a roll
-through an intersection blocks the crossed runway only around the intersection.
+Windows are per lock and relative to the booking's start. A ground user (crossing, take-off) owns
+every runway of its gate from the hold line, so it books each from its start until it has passed it
+(and releases it there); a landing roll takes the runways it crosses only when it reaches them, so it
+books those only around the intersection. Priority is marked per reservation (an arrival's later
+taxi-in crossings are ordinary ground bookings). A ground user that is still waiting
+well after its slot books afresh (:meth:`RunwayLocks.rebook`).
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ from __future__ import annotations
 from typing import Dict, FrozenSet, List, Optional, Set, Tuple
 
 Windows = Dict[int, Tuple[float, float]]
+Reservation = Tuple[float, float, int, FrozenSet[int]]
 
 
 class RunwayLocks:
@@ -28,8 +32,8 @@ class RunwayLocks:
 
     def __init__(self, n_groups: int) -> None:
         self.owner: List[Optional[int]] = [None] * n_groups
-        self.reservations: List[Tuple[float, float, int, FrozenSet[int]]] = []
-        self.priority: Set[int] = set()
+        self.reservations: List[Reservation] = []  # (start, end, agent, locks)
+        self.priority: Set[Reservation] = set()  # the reservations of airborne arrivals
 
     def is_free(self, groups: FrozenSet[int], agent: int) -> bool:
         """No other owner (reservations ignored: used by the reservation holder itself)."""
@@ -70,8 +74,9 @@ class RunwayLocks:
 
     def window_free(self, windows: Windows, agent: int, t: float, slack: float = 0.0) -> bool:
         """No arrival's (priority) reservation overlaps the windows started at ``t`` by more than ``slack`` s."""
-        for s, e, a, g in self.reservations:
-            if a != agent and a in self.priority and any(k in windows and s + slack < t + windows[k][1] and e > t + windows[k][0] for k in g):
+        for r in self.reservations:
+            s, e, a, g = r
+            if a != agent and r in self.priority and any(k in windows and s + slack < t + windows[k][1] and e > t + windows[k][0] for k in g):
                 return False
         return True
 
@@ -87,14 +92,26 @@ class RunwayLocks:
         ``priority`` marks an airborne arrival, which cannot wait: a ground user that is late for its
         slot waits while starting would overlap such a window (:meth:`window_free`).
         """
-        if priority:
-            self.priority.add(agent)
         for g, (a, b) in sorted(windows.items()):
-            self.reserve(frozenset({g}), agent, start + a, start + b)
+            self.reserve(frozenset({g}), agent, start + a, start + b, priority)
 
-    def reserve(self, groups: FrozenSet[int], agent: int, start: float, end: float) -> None:
-        self.reservations.append((start, end, agent, groups))
+    def reserve(self, groups: FrozenSet[int], agent: int, start: float, end: float, priority: bool = False) -> None:
+        res = (start, end, agent, groups)
+        self.reservations.append(res)
+        if priority:
+            self.priority.add(res)
+
+    def rebook(self, windows: Windows, agent: int, t: float) -> float:
+        """Drop the agent's reservations on the locks of ``windows`` and book them afresh from ``t``; returns the start.
+
+        A ground user whose slot passed while it could not start (the previous user overran) would
+        otherwise wait for a gap between arrivals booked after it; a fresh booking keeps it first in line.
+        """
+        keys = frozenset(windows)
+        self.reservations = [r for r in self.reservations if not (r[2] == agent and r[3] <= keys)]
+        return self.book(windows, agent, t)
 
     def drop_past(self, t: float, horizon: float = 600.0) -> None:
         """Forget reservations that ended more than ``horizon`` seconds ago."""
         self.reservations = [r for r in self.reservations if r[1] > t - horizon]
+        self.priority = {r for r in self.priority if r[1] > t - horizon}

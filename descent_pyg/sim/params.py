@@ -9,20 +9,23 @@ below were tuned so that departures are not starved at the busy airports (takeof
 departure demand) and the mean 50 s path of a full-window agent lands near the 300-900 m band:
 
 - runway slots (:mod:`descent_pyg.sim.locks`): every runway user books a per-runway window; the hold
-  times before booking are short (``hold_wait_dep`` 0-20 s, ``hold_wait_cross`` 0-10 s, ``lineup_wait``
-  3-12 s) because the slot itself now provides the spacing; ``arrival_lock_lead_s`` 20 s: the landing
-  runway must be free 20 s (about 1400 m) before touchdown, and a go-around follows when it still is
-  not about 8 s out (``GO_AROUND_M``);
-- taxi: ``taxi_speed`` 9-15 m/s on straights (issue: 8-15 m/s), curvature-limited at ``lat_accel``;
-  ``stop_prob`` 0.2 random stops of 5-30 s;
+  times before booking are short (``hold_wait_dep`` 0-10 s, ``hold_wait_cross`` 0-5 s, ``lineup_wait``
+  3-12 s, the drawn value booked) because the slot itself provides the spacing; ``arrival_lock_lead_s``
+  20 s: the landing runway must be free 20 s (about 1400 m) before touchdown, and a go-around follows
+  when it still is not about 8 s out (``GO_AROUND_M``); routes pay ``world.CROSSING_COST_M`` per runway
+  entry/exit, so they cross fewer runways;
+- taxi: ``taxi_speed`` 9-15 m/s on straights (issue: 8-15 m/s), curvature-limited at ``lat_accel``,
+  accelerating at 0.6-1.0 m/s²; ``stop_prob`` 0.1 random stops of 5-30 s;
 - stands (all inside the geofence, see :meth:`World._find_stands`): a departure is visible
-  ``departure_lead`` 20-180 s before pushback (transponder switched on shortly before pushback);
-  arrivals stay visible ``arrival_dwell`` 10-120 s after parking; long-parked aircraft that keep
-  broadcasting (``parked_dwell`` 10-90 min) occupy ``TRAFFIC.parked_share`` = 3 % of the stands. Most
-  parked aircraft do not broadcast, and each one that does adds a whole hour of stationary windows;
-  at 10-12 % (the earlier value) the stationary share reached 0.5-0.7 once stands were inside the fence;
-- ground vehicles (Type 1): 7.5-15 trips per hour, 1.5x the earlier volume, so that a typical frame
-  holds more movers at the small fields.
+  ``departure_lead`` 10-120 s before pushback (transponder switched on shortly before pushback);
+  arrivals stay visible ``arrival_dwell`` 10-90 s after parking; long-parked aircraft that keep
+  broadcasting (``parked_dwell`` 10-90 min) occupy ``TRAFFIC.parked_share`` = 2-7 % of the stands
+  (more at the small fields with few movers, less where they would dominate the stationary share);
+- ground vehicles (Type 1): 13.5-36 trips per hour of 0.6-3 km, kept off the runways where the
+  start allows (``World.free_component``), most at the small fields so a typical frame holds >= 5 agents;
+- movements: 28-44 per hour (the small fields were 20-24, below their real peak-hour rates);
+- ``warmup_s`` 30 min: departures take 8-15 min from transponder-on to take-off, so a 15 min warm-up
+  left the first hour's departure pipeline part-empty and its take-offs under the hour's demand.
 """
 
 from __future__ import annotations
@@ -50,7 +53,7 @@ class SimParams:
     dt: float = 1.0
     # taxi
     taxi_speed: Range = (9.0, 15.0)
-    taxi_accel: Range = (0.5, 0.9)
+    taxi_accel: Range = (0.6, 1.0)
     taxi_brake: Range = (1.0, 1.5)
     lat_accel: float = 1.0
     turn_window_m: float = 15.0
@@ -62,7 +65,7 @@ class SimParams:
     follow_range_m: float = 150.0
     follow_cone_deg: float = 30.0
     follow_timeout_s: float = 30.0
-    stop_prob: float = 0.2
+    stop_prob: float = 0.1
     stop_wait: Range = (5.0, 30.0)
     # runway use
     hold_search_m: float = 250.0
@@ -70,8 +73,8 @@ class SimParams:
     runway_half_width_m: float = 30.0
     runway_group_tol_m: float = 60.0
     interval_merge_m: float = 100.0
-    hold_wait_dep: Range = (0.0, 20.0)
-    hold_wait_cross: Range = (0.0, 10.0)
+    hold_wait_dep: Range = (0.0, 10.0)
+    hold_wait_cross: Range = (0.0, 5.0)
     lineup_wait: Range = (3.0, 12.0)
     lineup_len_m: float = 40.0
     entry_search_m: float = 600.0
@@ -93,14 +96,14 @@ class SimParams:
     vehicle_speed: Range = (5.0, 15.0)
     vehicle_accel: float = 1.0
     vehicle_brake: float = 1.5
-    vehicle_trip_m: Range = (400.0, 2500.0)
+    vehicle_trip_m: Range = (600.0, 3000.0)
     # stands
     stand_min_runway_dist_m: float = 300.0
     parked_dwell: Range = (600.0, 5400.0)
-    departure_lead: Range = (20.0, 180.0)
-    arrival_dwell: Range = (10.0, 120.0)
-    vehicle_dwell: Range = (0.0, 120.0)
-    warmup_s: float = 900.0
+    departure_lead: Range = (10.0, 120.0)
+    arrival_dwell: Range = (10.0, 90.0)
+    vehicle_dwell: Range = (0.0, 60.0)
+    warmup_s: float = 1800.0
     max_brake: float = 3.0
 
     def draw(self, rng: np.random.Generator, name: str) -> float:
@@ -132,12 +135,12 @@ TRAFFIC: Dict[str, TrafficLevel] = {
     "KLAX": TrafficLevel(44.0, 0.03, 15.0, 0.08),
     "KSFO": TrafficLevel(38.0, 0.03, 13.5, 0.08),
     "KEWR": TrafficLevel(38.0, 0.03, 13.5, 0.08),
-    "KBOS": TrafficLevel(36.0, 0.03, 13.5, 0.08),
-    "KSEA": TrafficLevel(34.0, 0.03, 12.0, 0.08),
-    "KDCA": TrafficLevel(30.0, 0.03, 9.0, 0.08),
-    "KMDW": TrafficLevel(24.0, 0.03, 9.0, 0.08),
-    "KMSY": TrafficLevel(20.0, 0.03, 7.5, 0.08),
-    "PANC": TrafficLevel(20.0, 0.03, 7.5, 0.08),
+    "KBOS": TrafficLevel(36.0, 0.02, 13.5, 0.08),
+    "KSEA": TrafficLevel(40.0, 0.03, 28.0, 0.08),
+    "KDCA": TrafficLevel(34.0, 0.02, 34.0, 0.08),
+    "KMDW": TrafficLevel(34.0, 0.02, 26.0, 0.08),
+    "KMSY": TrafficLevel(30.0, 0.07, 36.0, 0.08),
+    "PANC": TrafficLevel(28.0, 0.04, 22.0, 0.08),
 }
 
 # Stream tags for :func:`rng_stream` (independent generators per purpose).

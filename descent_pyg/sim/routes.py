@@ -19,7 +19,7 @@ from descent_pyg.sim.params import SimParams
 from descent_pyg.sim.world import HOLD_LINE_CODE, RunwayUse, World
 
 BEYOND_M = 12000.0
-GATE_MARGIN_S = 10.0
+GATE_MARGIN_S = 6.0
 GATE_FACTOR = 1.1
 LIFTOFF_CLEAR_M = 300.0
 
@@ -62,16 +62,18 @@ class Gate:
     held: Set[int] = field(default_factory=set)
 
     def set_windows(self, path: Path, s_from: float, lead: float, cap: float) -> None:
-        """Per-runway booking windows ``(a, b)`` in seconds from leaving ``s_from``.
+        """Per-runway booking windows ``(0, b)`` in seconds from leaving ``s_from``.
 
-        ``a``: predicted entry onto the runway less ``GATE_MARGIN_S``; ``b``: ``lead`` plus the predicted
-        time until the runway is passed (``GATE_FACTOR`` slack, plus ``GATE_MARGIN_S``), at most ``cap``.
+        A ground user owns every runway of its gate from the hold line (:meth:`Agent._wait_at` acquires
+        them together), so each window starts at 0; ``b``: ``lead`` plus the predicted time until the
+        runway is passed (``GATE_FACTOR`` slack, plus ``GATE_MARGIN_S``), at most ``cap``. (Windows that
+        began only at the predicted entry let a landing roll book a crossed runway that a waiting
+        departure already owned; the roll then stopped on its runway and the next arrival went around.)
         """
         self.windows = {}
-        for r, (s_enter, s_clear) in sorted(self.spans.items()):
-            a = max(0.0, estimate_time(path, s_from, s_enter) - GATE_MARGIN_S)
+        for r, (_, s_clear) in sorted(self.spans.items()):
             b = min(cap, lead + GATE_FACTOR * estimate_time(path, s_from, s_clear) + GATE_MARGIN_S)
-            self.windows[r] = (a, max(b, a + GATE_MARGIN_S))
+            self.windows[r] = (0.0, max(b, GATE_MARGIN_S))
 
     def clear_s(self, r: int) -> float:
         """Arc position after which runway ``r`` lies behind the agent."""
@@ -123,10 +125,17 @@ def runway_intervals(world: World, path: Path, lab: np.ndarray) -> List[list]:
 
 
 def build_gates(world: World, path: Path, nodes: Sequence[int], node_s: np.ndarray, rng: np.random.Generator,
-                last_wait: str, reserve_first: bool = False) -> List[Gate]:
-    """One gate per runway stretch of ``path``; the last gets the ``last_wait`` hold-time range."""
+                last_wait: str, reserve_first: bool = False, landing: Optional[Tuple[int, float]] = None) -> List[Gate]:
+    """One gate per runway stretch of ``path``; the last gets the ``last_wait`` hold-time range.
+
+    ``landing``: ``(runway, s_td)`` of an arrival; before touchdown the aircraft is airborne, so runways
+    it overflies on the approach other than its landing runway get no gate (else it would "hold short"
+    in the air, and its landing runway would be gated as a crossing).
+    """
     p = world.params
     lab = world.runway_labels(path.xy)
+    if landing is not None:
+        lab[path.s < landing[1]] &= np.arange(lab.shape[1]) == landing[0]
     intervals = runway_intervals(world, path, lab)
     node_type = np.array([world.node_type[n] if n >= 0 else 0 for n in nodes], dtype=np.int64)
     gates: List[Gate] = []
@@ -200,7 +209,7 @@ def departure_plan(world: World, rng: np.random.Generator, stand: int, rw: Runwa
     plan.stops = [Stop(plan.s_push, p.turn_in_place_s, "push_turn"), Stop(plan.s_lineup, p.draw(rng, "lineup_wait"), "lineup")]
     _random_stop(plan, rng, plan.s_push + 50.0, s_entry - p.hold_search_m - 100.0, p)
     plan.gates = build_gates(world, path, nodes, node_s, rng, "hold_wait_dep")
-    plan.gates = _takeoff_gate(plan, p.lineup_wait[1])
+    plan.gates = _takeoff_gate(plan, plan.stops[1].wait)  # the drawn line-up wait: no idle booked runway time
     return plan
 
 
@@ -256,7 +265,8 @@ def arrival_plan(world: World, rng: np.random.Generator, rw: RunwayUse, forward:
     path.finalize()
     plan = Plan("arrival", path, s_td=s_td, s_exit=s_exit, glide_tan=glide_tan)
     _random_stop(plan, rng, s_exit + 200.0, path.length - 150.0, p)
-    plan.gates = build_gates(world, path, [-1] + list(nodes), np.r_[0.0, node_s], rng, "hold_wait_cross", reserve_first=True)
+    plan.gates = build_gates(world, path, [-1] + list(nodes), np.r_[0.0, node_s], rng, "hold_wait_cross", reserve_first=True,
+                             landing=(rw.index, s_td))
     return plan
 
 

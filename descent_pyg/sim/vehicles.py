@@ -28,6 +28,7 @@ LANDING_CROSS_ROLE = "landing_cross"  # lock event role of a runway crossed duri
 # is still not free GO_AROUND_M (about 8 s) out: a late ground user may eat this much into its window.
 ARRIVAL_SLACK_S = 15.0
 LATE_START_S = 5.0  # a ground runway user this late for its slot also waits until it would not overlap an arrival
+REBOOK_LATE_S = 20.0  # ... and this late it books a fresh window (first in line again, see RunwayLocks.rebook)
 
 
 class Agent:
@@ -94,6 +95,8 @@ class Agent:
                 obj.slot = locks.book(obj.windows, self.id, t)
             late = t > obj.slot + LATE_START_S  # the previous user overran: a late start must not delay an arrival
             if t < obj.slot or not locks.is_free(obj.groups, self.id) or (late and not locks.window_free(obj.windows, self.id, t, ARRIVAL_SLACK_S)):
+                if t > obj.slot + REBOOK_LATE_S:
+                    obj.slot = locks.rebook(obj.windows, self.id, t)
                 return "wait"
             self._take(obj, obj.groups, obj.role, t, locks)
             obj.acquired = True

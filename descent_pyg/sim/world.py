@@ -25,6 +25,11 @@ from descent_pyg.sim.params import EXTENSION_M, SimParams
 log = logging.getLogger(__name__)
 
 RUNWAY_PENALTY = 50.0
+# Routing cost (m) of each runway entry or exit a taxi route makes: with it, routes go round a runway end
+# or use a perimeter taxiway when that is less than about 2 x 600 m longer than crossing (fewer crossings,
+# fewer hold-short waits; ATC prefers such routes too).
+CROSSING_COST_M = 600.0
+EDGE_SAMPLE_M = 10.0
 HOLD_LINE_CODE = 1
 TAXIWAY_CODE = 4
 MIN_PAVED_M = 300.0
@@ -127,12 +132,42 @@ class World:
         return gid + 1 if self.runways else 0
 
     def _routing_graph(self) -> nx.Graph:
+        """Edge weights: length (×``RUNWAY_PENALTY`` along runways) plus ``CROSSING_COST_M`` per runway entry/exit.
+
+        Also fills :attr:`free_component`: the component id of each node in the graph without runway
+        edges or edges onto a runway (``-1`` for nodes on a runway), so trips can stay off runways.
+        """
         rg = nx.Graph()
         rg.add_nodes_from(self.graph.nodes)
-        for u, v, d in self.graph.edges(data=True):
-            w = float(d["length"]) * (RUNWAY_PENALTY if d.get("seg_type", 0) == keys.RUNWAY else 1.0)
-            rg.add_edge(u, v, w=w)
+        edges = list(self.graph.edges(data=True))
+        crossings = self._edge_runway_boundaries([(u, v) for u, v, _ in edges])
+        free = nx.Graph()
+        for (u, v, d), n_cross in zip(edges, crossings.tolist()):
+            on_runway = d.get("seg_type", 0) == keys.RUNWAY
+            w = float(d["length"]) * (RUNWAY_PENALTY if on_runway else 1.0)
+            rg.add_edge(u, v, w=w + CROSSING_COST_M * n_cross)
+            if n_cross == 0 and not on_runway:
+                free.add_edge(u, v)
+        self.free_component = np.full(len(self.xy), -1, dtype=np.int64)  # [N] runway-free area of each node
+        for cid, comp in enumerate(sorted(nx.connected_components(free), key=min)):
+            self.free_component[sorted(comp)] = cid
         return rg
+
+    def _edge_runway_boundaries(self, edges: List[tuple]) -> np.ndarray:
+        """``[E]`` runway boundaries each edge crosses: 1 with one end on a runway, 2 over one with neither end on it, else 0."""
+        if not edges or not self.runways:
+            return np.zeros(len(edges), dtype=np.int64)
+        uv = np.asarray(edges, dtype=np.int64)
+        half = self.params.runway_half_width_m
+        on_end = self.runway_distance(self.xy[uv.reshape(-1)]).reshape(-1, 2) < half  # [E, 2]
+        seg_len = np.linalg.norm(self.xy[uv[:, 1]] - self.xy[uv[:, 0]], axis=1)
+        n_samp = np.maximum(np.ceil(seg_len / EDGE_SAMPLE_M).astype(np.int64), 1) + 1
+        edge_of = np.repeat(np.arange(len(uv)), n_samp)
+        frac = (np.arange(len(edge_of)) - np.repeat(np.cumsum(n_samp) - n_samp, n_samp)) / np.repeat(n_samp - 1, n_samp)
+        pts = self.xy[uv[edge_of, 0]] + frac[:, None] * (self.xy[uv[edge_of, 1]] - self.xy[uv[edge_of, 0]])
+        touches = np.bincount(edge_of, weights=self.runway_distance(pts) < half, minlength=len(uv)) > 0
+        n_on = on_end.sum(1)
+        return np.where(n_on == 1, 1, np.where((n_on == 0) & touches, 2, 0))
 
     def runway_distance(self, pts: np.ndarray) -> np.ndarray:
         """``[K]`` distance (m) from points ``[K, 2]`` to the nearest paved runway centreline."""
