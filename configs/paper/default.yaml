@@ -13,8 +13,8 @@ model:
   scene_layers: 4
   decoder_depth: 3
   num_modes: 4
-  # Not in the paper (README "Deviations from the paper"): modes are deviations from constant velocity.
-  velocity_anchor: true
+  # Not in the paper, off (README "Deviations from the paper"): modes as deviations from constant velocity.
+  velocity_anchor: false
 loss:
   nll_weight: 1.0
   cls_weight: 1.0

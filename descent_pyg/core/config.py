@@ -90,9 +90,9 @@ class ModelConfig:
     scene_encoder: str = "transformer_conv"
     min_std: float = 0.1  # floor of the predicted std of x, y (m)
     min_std_z: float = 1e-3  # floor of the predicted std of z (normalised altitude)
-    # Not in the paper: modes are predicted as deviations from constant velocity along the focal heading
-    # (BENCHMARKS.md, "loss and anchor"); false gives the paper's direct displacement heads.
-    velocity_anchor: bool = True
+    # Not in the paper, off by default: predict the modes as deviations from constant velocity along the focal
+    # heading. Better at 20 s, worse at 50 s in our CPU runs (BENCHMARKS.md, "Loss and velocity anchor").
+    velocity_anchor: bool = False
 
 
 @dataclass
