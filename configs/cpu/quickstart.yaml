@@ -5,7 +5,7 @@ data:
   airports: [KMDW]
   split_type: day
   scene_stride: 5
-  max_scenes_per_split: 3000
+  max_scenes_per_split: 4000
 sampler:
   name: prs
   forward_depth: {taxiway: 10, runway: 10, hold_line: 10}
@@ -22,5 +22,5 @@ train:
   max_epochs: 30
   lr_patience: 1
   min_lr: 1.0e-6
-  max_minutes: 6.0
+  max_minutes: 8.0
   out_dir: runs/quickstart

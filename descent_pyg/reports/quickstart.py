@@ -56,7 +56,7 @@ def learning_curve_png(log_path: Path, out: Path) -> None:
     plt.close(fig)
 
 
-def run_quickstart(out_dir: Path, airports: Sequence[str] = ("KMDW",), days: int = 4, hours: int = 2,
+def run_quickstart(out_dir: Path, airports: Sequence[str] = ("KMDW",), days: int = 6, hours: int = 2,
                    minutes: Optional[float] = None, seed: int = 0, config: Optional[Path] = None) -> Dict:
     """Run the whole pipeline; returns the summary dict also written to ``out_dir/results.json``."""
     t0 = time.monotonic()
