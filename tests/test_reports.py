@@ -31,6 +31,7 @@ def test_quickstart_cli_end_to_end(tmp_path):
     assert "simulated" in text and "constant velocity" in text
     assert (report / "learning_curve.png").stat().st_size > 1000
     assert (report / "map_kmdw.png").is_file()
+    assert (report / "prs_example.png").stat().st_size > 1000 and "prs_example.png" in text
     res = json.loads((report / "results.json").read_text())["results"]
     assert res["DESCENT"]["KMDW"]["critical"]["count"] > 0
 

@@ -56,6 +56,16 @@ def learning_curve_png(log_path: Path, out: Path) -> None:
     plt.close(fig)
 
 
+def prs_example_png(cfg: Config, data_root: Path, out: Path) -> Path:
+    """The context segments the configured sampler gives the first test scene's critical focal agent."""
+    from descent_pyg.viz.subgraph import plot_scenes
+
+    ds = AmeliaSceneDataset(cfg, "test", data_root=data_root, airports=cfg.data.airports[:1], focal="critical")
+    item = ds[0]
+    title = f"{cfg.sampler.name.upper()} context: {item['segment'].num_nodes} segments ({item.airport}, frame {item.frame})"
+    return plot_scenes([(title, item)], ds.airfields()[cfg.data.airports[0]].segments, out)
+
+
 def run_quickstart(out_dir: Path, airports: Sequence[str] = ("KMDW",), days: int = 6, hours: int = 2,
                    minutes: Optional[float] = None, seed: int = 0, config: Optional[Path] = None) -> Dict:
     """Run the whole pipeline; returns the summary dict also written to ``out_dir/results.json``."""
@@ -107,6 +117,8 @@ def _write_report(report: Path, results: Dict, record: Dict, collect: Collected,
         for icao in cfg.data.airports:
             render_airfield(load_airfield(icao, data_root=data_root, cfg=cfg.maps), report / f"map_{icao.lower()}.png")
             md.append(f"![{icao} map](map_{icao.lower()}.png)")
+        prs_example_png(cfg, data_root, report / "prs_example.png")
+        md.append("![PRS context of a critical test scene](prs_example.png)")
         from descent_pyg.viz.predictions import plot_predictions
 
         for path in plot_predictions(collect, data_root, report / "predictions") or []:
