@@ -84,6 +84,9 @@ def test_evaluate_cli_json_and_export(trained, sim_root_4days, tmp_path):
     z = np.load(npz)
     n = len(z["airport"])
     assert z["loc"].shape[:2] == (n, 4) and z["gt"].shape == (n, 50, 3) and z["mask"].shape == (n, 50)
+    assert z["hist"].shape == (n, 10, 2) and z["hist_mask"].shape == (n, 10) and bool(z["hist_mask"][:, -1].all())
+    # The focal agent's own frame: its last history point is the origin.
+    assert np.abs(z["hist"][:, -1]).max() < 1e-3
     assert set(z["focal"].tolist()) == {"random", "critical"}
 
 

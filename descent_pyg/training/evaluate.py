@@ -16,6 +16,7 @@ import numpy as np
 import torch
 from torch_geometric.loader import DataLoader
 
+from descent_pyg.core import keys as K
 from descent_pyg.core.config import Config
 from descent_pyg.core.errors import DescentInputError
 from descent_pyg.core.geometry import to_world_t
@@ -30,7 +31,7 @@ log = logging.getLogger(__name__)
 
 Predictor = Callable[[object], Dict[str, torch.Tensor]]
 OFF_MAP_M = 20.0
-EXPORT_KEYS = ("loc", "var", "probs", "gt", "mask", "focal_pos", "focal_yaw")
+EXPORT_KEYS = ("loc", "var", "probs", "gt", "mask", "hist", "hist_mask", "focal_pos", "focal_yaw")
 
 
 @dataclass
@@ -43,7 +44,9 @@ class Collected:
     def add(self, out: Mapping[str, torch.Tensor], gt: torch.Tensor, mask: torch.Tensor, batch, strategy: str) -> None:
         loc = out["loc"]
         var = out.get("var", torch.zeros_like(loc))
+        agent = batch[K.AGENT]
         vals = {"loc": loc, "var": var, "probs": torch.softmax(out["logits"], -1), "gt": gt, "mask": mask,
+                "hist": agent.hist[agent.focal][..., :2], "hist_mask": agent.hist_mask[agent.focal],
                 "focal_pos": out["focal_pos"], "focal_yaw": out["focal_yaw"]}
         for k in EXPORT_KEYS:
             self.arrays[k].append(vals[k].detach().cpu().numpy())
@@ -55,7 +58,8 @@ class Collected:
 
     def save_npz(self, path: Path) -> None:
         """Arrays: loc/var ``[N, k, F, 3]`` (focal frame: x, y m; z normalised), probs ``[N, k]``, gt ``[N, F, 3]``,
-        mask ``[N, F]`` ([ORG] steps), focal_pos ``[N, 2]`` (m, x north / y east), focal_yaw ``[N]`` (rad),
+        mask ``[N, F]`` ([ORG] steps), hist ``[N, H, 2]`` (the focal agent's history x, y in its frame, m) and
+        hist_mask ``[N, H]``, focal_pos ``[N, 2]`` (m, x north / y east), focal_yaw ``[N]`` (rad),
         airport/csv_file/focal ``[N]`` str, frame (Frame value at the last history step)/agent_id ``[N]`` int."""
         path.parent.mkdir(parents=True, exist_ok=True)
         arrays = {k: np.concatenate(v) if v else np.zeros(0) for k, v in self.arrays.items()}
