@@ -88,6 +88,11 @@ def test_evaluate_cli_json_and_export(trained, sim_root_4days, tmp_path):
     # The focal agent's own frame: its last history point is the origin.
     assert np.abs(z["hist"][:, -1]).max() < 1e-3
     assert set(z["focal"].tolist()) == {"random", "critical"}
+    capped = subprocess.run([sys.executable, "-m", "descent_pyg.cli.main", "evaluate", "--checkpoint", str(out / "best.pt"),
+                             "--data-root", str(sim_root_4days), "--focal", "random", "--json", "--max-scenes", "3"],
+                            capture_output=True, text=True, timeout=300)
+    assert capped.returncode == 0, capped.stderr[-2000:]
+    assert json.loads(capped.stdout)["KMDW"]["random"]["count"] == 3
 
 
 def test_torchrun_ddp_two_processes(sim_root_4days, tmp_path):

@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 
 from descent_pyg.core.airports import parse_airports
+from descent_pyg.core.errors import DescentInputError
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -20,13 +21,21 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--export-predictions", default=None, metavar="F.npz", help="write every prediction (documented arrays)")
     p.add_argument("--plots", default=None, metavar="DIR", help="write PNGs of sample predictions")
     p.add_argument("--batch-size", type=int, default=64)
+    p.add_argument("--max-scenes", type=int, default=None,
+                   help="cap on test scenes per airport (default: the checkpoint's data.max_scenes_per_split)")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
     from descent_pyg.training.evaluate import Collected, evaluate_predictor, markdown_table, model_from_checkpoint
 
     model, cfg = model_from_checkpoint(Path(args.checkpoint))
+    if args.max_scenes is not None:
+        if args.max_scenes < 1:
+            raise DescentInputError(f"--max-scenes must be >= 1, got {args.max_scenes}", field="--max-scenes")
+        cfg = replace(cfg, data=replace(cfg.data, max_scenes_per_split=args.max_scenes))
     airports = parse_airports(args.airport) if args.airport else list(cfg.data.airports)
     collect = Collected() if (args.export_predictions or args.plots) else None
     results = evaluate_predictor(model, cfg, Path(args.data_root), airports, args.focal, args.split, collect, args.batch_size)
