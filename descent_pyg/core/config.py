@@ -101,7 +101,7 @@ class LossConfig:
 
     ``reg_weight`` is not in the paper. A Gaussian NLL alone moves the means only through
     ``error / variance``, and with the wide variances of the first epochs the means barely moved in our CPU runs
-    (BENCHMARKS.md, "why the regression term"). A smooth-L1 term on the best mode's x, y gives them a
+    (BENCHMARKS.md, "Loss and velocity anchor"). A smooth-L1 term on the best mode's x, y gives them a
     variance-free gradient; ``reg_weight: 0`` restores the paper's loss exactly.
     """
 

@@ -83,11 +83,11 @@ def compute_losses(
     rows = torch.arange(b, device=loc.device)
 
     floor = loc.new_tensor([cfg.min_std, cfg.min_std, cfg.min_std_z]).square()
-    var_b = var[rows, best].clamp_min(floor)  # [B, F, 3]
-    nll_steps = 0.5 * (_LOG_2PI + var_b.log() + (target - loc[rows, best]).square() / var_b).sum(-1)  # [B, F]
+    loc_b, var_b = loc[rows, best], var[rows, best].clamp_min(floor)  # [B, F, 3] each
+    nll_steps = 0.5 * (_LOG_2PI + var_b.log() + (target - loc_b).square() / var_b).sum(-1)  # [B, F]
     nll_steps = torch.where(mask, nll_steps, torch.zeros_like(nll_steps))
     nll = _sample_mean(nll_steps.sum(-1) / steps.clamp_min(1.0), counted, num_valid)
-    err = (loc[rows, best, :, :2] - target[..., :2]) / cfg.reg_scale_m  # [B, F, 2]
+    err = (loc_b[..., :2] - target[..., :2]) / cfg.reg_scale_m  # [B, F, 2]
     reg_steps = F.smooth_l1_loss(err, torch.zeros_like(err), reduction="none").sum(-1) * valid  # [B, F]
     reg = _sample_mean(reg_steps.sum(-1) / steps.clamp_min(1.0), counted, num_valid)
     cls = _sample_mean(F.cross_entropy(logits, best, reduction="none"), counted, num_valid)

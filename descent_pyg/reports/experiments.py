@@ -110,6 +110,14 @@ def _cell(res: Dict, airport: str, strategy: str, metric: str) -> str:
     return "–" if v is None or v != v else f"{v:.1f}"
 
 
+def _pair(res: Dict, airport: str, first: tuple, second: tuple) -> str:
+    """``"a / b"`` of two ``(strategy, metric)`` cells."""
+    return f"{_cell(res, airport, *first)} / {_cell(res, airport, *second)}"
+
+
+_FDE50_RANDOM_CRITICAL = (("random", "xy_2d/fde@50"), ("critical", "xy_2d/fde@50"))
+
+
 def render_tables(ablation: Optional[Dict], multi: Optional[Dict]) -> str:
     """Markdown tables (paper layout, airports as columns) from ``ablation.json`` / ``multi.json``."""
     out: List[str] = []
@@ -124,7 +132,7 @@ def render_tables(ablation: Optional[Dict], multi: Optional[Dict]) -> str:
                 for a in airports:
                     res = (ablation["ablation"][a].get("prs", {}).get("results", {}) if name.startswith("DESCENT")
                            else ablation["baselines"].get(a, {}).get(name, {}))
-                    cells.append(f"{_cell(res, a, strategy, 'xy_2d/fde@20')} / {_cell(res, a, strategy, 'xy_2d/fde@50')}")
+                    cells.append(_pair(res, a, (strategy, "xy_2d/fde@20"), (strategy, "xy_2d/fde@50")))
                 out.append(f"| {name} | {strategy} | " + " | ".join(cells) + " |")
         out.append("")
     if multi:
@@ -132,16 +140,13 @@ def render_tables(ablation: Optional[Dict], multi: Optional[Dict]) -> str:
         airports = [a for a in joint if a != "all"]
         out += ["Joint model on all ten airports, mFDE@50 (m), random / critical focal agents:", "",
                 "| | " + " | ".join(airports) + " |", "|---|" + "---|" * len(airports)]
-        out.append("| joint | " + " | ".join(f"{_cell(joint, a, 'random', 'xy_2d/fde@50')} / "
-                                            f"{_cell(joint, a, 'critical', 'xy_2d/fde@50')}" for a in airports) + " |")
+        out.append("| joint | " + " | ".join(_pair(joint, a, *_FDE50_RANDOM_CRITICAL) for a in airports) + " |")
         single = {a: r["prs"]["results"] for a, r in (ablation or {}).get("ablation", {}).items() if "prs" in r}
         out.append("| single-airport (PRS ablation model) | " + " | ".join(
-            (f"{_cell(single[a], a, 'random', 'xy_2d/fde@50')} / {_cell(single[a], a, 'critical', 'xy_2d/fde@50')}"
-             if a in single else "–") for a in airports) + " |")
+            _pair(single[a], a, *_FDE50_RANDOM_CRITICAL) if a in single else "–" for a in airports) + " |")
         for a, r in multi.get("loo", {}).items():
             out.append(f"| leave-{a}-out (trained on the other nine) | " + " | ".join(
-                (f"{_cell(r['results'], a, 'random', 'xy_2d/fde@50')} / {_cell(r['results'], a, 'critical', 'xy_2d/fde@50')}"
-                 if b == a else "–") for b in airports) + " |")
+                _pair(r["results"], a, *_FDE50_RANDOM_CRITICAL) if b == a else "–" for b in airports) + " |")
         out.append("")
     return "\n".join(out)
 

@@ -13,7 +13,6 @@ from importlib import resources
 from pathlib import Path
 from typing import Dict, Optional, Sequence
 
-
 from descent_pyg.baselines import ConstantVelocity, MapFollowing
 from descent_pyg.core.config import Config, load_config
 from descent_pyg.data.dataset import AmeliaSceneDataset

@@ -49,9 +49,9 @@ def plot_predictions(collect: Any, data_root: Path, out_dir: Path, num: int = 6)
         fig, ax = plt.subplots(figsize=(6, 6))
         ax.add_collection(LineCollection(pts[near][..., ::-1], colors="0.7", linewidths=0.8))
         gt = to_world(arr["gt"][i, :, :2].astype(np.float64)[arr["mask"][i].astype(bool)], pos, yaw)
-        if "hist" in arr:
-            hist = to_world(arr["hist"][i].astype(np.float64)[arr["hist_mask"][i].astype(bool)], pos, yaw)
-            ax.plot(hist[:, 1], hist[:, 0], "--", color="0.3", linewidth=2.0, label="history (10 s)", zorder=5)
+        hist = to_world(arr["hist"][i].astype(np.float64)[arr["hist_mask"][i].astype(bool)], pos, yaw)
+        ax.plot(hist[:, 1], hist[:, 0], "--", color="0.3", linewidth=2.0, label=f"history ({arr['hist'].shape[1]} steps)",
+                zorder=5)
         ax.plot(gt[:, 1], gt[:, 0], "k-", linewidth=2.5, label="ground truth", zorder=5)
         for m in np.argsort(-arr["probs"][i]):
             w = to_world(arr["loc"][i, m, :, :2].astype(np.float64), pos, yaw)
