@@ -73,11 +73,28 @@ def test_ablation_gives_every_sampler_the_same_epochs(sim_root_4days, tmp_path):
     """`experiments ablation --epochs N`: the real configs and trainer, tiny data; each model trains N epochs."""
     from descent_pyg.reports.experiments import render_tables, run_ablation
 
-    res = run_ablation(sim_root_4days, tmp_path / "abl", minutes=5.0, airports=["KMDW"], samplers=("prs", "topk"),
-                       max_scenes=16, epochs=1)
+    for sampler in ("prs", "topk"):  # one call per sampler, as parallel processes would run them
+        res = run_ablation(sim_root_4days, tmp_path / "abl", minutes=5.0, airports=["KMDW"], samplers=(sampler,),
+                           max_scenes=16, epochs=1)
     for sampler in ("prs", "topk"):
         run = res["ablation"]["KMDW"][sampler]
         assert [r["epoch"] for r in run["curve"]] == [1]
         assert run["results"]["KMDW"]["critical"]["count"] > 0
     assert set(res["baselines"]["KMDW"]) == {"constant_velocity", "map_following"}
     assert "| prs |" in render_tables(json.loads((tmp_path / "abl" / "ablation.json").read_text()), None)
+    # --resume continues a finished run to the larger epoch cap; the other sampler's entry is kept
+    res = run_ablation(sim_root_4days, tmp_path / "abl", minutes=5.0, airports=["KMDW"], samplers=("prs",),
+                       max_scenes=16, epochs=2, resume=True)
+    assert [r["epoch"] for r in res["ablation"]["KMDW"]["prs"]["curve"]] == [1, 2]
+    assert [r["epoch"] for r in res["ablation"]["KMDW"]["topk"]["curve"]] == [1]
+
+
+def test_merge_json_keeps_other_keys_and_replaces_below_depth(tmp_path):
+    from descent_pyg.reports.experiments import merge_json
+
+    path = tmp_path / "multi.json"
+    merge_json(path, {"loo": {"KMDW": {"a": 1, "b": 2}}}, depth=1)
+    merge_json(path, {"loo": {"PANC": {"a": 3}}}, depth=1)
+    merged = merge_json(path, {"loo": {"KMDW": {"a": 5}}, "joint": {"c": 1}}, depth=1)
+    assert merged == {"loo": {"KMDW": {"a": 5}, "PANC": {"a": 3}}, "joint": {"c": 1}}
+    assert json.loads(path.read_text()) == merged

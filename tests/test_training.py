@@ -59,6 +59,18 @@ def test_resume_continues_from_last_epoch(trained, tmp_path):
     assert [json.loads(x)["epoch"] for x in (tmp_path / "log.jsonl").read_text().splitlines()] == [3]
 
 
+def test_resume_at_the_lr_floor_trains_no_further(trained, tmp_path):
+    """A converged run (lr at ``train.min_lr``) that is resumed with a larger epoch cap stays where it stopped."""
+    cfg, out, _ = trained
+    cfg.train.out_dir = str(tmp_path)
+    (tmp_path / "last.pt").write_bytes((out / "last.pt").read_bytes())
+    cfg.train.max_epochs = 5
+    cfg.train.min_lr = json.loads((out / "log.jsonl").read_text().splitlines()[-1])["lr"]
+    record = run_training(cfg, resume=True)
+    assert record["epoch"] == 2
+    assert not (tmp_path / "log.jsonl").exists()
+
+
 def test_corrupted_checkpoint_is_a_clear_error(tmp_path):
     bad = tmp_path / "bad.pt"
     bad.write_bytes(b"not a checkpoint")

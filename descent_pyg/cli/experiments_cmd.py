@@ -1,4 +1,4 @@
-"""``descent experiments ablation|multi --data-root R --out DIR --minutes M`` (simulated traffic)."""
+"""``descent experiments ablation|multi --data-root R --out DIR --minutes M [--epochs E] [--resume]`` (simulated traffic)."""
 
 from __future__ import annotations
 
@@ -18,7 +18,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--minutes", type=float, default=5.0, help="training budget per model (a cap with --epochs)")
     p.add_argument("--epochs", type=int, default=None, help="the same number of epochs for every model")
     p.add_argument("--airport", nargs="+", default=None, help="ablation airports (default KBOS KSFO PANC)")
-    p.add_argument("--held-out", nargs="+", default=["KMDW", "PANC"], help="leave-one-out airports (multi)")
+    p.add_argument("--sampler", nargs="+", choices=("prs", "radius", "topk"), default=None,
+                   help="ablation samplers (default all three)")
+    p.add_argument("--held-out", nargs="*", default=["KMDW", "PANC"], help="leave-one-out airports (multi; none: joint only)")
+    p.add_argument("--no-joint", action="store_true", help="multi: skip the joint model (e.g. to run the held-out "
+                   "models in another process on the same --out)")
+    p.add_argument("--resume", action="store_true", help="continue each model from <out>/<run>/last.pt up to --epochs "
+                   "instead of skipping finished runs; models already at the lr floor stay as they are")
     p.add_argument("--max-scenes", type=int, default=None, help="cap on scenes per airport and split (train and test)")
     p.set_defaults(func=run)
 
@@ -36,10 +42,11 @@ def run(args: argparse.Namespace) -> int:
     root = Path(args.data_root)
     if args.which == "ablation":
         res = ex.run_ablation(root, out, args.minutes, parse_airports(args.airport) if args.airport else ex.ABLATION_AIRPORTS,
-                              max_scenes=args.max_scenes, epochs=args.epochs)
+                              samplers=tuple(args.sampler or ex.SAMPLER_NAMES), max_scenes=args.max_scenes,
+                              epochs=args.epochs, resume=args.resume)
         print("\n".join(ex.headline_rows(res)))
     else:
-        res = ex.run_multi(root, out, args.minutes, parse_airports(args.held_out), max_scenes=args.max_scenes,
-                           epochs=args.epochs)
+        res = ex.run_multi(root, out, args.minutes, parse_airports(args.held_out) if args.held_out else (),
+                           max_scenes=args.max_scenes, epochs=args.epochs, joint=not args.no_joint, resume=args.resume)
         print(json.dumps({k: v for k, v in res.items() if k != "curve"}, default=str)[:2000])
     return 0

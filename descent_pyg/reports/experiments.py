@@ -5,6 +5,7 @@ the two baselines. Every run writes ``<out>/<name>/`` (checkpoints, ``log.jsonl`
 
 from __future__ import annotations
 
+import fcntl
 import json
 import logging
 from pathlib import Path
@@ -29,14 +30,18 @@ def configs_dir() -> Path:
 
 def train_and_score(name: str, cfg_path: Path, data_root: Path, out: Path, train_airports: Sequence[str],
                     test_airports: Sequence[str], strategies: Sequence[str], minutes: float,
-                    overrides: Optional[Dict] = None) -> Dict:
-    """Train one model (skipped when ``<out>/<name>/best.pt`` exists) and score it on ``test_airports``."""
+                    overrides: Optional[Dict] = None, resume: bool = False) -> Dict:
+    """Train one model and score it on ``test_airports``.
+
+    Training is skipped when ``<out>/<name>/best.pt`` exists, unless ``resume``: then it continues from
+    ``last.pt`` up to ``train.max_epochs`` (a run already at the lr floor stays where it stopped).
+    """
     run_dir = out / name
     ov = {"data.data_root": str(data_root), "data.airports": list(train_airports), "train.out_dir": str(run_dir),
           "train.max_minutes": float(minutes), **(overrides or {})}
     cfg = load_config(cfg_path, ov)
-    if not (run_dir / "best.pt").is_file():
-        run_training(cfg)
+    if resume or not (run_dir / "best.pt").is_file():
+        run_training(cfg, resume=resume)
     model, cfg = model_from_checkpoint(run_dir / "best.pt")
     res = evaluate_predictor(model, cfg, data_root, test_airports, strategies, "test")
     curve = [json.loads(x) for x in (run_dir / "log.jsonl").read_text().splitlines() if x.strip()]
@@ -61,48 +66,70 @@ def run_overrides(max_scenes: Optional[int], epochs: Optional[int]) -> Dict:
 
 def run_ablation(data_root: Path, out: Path, minutes: float, airports: Sequence[str] = ABLATION_AIRPORTS,
                  samplers: Sequence[str] = SAMPLER_NAMES, max_scenes: Optional[int] = None,
-                 epochs: Optional[int] = None) -> Dict:
+                 epochs: Optional[int] = None, resume: bool = False) -> Dict:
     """Same model, three context samplers, per airport; DESCENT-PRS vs baselines on random and critical agents.
 
-    ``epochs`` gives every model the same number of epochs (``minutes`` then only caps a run), so samplers
-    are compared at equal training, not at equal wall time.
+    ``epochs`` gives every model the same epoch cap (``minutes`` then only caps a run); training stops
+    earlier when the lr reaches ``train.min_lr``. Results merge into ``<out>/ablation.json``, so runs for
+    different airports or samplers may go in parallel processes on one ``out``. Returns the merged file.
     """
-    results: Dict = {"ablation": {}, "baselines": {}}
     cap = run_overrides(max_scenes, epochs)
+    results: Dict = {}
     for icao in airports:
         for s in samplers:
             r = train_and_score(f"ablation_{s}_{icao.lower()}", configs_dir() / f"ablation_{s}.yaml", data_root, out,
-                                [icao], [icao], ("random", "critical"), minutes, cap)
-            results["ablation"].setdefault(icao, {})[s] = r
-            _save(out / "ablation.json", results)
+                                [icao], [icao], ("random", "critical"), minutes, cap, resume)
+            results = merge_json(out / "ablation.json", {"ablation": {icao: {s: r}}}, depth=2)
         cfg = load_config(configs_dir() / "ablation_prs.yaml", {"data.data_root": str(data_root), "data.airports": [icao],
                                                                  **run_overrides(max_scenes, None)})
-        results["baselines"][icao] = baselines(cfg, data_root, [icao], ("random", "critical"))
-        _save(out / "ablation.json", results)
+        results = merge_json(out / "ablation.json",
+                             {"baselines": {icao: baselines(cfg, data_root, [icao], ("random", "critical"))}}, depth=1)
     return results
 
 
 def run_multi(data_root: Path, out: Path, minutes: float, held_out: Sequence[str] = ("KMDW", "PANC"),
-              airports: Sequence[str] = AIRPORTS, max_scenes: Optional[int] = None, epochs: Optional[int] = None) -> Dict:
-    """One joint model on all airports, scored per airport; leave-one-airport-out for ``held_out``."""
+              airports: Sequence[str] = AIRPORTS, max_scenes: Optional[int] = None, epochs: Optional[int] = None,
+              joint: bool = True, resume: bool = False) -> Dict:
+    """One joint model on all airports (unless ``joint`` is False), scored per airport; leave-one-airport-out
+    for ``held_out``. Results merge into ``<out>/multi.json``; returns the merged file."""
     cfg_path = configs_dir() / "ablation_prs.yaml"
     ov = {"data.balanced": True, **run_overrides(max_scenes, epochs)}
-    results: Dict = {"joint": train_and_score("joint_all", cfg_path, data_root, out, airports, airports, ("random", "critical"),
-                                              minutes, ov), "loo": {}}
-    _save(out / "multi.json", results)
+    results: Dict = {}
+    if joint:
+        r = train_and_score("joint_all", cfg_path, data_root, out, airports, airports, ("random", "critical"), minutes, ov,
+                            resume)
+        results = merge_json(out / "multi.json", {"joint": r}, depth=0)
     for icao in held_out:
         rest = [a for a in airports if a != icao]
-        results["loo"][icao] = train_and_score(f"loo_{icao.lower()}", cfg_path, data_root, out, rest, [icao],
-                                               ("random", "critical"), minutes, ov)
-        _save(out / "multi.json", results)
+        r = train_and_score(f"loo_{icao.lower()}", cfg_path, data_root, out, rest, [icao], ("random", "critical"), minutes,
+                            ov, resume)
+        results = merge_json(out / "multi.json", {"loo": {icao: r}}, depth=1)
     return results
 
 
-def _save(path: Path, obj: Dict) -> None:
+def merge_json(path: Path, update: Dict, depth: int) -> Dict:
+    """Merge ``update`` into the JSON object at ``path`` under an exclusive lock; returns the merged object.
+
+    Dicts merge key by key for ``depth`` levels (``depth=1``: ``{"loo": {"KMDW": r}}`` replaces only
+    ``loo.KMDW``); deeper values of ``update`` replace what was there.
+    Parallel processes that write different keys of one file therefore lose nothing.
+    """
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(obj, indent=1, sort_keys=True))
-    tmp.replace(path)
+    with open(path.with_suffix(".lock"), "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        current = json.loads(path.read_text()) if path.is_file() else {}
+        merged = _merge(current, update, depth)
+        tmp = path.with_suffix(".tmp")
+        tmp.write_text(json.dumps(merged, indent=1, sort_keys=True))
+        tmp.replace(path)
+    return merged
+
+
+def _merge(old: Dict, new: Dict, depth: int) -> Dict:
+    out = dict(old)
+    for key, val in new.items():
+        out[key] = _merge(old[key], val, depth - 1) if depth > 0 and isinstance(val, dict) and isinstance(old.get(key), dict) else val
+    return out
 
 
 def _cell(res: Dict, airport: str, strategy: str, metric: str) -> str:
@@ -135,7 +162,7 @@ def render_tables(ablation: Optional[Dict], multi: Optional[Dict]) -> str:
                     cells.append(_pair(res, a, (strategy, "xy_2d/fde@20"), (strategy, "xy_2d/fde@50")))
                 out.append(f"| {name} | {strategy} | " + " | ".join(cells) + " |")
         out.append("")
-    if multi:
+    if multi and "joint" in multi:
         joint = multi["joint"]["results"]
         airports = [a for a in joint if a != "all"]
         out += ["Joint model on all ten airports, mFDE@50 (m), random / critical focal agents:", "",

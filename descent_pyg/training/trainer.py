@@ -157,7 +157,9 @@ class Trainer:
         self.out_dir.mkdir(parents=True, exist_ok=True)
         start = time.monotonic()
         deadline = start + 60.0 * t.max_minutes if t.max_minutes else None
-        record: Dict[str, float] = {}
+        record: Dict[str, float] = dict(self.state.history[-1]) if self.state.history else {}
+        if self._at_lr_floor():  # a resumed run that had already converged stays where it stopped
+            return record
         while self.state.epoch < t.max_epochs:
             epoch = self.state.epoch
             torch.manual_seed(epoch_seed(t.seed, epoch))
@@ -181,9 +183,12 @@ class Trainer:
                 save_checkpoint(self.out_dir / "last.pt", state)
             self._log(record)
             log.info("epoch %d: train %.3f val %.3f (minADE %.1f m) lr %.1e", epoch + 1, tr["loss"], va["loss"], va["min_ade"], lr)
-            if lr <= t.min_lr * (1 + 1e-6) or (deadline is not None and time.monotonic() > deadline):
+            if self._at_lr_floor() or (deadline is not None and time.monotonic() > deadline):
                 break
         return record
+
+    def _at_lr_floor(self) -> bool:
+        return self.opt.param_groups[0]["lr"] <= self.cfg.train.min_lr * (1 + 1e-6)
 
 
 def _progress(iterable, desc: str, enabled: bool):
