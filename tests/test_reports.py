@@ -47,20 +47,31 @@ def test_latency_and_training_benchmarks(sim_root_4days):
     assert tr["samples_per_s"] > 0
 
 
-def test_experiment_tables_render_paper_layout():
+def test_experiment_tables_render_paper_layout(tmp_path):
     from descent_pyg.reports.experiments import render_tables
 
     def res(a, v):
         return {a: {s: {"xy_2d/fde@20": v / 2, "xy_2d/fde@50": v} for s in ("random", "critical")}}
 
-    ablation = {"ablation": {"KBOS": {s: {"results": res("KBOS", v)} for s, v in (("prs", 100.0), ("radius", 120.0))}},
+    def curve(losses, lrs):
+        return [{"epoch": i + 1, "val/loss": v, "lr": lr} for i, (v, lr) in enumerate(zip(losses, lrs))]
+
+    plateau = curve([20.0, 12.0, 10.0, 10.5, 10.2], [1e-3, 1e-3, 1e-3, 1e-4, 1e-5])
+    ablation = {"ablation": {"KBOS": {s: {"results": res("KBOS", v), "curve": plateau}
+                                      for s, v in (("prs", 100.0), ("radius", 120.0))}},
                 "baselines": {"KBOS": {"constant_velocity": res("KBOS", 200.0), "map_following": res("KBOS", 150.0)}}}
-    multi = {"joint": {"results": {**res("KBOS", 110.0), **res("PANC", 90.0)}}, "loo": {"PANC": {"results": res("PANC", 95.0)}}}
+    multi = {"joint": {"results": {**res("KBOS", 110.0), **res("PANC", 90.0)}, "curve": plateau},
+             "loo": {"PANC": {"results": res("PANC", 95.0), "curve": curve([20.0, 16.0], [1e-3, 1e-3])}}}
     text = render_tables(ablation, multi)
+    assert "| ablation KBOS: prs | 5 | 1e-05 | 3 (10.00) | -49.0 % |" in text
+    assert "| multi-airport: leave-PANC-out | 2 | 1e-03 | 2 (16.00) | -20.0 % |" in text
     assert "| prs | 100.0 |" in text and "| radius | 120.0 |" in text and "| topk | – |" in text
     assert "| constant_velocity | critical | 100.0 / 200.0 |" in text
     assert "| joint | 110.0 / 110.0 | 90.0 / 90.0 |" in text
     assert "| leave-PANC-out (trained on the other nine) | – | 95.0 / 95.0 |" in text
+    from descent_pyg.reports.experiments import curves_png
+
+    assert curves_png(ablation, multi, tmp_path / "curves.png").stat().st_size > 1000
 
 
 def test_packaged_quickstart_config_is_the_repo_config():

@@ -23,6 +23,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--held-out", nargs="*", default=["KMDW", "PANC"], help="leave-one-out airports (multi; none: joint only)")
     p.add_argument("--no-joint", action="store_true", help="multi: skip the joint model (e.g. to run the held-out "
                    "models in another process on the same --out)")
+    p.add_argument("--png", default=None, help="report: also write the validation-loss curves of every run here")
     p.add_argument("--resume", action="store_true", help="continue each model from <out>/<run>/last.pt up to --epochs "
                    "instead of skipping finished runs; models already at the lr floor stay as they are")
     p.add_argument("--max-scenes", type=int, default=None, help="cap on scenes per airport and split (train and test)")
@@ -35,7 +36,10 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if args.which == "report":
         load = lambda name: json.loads((out / name).read_text()) if (out / name).is_file() else None  # noqa: E731
-        print(ex.render_tables(load("ablation.json"), load("multi.json")))
+        ablation, multi = load("ablation.json"), load("multi.json")
+        print(ex.render_tables(ablation, multi))
+        if args.png:
+            ex.curves_png(ablation, multi, Path(args.png))
         return 0
     if args.data_root is None:
         raise DescentInputError("--data-root is required", field="--data-root")

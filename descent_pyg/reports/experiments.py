@@ -175,7 +175,45 @@ def render_tables(ablation: Optional[Dict], multi: Optional[Dict]) -> str:
             out.append(f"| leave-{a}-out (trained on the other nine) | " + " | ".join(
                 _pair(r["results"], a, *_FDE50_RANDOM_CRITICAL) if b == a else "–" for b in airports) + " |")
         out.append("")
+    if ablation or multi:
+        out += ["How far each model trained:", ""] + training_rows(ablation, multi) + [""]
     return "\n".join(out)
+
+
+def _runs(ablation: Optional[Dict], multi: Optional[Dict]) -> Dict[str, Dict[str, Dict]]:
+    """Every trained run of the two result files, grouped for display: ``{group: {label: run}}``."""
+    groups: Dict[str, Dict[str, Dict]] = {}
+    for icao, by_sampler in (ablation or {}).get("ablation", {}).items():
+        groups[f"ablation {icao}"] = {s: by_sampler[s] for s in SAMPLER_NAMES if s in by_sampler}
+    if multi:
+        multi_runs = ({"joint": multi["joint"]} if "joint" in multi else {})
+        multi_runs.update({f"leave-{a}-out": r for a, r in multi.get("loo", {}).items()})
+        if multi_runs:
+            groups["multi-airport"] = multi_runs
+    return groups
+
+
+def training_rows(ablation: Optional[Dict], multi: Optional[Dict], tail: int = 5) -> List[str]:
+    """Markdown rows: how far each model trained (epochs, final lr, best epoch, val-loss change at the end)."""
+    rows = ["| run | epochs | final lr | best epoch (val loss) | val loss change over the last "
+            f"{tail} epochs |", "|---|---|---|---|---|"]
+    for group, runs in _runs(ablation, multi).items():
+        for label, run in runs.items():
+            curve = run["curve"]
+            best = min(curve, key=lambda r: r["val/loss"])
+            recent = curve[-(tail + 1):]
+            change = (recent[-1]["val/loss"] - recent[0]["val/loss"]) / abs(recent[0]["val/loss"]) * 100
+            rows.append(f"| {group}: {label} | {curve[-1]['epoch']} | {curve[-1]['lr']:.0e} | "
+                        f"{best['epoch']} ({best['val/loss']:.2f}) | {change:+.1f} % |")
+    return rows
+
+
+def curves_png(ablation: Optional[Dict], multi: Optional[Dict], out: Path) -> Path:
+    """Validation-loss curves of every run, one panel per ablation airport and one for the multi-airport runs."""
+    from descent_pyg.viz.learning_curves import runs_curves_png
+
+    panels = {g: {label: r["curve"] for label, r in runs.items()} for g, runs in _runs(ablation, multi).items()}
+    return runs_curves_png(panels, out)
 
 
 def headline_rows(results: Dict, metric: str = "xy_2d/fde@50", strategy: str = "critical") -> List[str]:
