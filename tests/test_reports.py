@@ -109,3 +109,15 @@ def test_merge_json_keeps_other_keys_and_replaces_below_depth(tmp_path):
     merged = merge_json(path, {"loo": {"KMDW": {"a": 5}}, "joint": {"c": 1}}, depth=1)
     assert merged == {"loo": {"KMDW": {"a": 5}, "PANC": {"a": 3}}, "joint": {"c": 1}}
     assert json.loads(path.read_text()) == merged
+
+
+def test_multi_single_airport_models_fill_the_comparison_row(sim_root_4days, tmp_path):
+    """`experiments multi --no-joint --held-out --single KMDW`: one single-airport model, scored and tabled."""
+    from descent_pyg.reports.experiments import render_tables, run_multi
+
+    res = run_multi(sim_root_4days, tmp_path / "multi", minutes=5.0, held_out=(), airports=["KMDW"], max_scenes=16,
+                    epochs=1, joint=False, single=["KMDW"])
+    assert set(res) == {"single"} and res["single"]["KMDW"]["results"]["KMDW"]["critical"]["count"] > 0
+    joint = {"results": res["single"]["KMDW"]["results"], "curve": res["single"]["KMDW"]["curve"]}
+    text = render_tables(None, {**res, "joint": joint})
+    assert "| single-airport (same scenes) |" in text and "| single-airport: KMDW | 1 |" in text

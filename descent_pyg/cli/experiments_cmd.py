@@ -6,7 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
-from descent_pyg.core.airports import parse_airports
+from descent_pyg.core.airports import AIRPORTS, parse_airports
 from descent_pyg.core.errors import DescentInputError
 
 
@@ -24,6 +24,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-joint", action="store_true", help="multi: skip the joint model (e.g. to run the held-out "
                    "models in another process on the same --out)")
     p.add_argument("--png", default=None, help="report: also write the validation-loss curves of every run here")
+    p.add_argument("--single", nargs="*", default=None, metavar="ICAO",
+                   help="multi: also train one model per airport (all ten when no code follows) on the same scenes")
     p.add_argument("--resume", action="store_true", help="continue each model from <out>/<run>/last.pt up to --epochs "
                    "instead of skipping finished runs; models already at the lr floor stay as they are")
     p.add_argument("--max-scenes", type=int, default=None, help="cap on scenes per airport and split (train and test)")
@@ -51,6 +53,8 @@ def run(args: argparse.Namespace) -> int:
         print("\n".join(ex.headline_rows(res)))
     else:
         res = ex.run_multi(root, out, args.minutes, parse_airports(args.held_out) if args.held_out else (),
-                           max_scenes=args.max_scenes, epochs=args.epochs, joint=not args.no_joint, resume=args.resume)
+                           max_scenes=args.max_scenes, epochs=args.epochs, joint=not args.no_joint,
+                           single=() if args.single is None else (parse_airports(args.single) if args.single else AIRPORTS),
+                           resume=args.resume)
         print(json.dumps({k: v for k, v in res.items() if k != "curve"}, default=str)[:2000])
     return 0

@@ -89,9 +89,11 @@ def run_ablation(data_root: Path, out: Path, minutes: float, airports: Sequence[
 
 def run_multi(data_root: Path, out: Path, minutes: float, held_out: Sequence[str] = ("KMDW", "PANC"),
               airports: Sequence[str] = AIRPORTS, max_scenes: Optional[int] = None, epochs: Optional[int] = None,
-              joint: bool = True, resume: bool = False) -> Dict:
+              joint: bool = True, single: Sequence[str] = (), resume: bool = False) -> Dict:
     """One joint model on all airports (unless ``joint`` is False), scored per airport; leave-one-airport-out
-    for ``held_out``. Results merge into ``<out>/multi.json``; returns the merged file."""
+    for ``held_out``; and one model per airport in ``single``, trained on that airport's share of the joint
+    model's scenes (same caps, same test scenes), for the joint-against-single comparison.
+    Results merge into ``<out>/multi.json``; returns the merged file."""
     cfg_path = configs_dir() / "ablation_prs.yaml"
     ov = {"data.balanced": True, **run_overrides(max_scenes, epochs)}
     results: Dict = {}
@@ -104,6 +106,10 @@ def run_multi(data_root: Path, out: Path, minutes: float, held_out: Sequence[str
         r = train_and_score(f"loo_{icao.lower()}", cfg_path, data_root, out, rest, [icao], ("random", "critical"), minutes,
                             ov, resume)
         results = merge_json(out / "multi.json", {"loo": {icao: r}}, depth=1)
+    for icao in single:
+        r = train_and_score(f"single_{icao.lower()}", cfg_path, data_root, out, [icao], [icao], ("random", "critical"),
+                            minutes, ov, resume)
+        results = merge_json(out / "multi.json", {"single": {icao: r}}, depth=1)
     return results
 
 
@@ -168,8 +174,12 @@ def render_tables(ablation: Optional[Dict], multi: Optional[Dict]) -> str:
         out += ["Joint model on all ten airports, mFDE@50 (m), random / critical focal agents:", "",
                 "| | " + " | ".join(airports) + " |", "|---|" + "---|" * len(airports)]
         out.append("| joint | " + " | ".join(_pair(joint, a, *_FDE50_RANDOM_CRITICAL) for a in airports) + " |")
-        single = {a: r["prs"]["results"] for a, r in (ablation or {}).get("ablation", {}).items() if "prs" in r}
-        out.append("| single-airport (PRS ablation model) | " + " | ".join(
+        if multi.get("single"):
+            single, label = {a: r["results"] for a, r in multi["single"].items()}, "single-airport (same scenes)"
+        else:
+            single = {a: r["prs"]["results"] for a, r in (ablation or {}).get("ablation", {}).items() if "prs" in r}
+            label = "single-airport (PRS ablation model)"
+        out.append(f"| {label} | " + " | ".join(
             _pair(single[a], a, *_FDE50_RANDOM_CRITICAL) if a in single else "–" for a in airports) + " |")
         for a, r in multi.get("loo", {}).items():
             out.append(f"| leave-{a}-out (trained on the other nine) | " + " | ".join(
@@ -190,6 +200,8 @@ def _runs(ablation: Optional[Dict], multi: Optional[Dict]) -> Dict[str, Dict[str
         multi_runs.update({f"leave-{a}-out": r for a, r in multi.get("loo", {}).items()})
         if multi_runs:
             groups["multi-airport"] = multi_runs
+        if multi.get("single"):
+            groups["single-airport"] = dict(multi["single"])
     return groups
 
 
