@@ -82,11 +82,23 @@ def point_segment_distance(points: np.ndarray, seg_a: np.ndarray, seg_b: np.ndar
         points ``[..., 2]``, seg_a/seg_b ``[..., 2]`` (broadcastable) -> ``[...]``.
     """
     ab = seg_b - seg_a
-    ap = points - seg_a
-    denom = np.maximum((ab * ab).sum(-1), 1e-12)
-    t = np.clip((ap * ab).sum(-1) / denom, 0.0, 1.0)
-    proj = seg_a + t[..., None] * ab
-    return np.linalg.norm(points - proj, axis=-1)
+    return piece_distance(points, seg_a, ab, np.maximum(ab[..., 0] * ab[..., 0] + ab[..., 1] * ab[..., 1], 1e-12))
+
+
+def piece_distance(points: np.ndarray, start: np.ndarray, vec: np.ndarray, norm2: np.ndarray) -> np.ndarray:
+    """Distance from points to line segments given as start, vector and squared length (at least 1e-12).
+
+    For callers that measure many points against fixed segments and precompute ``vec`` and ``norm2``
+    once. The two-component sums are written out: a numpy reduction over a length-2 axis is several
+    times slower, and the result is bit for bit that of the reduction.
+
+    Shapes:
+        points, start, vec ``[..., 2]`` and norm2 ``[...]`` (broadcastable) -> ``[...]``.
+    """
+    px, py, sx, sy, vx, vy = points[..., 0], points[..., 1], start[..., 0], start[..., 1], vec[..., 0], vec[..., 1]
+    t = np.clip(((px - sx) * vx + (py - sy) * vy) / norm2, 0.0, 1.0)
+    dx, dy = px - (sx + t * vx), py - (sy + t * vy)
+    return np.sqrt(dx * dx + dy * dy)
 
 
 def bilinear_lookup(grid: torch.Tensor, origin: torch.Tensor, resolution: float, xy: torch.Tensor) -> torch.Tensor:

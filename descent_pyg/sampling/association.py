@@ -23,7 +23,7 @@ from typing import Any, Optional, Tuple
 import numpy as np
 
 from descent_pyg.core.config import SamplerConfig
-from descent_pyg.core.geometry import wrap_angle
+from descent_pyg.core.geometry import piece_distance, wrap_angle
 from descent_pyg.sampling.index import SegmentIndex, segment_index
 
 _FIRST_QUERY = 48  # dense points asked for in the first kd-tree query
@@ -120,19 +120,12 @@ def _ranked_candidates(
 def _polyline_distance(index: SegmentIndex, rows: np.ndarray, pos: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
     """Exact distance from each point to a polyline of ``index.phys``, and the yaw of the nearest piece.
 
-    The same arithmetic as :func:`~descent_pyg.core.geometry.point_segment_distance` over the pieces
-    (bit for bit), on the pieces' vectors and squared lengths precomputed in the index, with the
-    two-component sums written out (a numpy reduction over a length-2 axis is several times slower).
+    Uses the pieces' vectors and squared lengths precomputed in the index.
 
     Shapes:
         rows ``[Q]`` (rows of ``index.phys``), pos ``[Q, 2]`` -> dist ``[Q]``, tangent yaw ``[Q]``.
     """
-    start, vec = index.piece_start[rows], index.piece_vec[rows]  # [Q, P-1, 2]
-    px, py = pos[:, None, 0], pos[:, None, 1]  # [Q, 1]
-    sx, sy, vx, vy = start[..., 0], start[..., 1], vec[..., 0], vec[..., 1]  # [Q, P-1]
-    t = np.clip(((px - sx) * vx + (py - sy) * vy) / index.piece_norm2[rows], 0.0, 1.0)
-    dx, dy = px - (sx + t * vx), py - (sy + t * vy)
-    d = np.sqrt(dx * dx + dy * dy)  # [Q, P-1]
+    d = piece_distance(pos[:, None, :], index.piece_start[rows], index.piece_vec[rows], index.piece_norm2[rows])  # [Q, P-1]
     best = np.argmin(d, axis=-1)
     q = np.arange(len(d))
     return d[q, best], index.piece_yaw[rows, best]
