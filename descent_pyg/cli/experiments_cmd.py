@@ -26,6 +26,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--png", default=None, help="report: also write the validation-loss curves of every run here")
     p.add_argument("--single", nargs="*", default=None, metavar="ICAO",
                    help="multi: also train one model per airport (all ten when no code follows) on the same scenes")
+    p.add_argument("--seed", type=int, default=None, help="training seed for every model (default: the config's); "
+                   "use a separate --out per seed")
     p.add_argument("--resume", action="store_true", help="continue each model from <out>/<run>/last.pt up to --epochs "
                    "instead of skipping finished runs; models already at the lr floor stay as they are")
     p.add_argument("--max-scenes", type=int, default=None, help="cap on scenes per airport and split (train and test)")
@@ -49,12 +51,12 @@ def run(args: argparse.Namespace) -> int:
     if args.which == "ablation":
         res = ex.run_ablation(root, out, args.minutes, parse_airports(args.airport) if args.airport else ex.ABLATION_AIRPORTS,
                               samplers=tuple(args.sampler or ex.SAMPLER_NAMES), max_scenes=args.max_scenes,
-                              epochs=args.epochs, resume=args.resume)
+                              epochs=args.epochs, resume=args.resume, seed=args.seed)
         print("\n".join(ex.headline_rows(res)))
     else:
         res = ex.run_multi(root, out, args.minutes, parse_airports(args.held_out) if args.held_out else (),
                            max_scenes=args.max_scenes, epochs=args.epochs, joint=not args.no_joint,
                            single=() if args.single is None else (parse_airports(args.single) if args.single else AIRPORTS),
-                           resume=args.resume)
+                           resume=args.resume, seed=args.seed)
         print(json.dumps({k: v for k, v in res.items() if k != "curve"}, default=str)[:2000])
     return 0
