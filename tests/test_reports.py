@@ -121,3 +121,17 @@ def test_multi_single_airport_models_fill_the_comparison_row(sim_root_4days, tmp
     joint = {"results": res["single"]["KMDW"]["results"], "curve": res["single"]["KMDW"]["curve"]}
     text = render_tables(None, {**res, "joint": joint})
     assert "| single-airport (same scenes) |" in text and "| single-airport: KMDW | 1 |" in text
+
+
+def test_sampler_coverage_cli(sim_root_4days, tmp_path):
+    """`experiments coverage`: real scenes through the ablation configs; fractions in [0, 1], top-K gives 50."""
+    proc = subprocess.run([sys.executable, "-m", "descent_pyg.cli.main", "experiments", "coverage", "--data-root",
+                           str(sim_root_4days), "--airport", "KMDW", "--out", str(tmp_path), "--max-scenes", "12"],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    cov = json.loads((tmp_path / "coverage.json").read_text())["KMDW"]
+    assert set(cov) == {"prs", "radius", "topk"}
+    for row in cov.values():
+        assert row["scenes"] > 0 and 0.0 <= row["coverage@20"] <= 1.0 and 0.0 <= row["coverage@50"] <= 1.0
+    assert cov["topk"]["segments"] == 50
+    assert cov["prs"]["coverage@20"] > 0.5  # the reachable set holds where agents are 20 s later

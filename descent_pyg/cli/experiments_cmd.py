@@ -12,7 +12,9 @@ from descent_pyg.core.errors import DescentInputError
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("experiments", help="sampler ablation and multi-airport runs (CPU-scale configs)")
-    p.add_argument("which", choices=("ablation", "multi", "report"), help="report: markdown tables from <out>/*.json")
+    p.add_argument("which", choices=("ablation", "multi", "report", "coverage"),
+                   help="report: markdown tables from <out>/*.json; coverage: how much of the focal agents' future "
+                   "each sampler's context covers (writes <out>/coverage.json)")
     p.add_argument("--data-root", default=None, help="data root (ablation, multi)")
     p.add_argument("--out", required=True)
     p.add_argument("--minutes", type=float, default=5.0, help="training budget per model (a cap with --epochs)")
@@ -28,6 +30,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="multi: also train one model per airport (all ten when no code follows) on the same scenes")
     p.add_argument("--seed", type=int, default=None, help="training seed for every model (default: the config's); "
                    "use a separate --out per seed")
+    p.add_argument("--every", type=int, default=1, help="coverage: use every N-th test scene")
     p.add_argument("--resume", action="store_true", help="continue each model from <out>/<run>/last.pt up to --epochs "
                    "instead of skipping finished runs; models already at the lr floor stay as they are")
     p.add_argument("--max-scenes", type=int, default=None, help="cap on scenes per airport and split (train and test)")
@@ -48,7 +51,13 @@ def run(args: argparse.Namespace) -> int:
     if args.data_root is None:
         raise DescentInputError("--data-root is required", field="--data-root")
     root = Path(args.data_root)
-    if args.which == "ablation":
+    if args.which == "coverage":
+        cov = {icao: ex.sampler_coverage(root, icao, tuple(args.sampler or ex.SAMPLER_NAMES), max_scenes=args.max_scenes,
+                                         every=args.every)
+               for icao in (parse_airports(args.airport) if args.airport else ex.ABLATION_AIRPORTS)}
+        ex.merge_json(out / "coverage.json", cov, depth=1)
+        print(json.dumps(cov, indent=1))
+    elif args.which == "ablation":
         res = ex.run_ablation(root, out, args.minutes, parse_airports(args.airport) if args.airport else ex.ABLATION_AIRPORTS,
                               samplers=tuple(args.sampler or ex.SAMPLER_NAMES), max_scenes=args.max_scenes,
                               epochs=args.epochs, resume=args.resume, seed=args.seed)

@@ -11,9 +11,13 @@ import logging
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence
 
+import torch
+
 from descent_pyg.baselines import ConstantVelocity, MapFollowing
 from descent_pyg.core.airports import AIRPORTS
 from descent_pyg.core.config import Config, load_config
+from descent_pyg.core.geometry import to_world_t
+from descent_pyg.core.keys import AGENT, SEGMENT
 from descent_pyg.data.dataset import AmeliaSceneDataset
 from descent_pyg.training.evaluate import evaluate_predictor, model_from_checkpoint
 from descent_pyg.training.run import run_training
@@ -113,6 +117,40 @@ def run_multi(data_root: Path, out: Path, minutes: float, held_out: Sequence[str
                             minutes, ov, resume)
         results = merge_json(out / "multi.json", {"single": {icao: r}}, depth=1)
     return results
+
+
+def sampler_coverage(data_root: Path, airport: str, samplers: Sequence[str] = SAMPLER_NAMES, focal: str = "critical",
+                     max_scenes: Optional[int] = None, every: int = 1, radius_m: float = 25.0,
+                     steps: Sequence[int] = (20, 50)) -> Dict[str, Dict[str, float]]:
+    """How much of where focal agents go each sampler's context covers, on the test split.
+
+    For every ``every``-th test scene: the fraction of focal agents whose ground-truth position ``s``
+    seconds ahead (each of ``steps``) lies within ``radius_m`` of a point of a context segment, and the
+    mean number of context segments. Uses the ablation configs, so the contexts are the models' own.
+
+    Returns:
+        ``{sampler: {"scenes", "segments", "coverage@<s>"...}}``.
+    """
+    out: Dict[str, Dict[str, float]] = {}
+    for name in samplers:
+        cfg = load_config(configs_dir() / f"ablation_{name}.yaml", {"data.data_root": str(data_root), "data.airports": [airport],
+                                                                      **run_overrides(max_scenes, None)})
+        ds = AmeliaSceneDataset(cfg, "test", focal=focal)
+        items = ds.__getitems__(list(range(0, len(ds), every)))
+        hits: Dict[int, List[bool]] = {t: [] for t in steps}
+        segments = []
+        for item in items:
+            agent, seg = item[AGENT], item[SEGMENT]
+            f = int(agent.focal.nonzero()[0])
+            fut = to_world_t(agent.fut[f:f + 1, :, :2], agent.pos[f:f + 1], agent.yaw[f:f + 1])[0]  # [F, 2]
+            pts = to_world_t(seg.points, seg.pos, seg.yaw).reshape(-1, 2)  # [S * P, 2]
+            segments.append(seg.points.shape[0])
+            for t in steps:
+                if bool(agent.fut_mask[f, t - 1]) and len(pts):
+                    hits[t].append(float(torch.cdist(fut[t - 1:t], pts).min()) <= radius_m)
+        out[name] = {"scenes": len(items), "segments": sum(segments) / max(len(segments), 1),
+                     **{f"coverage@{t}": sum(h) / max(len(h), 1) for t, h in hits.items()}}
+    return out
 
 
 def merge_json(path: Path, update: Dict, depth: int) -> Dict:
