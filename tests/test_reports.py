@@ -116,8 +116,11 @@ def test_multi_single_airport_models_fill_the_comparison_row(sim_root_4days, tmp
     from descent_pyg.reports.experiments import render_tables, run_multi
 
     res = run_multi(sim_root_4days, tmp_path / "multi", minutes=5.0, held_out=(), airports=["KMDW"], max_scenes=16,
-                    epochs=1, joint=False, single=["KMDW"])
+                    epochs=1, joint=False, single=["KMDW"], overrides={"train.lr_patience": 3})
     assert set(res) == {"single"} and res["single"]["KMDW"]["results"]["KMDW"]["critical"]["count"] > 0
+    from descent_pyg.training.checkpoints import load_checkpoint
+
+    assert load_checkpoint(tmp_path / "multi" / "single_kmdw" / "best.pt")["config"]["train"]["lr_patience"] == 3
     joint = {"results": res["single"]["KMDW"]["results"], "curve": res["single"]["KMDW"]["curve"]}
     text = render_tables(None, {**res, "joint": joint})
     assert "| single-airport (same scenes) |" in text and "| single-airport: KMDW | 1 |" in text

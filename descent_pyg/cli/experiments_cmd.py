@@ -6,6 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
+from descent_pyg.cli.train_cmd import parse_overrides
 from descent_pyg.core.airports import AIRPORTS, parse_airports
 from descent_pyg.core.errors import DescentInputError
 
@@ -31,6 +32,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=None, help="training seed for every model (default: the config's); "
                    "use a separate --out per seed")
     p.add_argument("--every", type=int, default=1, help="coverage: use every N-th test scene")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a config key of every model (e.g. train.lr_patience=3)")
     p.add_argument("--resume", action="store_true", help="continue each model from <out>/<run>/last.pt up to --epochs "
                    "instead of skipping finished runs; models already at the lr floor stay as they are")
     p.add_argument("--max-scenes", type=int, default=None, help="cap on scenes per airport and split (train and test)")
@@ -60,12 +63,12 @@ def run(args: argparse.Namespace) -> int:
     elif args.which == "ablation":
         res = ex.run_ablation(root, out, args.minutes, parse_airports(args.airport) if args.airport else ex.ABLATION_AIRPORTS,
                               samplers=tuple(args.sampler or ex.SAMPLER_NAMES), max_scenes=args.max_scenes,
-                              epochs=args.epochs, resume=args.resume, seed=args.seed)
+                              epochs=args.epochs, resume=args.resume, seed=args.seed, overrides=parse_overrides(args.set))
         print("\n".join(ex.headline_rows(res)))
     else:
         res = ex.run_multi(root, out, args.minutes, parse_airports(args.held_out) if args.held_out else (),
                            max_scenes=args.max_scenes, epochs=args.epochs, joint=not args.no_joint,
                            single=() if args.single is None else (parse_airports(args.single) if args.single else AIRPORTS),
-                           resume=args.resume, seed=args.seed)
+                           resume=args.resume, seed=args.seed, overrides=parse_overrides(args.set))
         print(json.dumps({k: v for k, v in res.items() if k != "curve"}, default=str)[:2000])
     return 0

@@ -72,14 +72,16 @@ def run_overrides(max_scenes: Optional[int], epochs: Optional[int], seed: Option
 
 def run_ablation(data_root: Path, out: Path, minutes: float, airports: Sequence[str] = ABLATION_AIRPORTS,
                  samplers: Sequence[str] = SAMPLER_NAMES, max_scenes: Optional[int] = None,
-                 epochs: Optional[int] = None, resume: bool = False, seed: Optional[int] = None) -> Dict:
+                 epochs: Optional[int] = None, resume: bool = False, seed: Optional[int] = None,
+                 overrides: Optional[Dict] = None) -> Dict:
     """Same model, three context samplers, per airport; DESCENT-PRS vs baselines on random and critical agents.
 
     ``epochs`` gives every model the same epoch cap (``minutes`` then only caps a run); training stops
     earlier when the lr reaches ``train.min_lr``. Results merge into ``<out>/ablation.json``, so runs for
-    different airports or samplers may go in parallel processes on one ``out``. Returns the merged file.
+    different airports or samplers may go in parallel processes on one ``out``. ``overrides`` are further
+    config keys for every model (e.g. ``{"train.lr_patience": 3}``). Returns the merged file.
     """
-    cap = run_overrides(max_scenes, epochs, seed)
+    cap = {**run_overrides(max_scenes, epochs, seed), **(overrides or {})}
     results: Dict = {}
     for icao in airports:
         for s in samplers:
@@ -95,13 +97,14 @@ def run_ablation(data_root: Path, out: Path, minutes: float, airports: Sequence[
 
 def run_multi(data_root: Path, out: Path, minutes: float, held_out: Sequence[str] = ("KMDW", "PANC"),
               airports: Sequence[str] = AIRPORTS, max_scenes: Optional[int] = None, epochs: Optional[int] = None,
-              joint: bool = True, single: Sequence[str] = (), resume: bool = False, seed: Optional[int] = None) -> Dict:
+              joint: bool = True, single: Sequence[str] = (), resume: bool = False, seed: Optional[int] = None,
+              overrides: Optional[Dict] = None) -> Dict:
     """One joint model on all airports (unless ``joint`` is False), scored per airport; leave-one-airport-out
     for ``held_out``; and one model per airport in ``single``, trained on that airport's share of the joint
     model's scenes (same caps, same test scenes), for the joint-against-single comparison.
     Results merge into ``<out>/multi.json``; returns the merged file."""
     cfg_path = configs_dir() / "ablation_prs.yaml"
-    ov = {"data.balanced": True, **run_overrides(max_scenes, epochs, seed)}
+    ov = {"data.balanced": True, **run_overrides(max_scenes, epochs, seed), **(overrides or {})}
     results: Dict = {}
     if joint:
         r = train_and_score("joint_all", cfg_path, data_root, out, airports, airports, ("random", "critical"), minutes, ov,
