@@ -54,6 +54,7 @@ def run(args: argparse.Namespace) -> int:
     if args.data_root is None:
         raise DescentInputError("--data-root is required", field="--data-root")
     root = Path(args.data_root)
+    overrides = {**parse_overrides(args.set), **({} if args.seed is None else {"train.seed": args.seed})}
     if args.which == "coverage":
         cov = {icao: ex.sampler_coverage(root, icao, tuple(args.sampler or ex.SAMPLER_NAMES), max_scenes=args.max_scenes,
                                          every=args.every)
@@ -63,12 +64,12 @@ def run(args: argparse.Namespace) -> int:
     elif args.which == "ablation":
         res = ex.run_ablation(root, out, args.minutes, parse_airports(args.airport) if args.airport else ex.ABLATION_AIRPORTS,
                               samplers=tuple(args.sampler or ex.SAMPLER_NAMES), max_scenes=args.max_scenes,
-                              epochs=args.epochs, resume=args.resume, seed=args.seed, overrides=parse_overrides(args.set))
+                              epochs=args.epochs, resume=args.resume, overrides=overrides)
         print("\n".join(ex.headline_rows(res)))
     else:
         res = ex.run_multi(root, out, args.minutes, parse_airports(args.held_out) if args.held_out else (),
                            max_scenes=args.max_scenes, epochs=args.epochs, joint=not args.no_joint,
                            single=() if args.single is None else (parse_airports(args.single) if args.single else AIRPORTS),
-                           resume=args.resume, seed=args.seed, overrides=parse_overrides(args.set))
+                           resume=args.resume, overrides=overrides)
         print(json.dumps({k: v for k, v in res.items() if k != "curve"}, default=str)[:2000])
     return 0

@@ -60,36 +60,38 @@ def baselines(cfg: Config, data_root: Path, airports: Sequence[str], strategies:
                                                 cfg, data_root, airports, strategies)}
 
 
-def run_overrides(max_scenes: Optional[int], epochs: Optional[int], seed: Optional[int] = None) -> Dict:
-    """Config overrides shared by every model of an experiment (scene cap, epoch cap, training seed)."""
+def run_overrides(max_scenes: Optional[int], epochs: Optional[int]) -> Dict:
+    """Config overrides shared by every model of an experiment (scene cap, epoch cap)."""
     ov: Dict = {} if max_scenes is None else {"data.max_scenes_per_split": max_scenes}
     if epochs is not None:
         ov["train.max_epochs"] = int(epochs)
-    if seed is not None:
-        ov["train.seed"] = int(seed)
     return ov
+
+
+def airport_config(name: str, data_root: Path, airport: str, max_scenes: Optional[int]) -> Config:
+    """``configs/cpu/ablation_<name>.yaml`` on one airport's data (for scoring and statistics, not training)."""
+    return load_config(configs_dir() / f"ablation_{name}.yaml", {"data.data_root": str(data_root), "data.airports": [airport],
+                                                                  **run_overrides(max_scenes, None)})
 
 
 def run_ablation(data_root: Path, out: Path, minutes: float, airports: Sequence[str] = ABLATION_AIRPORTS,
                  samplers: Sequence[str] = SAMPLER_NAMES, max_scenes: Optional[int] = None,
-                 epochs: Optional[int] = None, resume: bool = False, seed: Optional[int] = None,
-                 overrides: Optional[Dict] = None) -> Dict:
+                 epochs: Optional[int] = None, resume: bool = False, overrides: Optional[Dict] = None) -> Dict:
     """Same model, three context samplers, per airport; DESCENT-PRS vs baselines on random and critical agents.
 
     ``epochs`` gives every model the same epoch cap (``minutes`` then only caps a run); training stops
     earlier when the lr reaches ``train.min_lr``. Results merge into ``<out>/ablation.json``, so runs for
     different airports or samplers may go in parallel processes on one ``out``. ``overrides`` are further
-    config keys for every model (e.g. ``{"train.lr_patience": 3}``). Returns the merged file.
+    config keys for every model (e.g. ``{"train.seed": 1}``). Returns the merged file.
     """
-    cap = {**run_overrides(max_scenes, epochs, seed), **(overrides or {})}
+    cap = {**run_overrides(max_scenes, epochs), **(overrides or {})}
     results: Dict = {}
     for icao in airports:
         for s in samplers:
             r = train_and_score(f"ablation_{s}_{icao.lower()}", configs_dir() / f"ablation_{s}.yaml", data_root, out,
                                 [icao], [icao], ("random", "critical"), minutes, cap, resume)
             results = merge_json(out / "ablation.json", {"ablation": {icao: {s: r}}}, depth=2)
-        cfg = load_config(configs_dir() / "ablation_prs.yaml", {"data.data_root": str(data_root), "data.airports": [icao],
-                                                                 **run_overrides(max_scenes, None)})
+        cfg = airport_config("prs", data_root, icao, max_scenes)
         results = merge_json(out / "ablation.json",
                              {"baselines": {icao: baselines(cfg, data_root, [icao], ("random", "critical"))}}, depth=1)
     return results
@@ -97,14 +99,14 @@ def run_ablation(data_root: Path, out: Path, minutes: float, airports: Sequence[
 
 def run_multi(data_root: Path, out: Path, minutes: float, held_out: Sequence[str] = ("KMDW", "PANC"),
               airports: Sequence[str] = AIRPORTS, max_scenes: Optional[int] = None, epochs: Optional[int] = None,
-              joint: bool = True, single: Sequence[str] = (), resume: bool = False, seed: Optional[int] = None,
+              joint: bool = True, single: Sequence[str] = (), resume: bool = False,
               overrides: Optional[Dict] = None) -> Dict:
     """One joint model on all airports (unless ``joint`` is False), scored per airport; leave-one-airport-out
     for ``held_out``; and one model per airport in ``single``, trained on that airport's share of the joint
     model's scenes (same caps, same test scenes), for the joint-against-single comparison.
     Results merge into ``<out>/multi.json``; returns the merged file."""
     cfg_path = configs_dir() / "ablation_prs.yaml"
-    ov = {"data.balanced": True, **run_overrides(max_scenes, epochs, seed), **(overrides or {})}
+    ov = {"data.balanced": True, **run_overrides(max_scenes, epochs), **(overrides or {})}
     results: Dict = {}
     if joint:
         r = train_and_score("joint_all", cfg_path, data_root, out, airports, airports, ("random", "critical"), minutes, ov,
@@ -136,9 +138,7 @@ def sampler_coverage(data_root: Path, airport: str, samplers: Sequence[str] = SA
     """
     out: Dict[str, Dict[str, float]] = {}
     for name in samplers:
-        cfg = load_config(configs_dir() / f"ablation_{name}.yaml", {"data.data_root": str(data_root), "data.airports": [airport],
-                                                                      **run_overrides(max_scenes, None)})
-        ds = AmeliaSceneDataset(cfg, "test", focal=focal)
+        ds = AmeliaSceneDataset(airport_config(name, data_root, airport, max_scenes), "test", focal=focal)
         items = ds.__getitems__(list(range(0, len(ds), every)))
         hits: Dict[int, List[bool]] = {t: [] for t in steps}
         segments = []
@@ -177,7 +177,8 @@ def merge_json(path: Path, update: Dict, depth: int) -> Dict:
 def _merge(old: Dict, new: Dict, depth: int) -> Dict:
     out = dict(old)
     for key, val in new.items():
-        out[key] = _merge(old[key], val, depth - 1) if depth > 0 and isinstance(val, dict) and isinstance(old.get(key), dict) else val
+        nested = depth > 0 and isinstance(val, dict) and isinstance(old.get(key), dict)
+        out[key] = _merge(old[key], val, depth - 1) if nested else val
     return out
 
 
