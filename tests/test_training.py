@@ -110,6 +110,7 @@ def test_evaluate_cli_json_and_export(trained, sim_root_4days, tmp_path):
 def test_torchrun_ddp_two_processes(sim_root_4days, tmp_path):
     cfg = tiny_config_dict(sim_root_4days, tmp_path / "ddp")
     cfg["train"]["max_epochs"] = 1
+    cfg["train"]["max_minutes"] = 30.0  # like every CPU config: the ranks vote on the deadline each step
     path = tmp_path / "tiny.yaml"
     path.write_text(yaml.safe_dump(cfg))
     env = dict(os.environ, OMP_NUM_THREADS="1")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass
+from typing import List, Sequence
 
 import torch
 import torch.distributed as dist
@@ -48,6 +49,30 @@ def all_reduce_mean(values: torch.Tensor, ctx: DistContext) -> torch.Tensor:
     out = values.clone()
     dist.all_reduce(out, op=dist.ReduceOp.SUM)
     return out / ctx.world_size
+
+
+def any_rank(flags: Sequence[bool], ctx: DistContext) -> List[bool]:
+    """Each flag OR-ed over the ranks, in one ``all_reduce`` (MAX) of a small tensor.
+
+    A decision that any one rank triggers (leave the epoch at the deadline, skip a non-finite step) is
+    then taken by every rank at the same step, so their collective calls keep pairing up. In a single
+    process the flags come back unchanged and nothing is communicated.
+    """
+    if not ctx.enabled:
+        return [bool(f) for f in flags]
+    votes = torch.tensor([int(bool(f)) for f in flags], dtype=torch.int32, device=ctx.device)
+    dist.all_reduce(votes, op=dist.ReduceOp.MAX)
+    return [bool(v) for v in votes.tolist()]
+
+
+def same_on_all_ranks(values: Sequence[float], ctx: DistContext) -> bool:
+    """Whether every rank holds the same ``values`` (one ``all_reduce`` MAX of ``[v, -v]``; True alone)."""
+    if not ctx.enabled:
+        return True
+    mine = torch.tensor([float(v) for v in values], dtype=torch.float64, device=ctx.device)
+    both = torch.cat([mine, -mine])  # max over ranks of v, and of -v (= -min)
+    dist.all_reduce(both, op=dist.ReduceOp.MAX)
+    return bool(torch.equal(both[: len(mine)], -both[len(mine):]))
 
 
 def cleanup_distributed(ctx: DistContext) -> None:

@@ -3,6 +3,10 @@ best/last checkpoints, resume, a JSONL log and optional DistributedDataParallel.
 
 Determinism: every epoch re-seeds torch with ``(seed, epoch)`` and shuffles with a generator seeded the
 same way, so a run resumed from the last epoch checkpoint replays exactly what an uninterrupted run does.
+
+Under DDP every decision that changes which collective calls follow (skip a non-finite step, leave the
+epoch or the run at the ``max_minutes`` deadline or the lr floor, raise after too many non-finite steps)
+is taken by all ranks together, so that one rank's clock or one rank's batch cannot make them part ways.
 """
 
 from __future__ import annotations
@@ -13,7 +17,7 @@ import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Dict, List, Optional, Sequence
+from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 import torch
 from torch import nn
@@ -26,7 +30,7 @@ from descent_pyg.core.config import Config
 from descent_pyg.core.errors import DescentInputError
 from descent_pyg.losses import RasterSet
 from descent_pyg.training.checkpoints import load_checkpoint, save_checkpoint
-from descent_pyg.training.distributed import DistContext, all_reduce_mean
+from descent_pyg.training.distributed import DistContext, all_reduce_mean, any_rank, same_on_all_ranks
 from descent_pyg.training.step import forward_losses, loss_scalars
 
 log = logging.getLogger(__name__)
@@ -74,11 +78,13 @@ class Trainer:
         airports: airport order of ``rasters``.
         out_dir: where ``last.pt``, ``best.pt`` and ``log.jsonl`` go.
         ctx: distributed context.
+        clock: seconds on a monotonic scale, read for the ``max_minutes`` deadline and the epoch timings
+            (a test passes one that runs faster on one rank).
     """
 
     def __init__(self, cfg: Config, model: nn.Module, rasters: Optional[RasterSet], airports: Sequence[str],
-                 out_dir: Path, ctx: DistContext) -> None:
-        self.cfg, self.ctx, self.out_dir = cfg, ctx, Path(out_dir)
+                 out_dir: Path, ctx: DistContext, clock: Callable[[], float] = time.monotonic) -> None:
+        self.cfg, self.ctx, self.out_dir, self.clock = cfg, ctx, Path(out_dir), clock
         self.model = model.to(ctx.device)
         self.net = DistributedDataParallel(self.model) if ctx.enabled else self.model
         self.rasters, self.airports = rasters, list(airports)
@@ -122,55 +128,66 @@ class Trainer:
             batch = batch.to(self.ctx.device)
             with torch.set_grad_enabled(train):
                 _, losses = forward_losses(self.net, batch, self.cfg.loss, self.rasters, self.airports)
-            if train and not self._optimise(losses["total"]):
-                continue
-            n = float(losses["num_valid"])
-            for key, val in loss_scalars(losses).items():
-                sums[key] = sums.get(key, 0.0) + val * n
-            count += n
-            if train and deadline is not None and time.monotonic() > deadline:
+            skipped, stop = self._train_step(losses["total"], deadline) if train else (False, False)
+            if not skipped:
+                n = float(losses["num_valid"])
+                for key, val in loss_scalars(losses).items():
+                    sums[key] = sums.get(key, 0.0) + val * n
+                count += n
+            if stop:
                 break
         stats = torch.tensor([sums.get(k, 0.0) for k in _LOSS_KEYS] + [count], dtype=torch.float64)
         stats = all_reduce_mean(stats, self.ctx)
         n = max(float(stats[-1]), 1.0)
         return {("loss" if k == "total" else k): float(v) / n for k, v in zip(_LOSS_KEYS, stats[:-1])}
 
-    def _optimise(self, total: torch.Tensor) -> bool:
-        """One optimiser step; skips (and counts) non-finite losses."""
+    def _train_step(self, total: torch.Tensor, deadline: Optional[float]) -> Tuple[bool, bool]:
+        """One optimiser step on ``total``, or a skipped (and counted) one; returns ``(skipped, stop)``.
+
+        The step is skipped on every rank when the loss of any rank is not finite, and ``stop`` (leave the
+        epoch after this step) is true on every rank once any rank's clock passes ``deadline``: one vote
+        decides both, so all ranks run the same backward passes and leave at the same step.
+        """
+        skip, stop = any_rank([not bool(torch.isfinite(total)), self._past(deadline)], self.ctx)
         self.opt.zero_grad(set_to_none=True)
-        if not torch.isfinite(total):
-            self.state.nonfinite_steps += 1
-            log.warning("non-finite loss (%s); step skipped (%d so far)", float(total), self.state.nonfinite_steps)
-            if self.state.nonfinite_steps > self.cfg.train.max_nonfinite_steps:
-                raise TrainingDiverged(
-                    f"{self.state.nonfinite_steps} steps had a non-finite loss (limit train.max_nonfinite_steps="
-                    f"{self.cfg.train.max_nonfinite_steps}); lower train.lr or check the data")
-            return False
+        if skip:
+            self._count_nonfinite(total)
+            return True, stop
         total.backward()
         torch.nn.utils.clip_grad_norm_(self.model.parameters(), self.cfg.train.grad_clip)
         self.opt.step()
-        return True
+        return False, stop
+
+    def _count_nonfinite(self, total: torch.Tensor) -> None:
+        """Count a skipped step; raise past ``train.max_nonfinite_steps`` (on every rank: the counts agree)."""
+        self.state.nonfinite_steps += 1
+        log.warning("non-finite loss on some rank (here %s); step skipped (%d so far)", float(total.detach()),
+                    self.state.nonfinite_steps)
+        if self.state.nonfinite_steps > self.cfg.train.max_nonfinite_steps:
+            raise TrainingDiverged(
+                f"{self.state.nonfinite_steps} steps had a non-finite loss (limit train.max_nonfinite_steps="
+                f"{self.cfg.train.max_nonfinite_steps}); lower train.lr or check the data")
 
     def fit(self, train_ds: Dataset, val_ds: Dataset) -> Dict[str, float]:
         """Train until the lr falls to ``min_lr``, ``max_epochs`` or ``max_minutes``; returns the last record."""
         t = self.cfg.train
         self.out_dir.mkdir(parents=True, exist_ok=True)
-        start = time.monotonic()
-        deadline = start + 60.0 * t.max_minutes if t.max_minutes else None
+        deadline = self.clock() + 60.0 * t.max_minutes if t.max_minutes else None
         record: Dict[str, float] = dict(self.state.history[-1]) if self.state.history else {}
+        self._check_ranks_agree()
         if self._at_lr_floor():  # a resumed run that had already converged stays where it stopped
             return record
         while self.state.epoch < t.max_epochs:
             epoch = self.state.epoch
             torch.manual_seed(epoch_seed(t.seed, epoch))
-            t0 = time.monotonic()
+            t0 = self.clock()
             tr = self._run_epoch(train_ds, True, epoch, deadline)
             with torch.no_grad():
                 va = self._run_epoch(val_ds, False, epoch, None)
             self.sched.step(va["loss"])
             lr = self.opt.param_groups[0]["lr"]
             self.state.epoch = epoch + 1
-            record = {"epoch": epoch + 1, "lr": lr, "seconds": time.monotonic() - t0, "nonfinite_steps": self.state.nonfinite_steps,
+            record = {"epoch": epoch + 1, "lr": lr, "seconds": self.clock() - t0, "nonfinite_steps": self.state.nonfinite_steps,
                       **{f"train/{k}": v for k, v in tr.items()}, **{f"val/{k}": v for k, v in va.items()}}
             self.state.history.append(record)
             improved = va["loss"] < self.state.best_val
@@ -183,12 +200,28 @@ class Trainer:
                 save_checkpoint(self.out_dir / "last.pt", state)
             self._log(record)
             log.info("epoch %d: train %.3f val %.3f (minADE %.1f m) lr %.1e", epoch + 1, tr["loss"], va["loss"], va["min_ade"], lr)
-            if self._at_lr_floor() or (deadline is not None and time.monotonic() > deadline):
+            if any(any_rank([self._at_lr_floor(), self._past(deadline)], self.ctx)):
                 break
         return record
 
     def _at_lr_floor(self) -> bool:
         return self.opt.param_groups[0]["lr"] <= self.cfg.train.min_lr * (1 + 1e-6)
+
+    def _past(self, deadline: Optional[float]) -> bool:
+        """Whether this rank's clock is past ``deadline`` (never when there is none)."""
+        return deadline is not None and self.clock() > deadline
+
+    def _check_ranks_agree(self) -> None:
+        """Under DDP, every rank must start ``fit`` from the same state (e.g. all resumed from one ``last.pt``).
+
+        Raises:
+            RuntimeError: on every rank, when their epoch, non-finite count or lr differ; otherwise the
+                ranks would train for different numbers of epochs and wait on each other for ever.
+        """
+        mine = [self.state.epoch, self.state.nonfinite_steps, self.opt.param_groups[0]["lr"]]
+        if not same_on_all_ranks(mine, self.ctx):
+            raise RuntimeError(f"DDP ranks start from different training states (rank {self.ctx.rank}: epoch, "
+                               f"non-finite steps, lr = {mine}); resume every rank from the same last.pt")
 
 
 def _progress(iterable, desc: str, enabled: bool):

@@ -1,0 +1,190 @@
+"""Two DDP ranks that would part ways: one rank's clock passes the ``max_minutes`` deadline first, or one
+rank alone meets a non-finite loss, or one rank alone resumes from a checkpoint.
+
+Each scenario forks two processes (gloo, the ``init_distributed``/``cleanup_distributed`` helpers) that
+train a tiny model on synthetic scenes. Both ranks must take the same decision at the same step, end with
+identical parameters and exit cleanly; an outer timeout turns a hang into a failure instead of freezing CI.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import socket
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Dict, List, Optional, Tuple
+
+import pytest
+import torch
+from torch.utils.data import Dataset
+from torch_geometric.data import HeteroData
+
+from descent_pyg.core.config import Config
+from descent_pyg.core.keys import AGENT
+from descent_pyg.training.checkpoints import save_checkpoint
+from descent_pyg.training.distributed import (DistContext, any_rank, cleanup_distributed, init_distributed,
+                                              same_on_all_ranks)
+from descent_pyg.training.run import build_model
+from descent_pyg.training.trainer import Trainer, TrainState
+from scene_fixtures import random_scene
+
+WORLD = 2
+TIMEOUT_S = 90.0  # a healthy scenario takes a few seconds, even on a loaded 2-core machine
+TRAIN_SCENES, VAL_SCENES, BATCH = 16, 4, 2
+STEPS_PER_EPOCH = TRAIN_SCENES // WORLD // BATCH  # 4 steps per rank and epoch
+MAX_MINUTES = 0.1  # the deadline: 6 s on each rank's clock
+AIRPORTS = ["KBOS"]  # random_scene's airport (no rasters: the map term is off)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """What each rank sees; tuples are indexed by rank.
+
+    Attributes:
+        seconds_per_read: each rank's clock reads ``seconds_per_read x scenes read so far`` (a slow disk).
+        poison_read: the 1-based read (of training scenes) whose future targets become NaN on that rank.
+        resume: whether that rank resumes from a checkpoint one epoch in.
+    """
+
+    seconds_per_read: Tuple[float, float] = (0.0, 0.0)
+    poison_read: Tuple[Optional[int], Optional[int]] = (None, None)
+    resume: Tuple[bool, bool] = (False, False)
+    max_epochs: int = 1
+    max_nonfinite_steps: int = 20
+
+
+class ScriptedScenes(Dataset):
+    """A list of scenes that counts its reads and can return one read with NaN future targets."""
+
+    def __init__(self, scenes: List[HeteroData], poison_read: Optional[int] = None) -> None:
+        self.scenes, self.poison_read, self.reads = scenes, poison_read, 0
+
+    def __len__(self) -> int:
+        return len(self.scenes)
+
+    def __getitem__(self, idx: int) -> HeteroData:
+        self.reads += 1
+        scene = self.scenes[idx]
+        if self.reads == self.poison_read:
+            scene = scene.clone()
+            scene[AGENT].fut = torch.full_like(scene[AGENT].fut, float("nan"))
+        return scene
+
+
+def _config(out_dir: Path, scenario: Scenario) -> Config:
+    return Config.from_dict({
+        "model": {"hidden_dim": 16, "num_heads": 2, "motion_layers": 1, "scene_layers": 1, "decoder_depth": 1},
+        "loss": {"sdf_weight": 0.0},
+        "train": {"batch_size": BATCH, "lr": 1e-3, "max_epochs": scenario.max_epochs, "max_minutes": MAX_MINUTES,
+                  "max_nonfinite_steps": scenario.max_nonfinite_steps, "out_dir": str(out_dir)},
+    })
+
+
+def _trainer(cfg: Config, ctx: DistContext, clock: Callable[[], float] = time.monotonic) -> Trainer:
+    torch.manual_seed(0)
+    return Trainer(cfg, build_model(cfg), None, AIRPORTS, Path(cfg.train.out_dir), ctx, clock=clock)
+
+
+def _optimiser_steps(trainer: Trainer) -> int:
+    """Optimiser steps taken so far (AdamW's per-parameter counter; skipped steps do not count)."""
+    return max((int(s["step"]) for s in trainer.opt.state_dict()["state"].values()), default=0)
+
+
+def _rank_main(rank: int, port: int, scenario: Scenario, scenes: Dict[str, List[HeteroData]], out: Path) -> None:
+    """One rank: train the scenario, then save what the test compares to ``out/rank<r>.pt``."""
+    os.environ.update(MASTER_ADDR="127.0.0.1", MASTER_PORT=str(port), RANK=str(rank), LOCAL_RANK=str(rank),
+                      WORLD_SIZE=str(WORLD))
+    torch.set_num_threads(1)
+    ctx = init_distributed(prefer_cuda=False)
+    try:
+        train = ScriptedScenes(scenes["train"], scenario.poison_read[rank])
+        trainer = _trainer(_config(out / "run", scenario), ctx, lambda: train.reads * scenario.seconds_per_read[rank])
+        if scenario.resume[rank]:
+            trainer.resume(out / "resume.pt")
+        try:
+            trainer.fit(train, ScriptedScenes(scenes["val"]))
+            outcome = "finished"
+        except Exception as exc:  # the scenarios that must stop every rank with the same error
+            outcome = type(exc).__name__
+        result = {"outcome": outcome, "steps": _optimiser_steps(trainer), "epoch": trainer.state.epoch,
+                  "nonfinite": trainer.state.nonfinite_steps, "params": dict(trainer.model.state_dict())}
+    finally:
+        cleanup_distributed(ctx)
+    torch.save(result, out / f"rank{rank}.pt")
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _run_two_ranks(scenario: Scenario, scenes: Dict[str, List[HeteroData]], out: Path) -> List[dict]:
+    """Fork both ranks (cheap: no re-import), wait at most ``TIMEOUT_S``, return each rank's result."""
+    fork = mp.get_context("fork")
+    port = _free_port()
+    procs = [fork.Process(target=_rank_main, args=(r, port, scenario, scenes, out)) for r in range(WORLD)]
+    for p in procs:
+        p.start()
+    end = time.monotonic() + TIMEOUT_S
+    for p in procs:
+        p.join(max(0.0, end - time.monotonic()))
+    hung = [r for r, p in enumerate(procs) if p.is_alive()]
+    for p in procs:
+        if p.is_alive():
+            p.kill()
+            p.join()
+    assert not hung, f"ranks {hung} still running after {TIMEOUT_S:.0f} s: their collective calls did not pair up"
+    assert [p.exitcode for p in procs] == [0] * WORLD, "a rank failed (see its traceback above)"
+    return [torch.load(out / f"rank{r}.pt") for r in range(WORLD)]
+
+
+def _assert_ranks_agree(results: List[dict]) -> None:
+    first, other = results
+    for key in ("outcome", "steps", "epoch", "nonfinite"):
+        assert first[key] == other[key], (key, first[key], other[key])
+    assert first["params"].keys() == other["params"].keys()
+    assert all(torch.equal(first["params"][k], other["params"][k]) for k in first["params"])
+
+
+@pytest.fixture(scope="module")
+def scenes() -> Dict[str, List[HeteroData]]:
+    make = [random_scene(2 + i % 4, 12, seed=i) for i in range(TRAIN_SCENES + VAL_SCENES)]
+    return {"train": make[:TRAIN_SCENES], "val": make[TRAIN_SCENES:]}
+
+
+def test_deadline_reached_on_one_rank_first_stops_both_mid_epoch(scenes, tmp_path: Path) -> None:
+    # Rank 0's clock gains 2 s per scene read: past the 6 s deadline during its second batch of four.
+    # Rank 1's clock stands still: alone, it would train both epochs in full.
+    results = _run_two_ranks(Scenario(seconds_per_read=(2.0, 0.0), max_epochs=2), scenes, tmp_path)
+    _assert_ranks_agree(results)
+    assert results[0]["outcome"] == "finished" and results[0]["epoch"] == 1
+    assert 0 < results[0]["steps"] < STEPS_PER_EPOCH
+
+
+@pytest.mark.parametrize("limit, outcome, steps", [(5, "finished", STEPS_PER_EPOCH - 1), (0, "TrainingDiverged", 1)])
+def test_nonfinite_loss_on_one_rank_is_skipped_by_both(scenes, tmp_path: Path, limit: int, outcome: str,
+                                                       steps: int) -> None:
+    # Rank 1's third read (the first scene of its second batch) has NaN targets; rank 0's data is clean.
+    results = _run_two_ranks(Scenario(poison_read=(None, 3), max_nonfinite_steps=limit), scenes, tmp_path)
+    _assert_ranks_agree(results)
+    assert results[0]["outcome"] == outcome
+    assert results[0]["nonfinite"] == 1 and results[0]["steps"] == steps
+
+
+def test_ranks_resumed_from_different_states_stop_together(scenes, tmp_path: Path) -> None:
+    cfg = _config(tmp_path / "run", Scenario())
+    solo = _trainer(cfg, DistContext())
+    solo.state = TrainState(epoch=1)
+    save_checkpoint(tmp_path / "resume.pt", solo.checkpoint_state({}))
+    results = _run_two_ranks(Scenario(resume=(False, True), max_epochs=2), scenes, tmp_path)
+    assert [r["outcome"] for r in results] == ["RuntimeError"] * WORLD
+    assert [r["steps"] for r in results] == [0] * WORLD
+
+
+def test_single_process_votes_communicate_nothing() -> None:
+    assert not torch.distributed.is_initialized()
+    assert any_rank([True, False], DistContext()) == [True, False]
+    assert same_on_all_ranks([1.0, 2.0], DistContext())
