@@ -48,6 +48,25 @@ class SamplerConfig:
 
 
 @dataclass
+class RouteConfig:
+    """Candidate routes through the directed graph, the anchors of the route decoder (``sampling.routes``).
+
+    ``num_routes`` graph paths (plus the heading line) per focal agent, ``num_points`` points every
+    ``spacing_m`` metres; branches are enumerated up to the smallest of ``branch_lengths_m`` that covers the
+    distance the agent may travel in the horizon. ``num_routes: 0`` (the paper) builds no routes; the CPU and
+    paper configs set 12 for the route decoder.
+    """
+
+    num_routes: int = 0
+    spacing_m: float = 10.0
+    num_points: int = 160
+    blend_m: float = 30.0
+    branch_lengths_m: List[float] = field(default_factory=lambda: [150.0, 300.0, 500.0, 800.0])
+    max_paths: int = 48
+    max_graph_distance_m: float = 50.0
+
+
+@dataclass
 class SceneConfig:
     """Amelia scene protocol and heterograph construction."""
 
@@ -60,6 +79,7 @@ class SceneConfig:
     agent_radius_m: float = 1000.0
     segment_neighbors: int = 16
     encode_interp: bool = False
+    amelia_compat: bool = False  # reproduce AmeliaScenes' row-shift of absent frames (data/amelia_compat.py)
 
 
 @dataclass
@@ -88,6 +108,9 @@ class ModelConfig:
     num_modes: int = 4
     dropout: float = 0.1
     scene_encoder: str = "transformer_conv"
+    # "query": the paper's k learned mode queries; "route": candidates anchored on the directed graph's
+    # routes (needs routes.num_routes > 0; README "Deviations from the paper").
+    decoder: str = "query"
     min_std: float = 0.1  # floor of the predicted std of x, y (m)
     min_std_z: float = 1e-3  # floor of the predicted std of z (normalised altitude)
     # Not in the paper, off by default: predict the modes as deviations from constant velocity along the focal
@@ -142,6 +165,7 @@ class Config:
     name: str = "default"
     maps: MapConfig = field(default_factory=MapConfig)
     sampler: SamplerConfig = field(default_factory=SamplerConfig)
+    routes: RouteConfig = field(default_factory=RouteConfig)
     scenes: SceneConfig = field(default_factory=SceneConfig)
     data: DataConfig = field(default_factory=DataConfig)
     model: ModelConfig = field(default_factory=ModelConfig)

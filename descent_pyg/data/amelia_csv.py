@@ -1,8 +1,11 @@
 """Reader for Amelia raw trajectory CSVs (``raw_trajectories/<icao>/*.csv``, AMELIA_FORMAT.md §1).
 
 A file is parsed once into dense per-agent arrays (:class:`TrackFile`); scenes are windows over it.
-Damaged rows are dropped and counted by reason (never silently); a broken header, a bad file name or a
-file without any valid row raises :class:`~descent_pyg.core.errors.DescentInputError`.
+Damaged rows are dropped and counted by reason (never silently), each reason logged with its first row
+and field: cells that are not plain decimal numbers (``1_000``, ``0x1p3`` and non-ASCII digits are
+refused although Python's ``float`` takes some of them), non-finite values, and values outside the
+plausible range of their column (:func:`~descent_pyg.core.limits.plausible_ranges`). A broken header, a
+bad file name or a file without any valid row raises :class:`~descent_pyg.core.errors.DescentInputError`.
 """
 
 from __future__ import annotations
@@ -20,20 +23,29 @@ import numpy as np
 from descent_pyg.core.airports import AIRPORTS, get_airport
 from descent_pyg.core.errors import DescentInputError
 from descent_pyg.core.keys import SEQ_FIELDS
-from descent_pyg.core.limits import limits_path, read_limits
+from descent_pyg.core.limits import MAX_SPEED_KT  # noqa: F401  (re-exported for live/feed.py)
+from descent_pyg.core.limits import limits_path, plausible_ranges, read_limits
 
 log = logging.getLogger(__name__)
 
 COLUMNS = ("Frame", "ID", "Altitude", "Speed", "Heading", "Lat", "Lon", "Range", "Bearing", "Type", "Interp", "x", "y")
 # Amelia's scene feature order (SEQ_IDX, D = 9); z = normalised altitude.
 SPEED, HEADING, LAT, LON, RANGE, BEARING, X, Y, Z = range(9)
+# Angle features: index -> (period, low end, low end included): Heading in [0, 360) degrees, Bearing in
+# (-pi, pi] radians (AMELIA_FORMAT.md §1.2).
+ANGLE_COLUMNS = {HEADING: (360.0, 0.0, True), BEARING: (2 * np.pi, -np.pi, False)}
 FLOAT_COLUMNS = ("Altitude", "Speed", "Heading", "Lat", "Lon", "Range", "Bearing", "Type", "x", "y")
 INTERP_ORG, INTERP_INT = "[ORG]", "[INT]"
 KNOWN_TYPES = (0, 1, 2)
-MAX_SPEED_KT = 1000.0
+# Drop reason of a value outside its column's plausible range, in column (= checking) order.
+RANGE_REASONS = {"Frame": "frame_range", "ID": "id_range", "Altitude": "altitude_range", "Speed": "speed_range",
+                 "Heading": "heading_range", "Lat": "lat_range", "Lon": "lon_range", "Range": "distance_range",
+                 "Bearing": "bearing_range", "x": "x_range", "y": "y_range"}
 # Reasons a row can be dropped, in the order they are checked.
-DROP_REASONS = ("field_count", "non_numeric", "non_finite", "lat_range", "lon_range", "speed_range",
-                "bad_type", "bad_interp", "duplicate", "non_monotonic")
+DROP_REASONS = ("field_count", "non_numeric", "non_finite", *RANGE_REASONS.values(), "bad_type", "bad_interp",
+                "duplicate", "non_monotonic")
+# A plain decimal number (ASCII digits, optional sign, point and exponent, surrounding blanks) or inf/nan.
+NUMBER_TEXT = re.compile(r"\s*[+-]?(?:(?:\d+\.?\d*|\.\d+)(?:e[+-]?\d+)?|inf(?:inity)?|nan)\s*", re.I | re.A)
 
 
 @dataclass
@@ -138,7 +150,7 @@ def read_track_file(path: Path, limits: Optional[Mapping[str, Any]] = None) -> T
     icao, unix_start = parse_track_name(path)
     header, rows = _read_rows(path)
     _check_header(path, header)
-    cols, keep = _parse_columns(path, rows)
+    cols, keep = _parse_columns(path, rows, plausible_ranges(get_airport(icao)))
     z_min, z_max = altitude_bounds(limits, icao)
     return _densify(path, icao, unix_start, cols, keep, (z_min, z_max))
 
@@ -192,23 +204,33 @@ class _Drops:
 
 
 def _to_numbers(values: Sequence[str], dtype: type, drops: _Drops, name: str) -> np.ndarray:
-    """String column -> numbers; falls back to a per-item parse (marking bad items) only when needed."""
+    """String column -> numbers; falls back to a per-item parse (marking bad items) only when needed.
+
+    The fast path runs only on ASCII text without ``_``, where Python's ``int``/``float`` accept nothing
+    beyond :data:`NUMBER_TEXT` except hex-like words, which they reject; the per-item parse checks each item.
+    """
     conv = int if dtype is np.int64 else float
-    try:
-        return np.fromiter(map(conv, values), dtype=dtype, count=len(values))
-    except (ValueError, OverflowError):
-        out = np.zeros(len(values), dtype=dtype)
-        bad = np.zeros(len(values), dtype=bool)
-        for i, text in enumerate(values):
-            try:
-                out[i] = int(float(text)) if dtype is np.int64 else float(text)
-            except (ValueError, OverflowError):
-                bad[i] = True
-        drops.drop("non_numeric", bad, name)
-        return out
+    joined = "".join(values)
+    if joined.isascii() and "_" not in joined:
+        try:
+            return np.fromiter(map(conv, values), dtype=dtype, count=len(values))
+        except (ValueError, OverflowError):
+            pass
+    out = np.zeros(len(values), dtype=dtype)
+    bad = np.zeros(len(values), dtype=bool)
+    for i, text in enumerate(values):
+        try:
+            if not NUMBER_TEXT.fullmatch(text):
+                raise ValueError(text)
+            out[i] = int(float(text)) if dtype is np.int64 else float(text)
+        except (ValueError, OverflowError):
+            bad[i] = True
+    drops.drop("non_numeric", bad, name)
+    return out
 
 
-def _parse_columns(path: Path, rows: List[List[str]]) -> Tuple[Dict[str, np.ndarray], np.ndarray]:
+def _parse_columns(path: Path, rows: List[List[str]],
+                   ranges: Mapping[str, Tuple[float, float]]) -> Tuple[Dict[str, np.ndarray], np.ndarray]:
     n = len(rows)
     drops = _Drops(path, n)
     width = np.fromiter((len(r) for r in rows), dtype=np.int64, count=n)
@@ -227,9 +249,9 @@ def _parse_columns(path: Path, rows: List[List[str]]) -> Tuple[Dict[str, np.ndar
             cols[name] = _to_numbers(list(raw[j]), np.float64, drops, name)
     for name in FLOAT_COLUMNS:
         drops.drop("non_finite", ~np.isfinite(cols[name]), name)
-    drops.drop("lat_range", np.abs(cols["Lat"]) > 90, "Lat")
-    drops.drop("lon_range", np.abs(cols["Lon"]) > 180, "Lon")
-    drops.drop("speed_range", (cols["Speed"] < 0) | (cols["Speed"] > MAX_SPEED_KT), "Speed")
+    for name, reason in RANGE_REASONS.items():
+        lo, hi = ranges[name]
+        drops.drop(reason, (cols[name] < lo) | (cols[name] > hi), name)
     type_code = np.trunc(np.where(np.isfinite(cols["Type"]), cols["Type"], -1))
     drops.drop("bad_type", (cols["Type"] < 0) | ~np.isin(type_code, KNOWN_TYPES), "Type")
     drops.drop("bad_interp", ~(cols["_org"] | cols["_int"]), "Interp")

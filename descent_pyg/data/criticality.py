@@ -15,7 +15,8 @@ waiting terms are 0.
 
 from __future__ import annotations
 
-from typing import Dict, Tuple
+from pathlib import Path
+from typing import Dict, Optional, Tuple
 
 import numpy as np
 from scipy import ndimage
@@ -31,6 +32,7 @@ SLOW_MPS = 2.0
 CLIP_WAIT, CLIP_ACC, CLIP_SPEED, CLIP_JERK, CLIP_TTCP = 20.0, 70.0, 100.0, 10.0, 10.0
 KIN_SCALE = 0.1
 DEFAULT_TYPE_WEIGHT = 1.0
+SCORES_VERSION = 2  # bump when scores change, so saved scene indexes are rebuilt
 SCENE_SCORE_NAMES = ("crowdedness", "kinematic", "interactive", "critical")
 AGENT_SCORE_NAMES = ("kinematic", "interactive", "critical")
 
@@ -53,6 +55,22 @@ def hold_line_distance_m(xy_km: np.ndarray, hold_lines_km: np.ndarray) -> np.nda
     if hold.shape[0] and ok.any():
         out[ok] = cKDTree(hold * KM).query(flat[ok] * KM)[0]
     return out.reshape(xy_km.shape[:-1])
+
+
+def stored_hold_lines_km(pkl_path: Path) -> Optional[np.ndarray]:
+    """The hold lines the reference scores against: ``hold_lines[:, 2:4]`` of a ``semantic_graph.pkl``.
+
+    AmeliaScenes' ``SceneProcessor.__init__`` takes these float32 x/y (km) as stored; the airfield's
+    hold-line nodes are the same points re-projected in float64 (up to 1e-4 m apart, which moves
+    waiting scores near a hold line by about 1e-6 relative). ``None`` when the pickle stores none.
+    Shapes: ``-> [M, 2]`` float64 km.
+    """
+    from descent_pyg.maps.amelia_pkl import read_semantic_graph
+
+    hold = np.asarray(read_semantic_graph(pkl_path).get("hold_lines", np.zeros((0, 6))))
+    if hold.ndim != 2 or hold.shape[0] == 0 or hold.shape[1] < 4:
+        return None
+    return hold[:, 2:4].astype(np.float64)
 
 
 def _compact(mask: np.ndarray, *arrays: np.ndarray) -> Tuple[np.ndarray, ...]:

@@ -2,19 +2,30 @@
 
 Layout: ``OUT/proc_full_scenes/<icao>/<csv_stem>/NNNNNN_n-N.pkl`` (running index of written scenes per
 file); files without scenes are listed in ``OUT/proc_full_scenes/blacklist/<icao>.txt``.
-``meta.agent_order.random`` is drawn from a seeded generator (Amelia uses the unseeded global RNG).
+
+Agent orders follow the reference ``SceneProcessor`` (AmeliaCMU/AmeliaScenes@5b38cca,
+``utils/common.py`` ``get_random_order`` / ``get_sorted_order``): ``random`` shuffles the valid agents,
+then the invalid ones, with Python's ``random`` seeded with ``seed`` (the processor seeds it in
+``__init__`` and first shuffles its file list with it, so files are visited in that shuffled order; the
+reference shuffles ``os.listdir`` order, we shuffle the sorted file list: the same for one file);
+``interactive`` / ``critical`` are descending. The reference reverses numpy's default ``argsort``, whose
+tie order depends on the CPU's sort dispatch; we break ties by the higher index (``stable`` argsort
+reversed, what the reference gives where ties sort stably), and ``scenes.amelia_compat`` makes the very
+call of the reference.
 """
 
 from __future__ import annotations
 
 import datetime as dt
 import pickle
+import random
 from pathlib import Path
 from typing import Any, Dict, Optional
 from zoneinfo import ZoneInfo
 
 import numpy as np
 
+from descent_pyg.data import amelia_compat
 from descent_pyg.data.criticality import AGENT_SCORE_NAMES, SCENE_SCORE_NAMES
 from descent_pyg.data.scene_index import Scene, SceneIndex
 
@@ -32,14 +43,27 @@ def time_meta(icao: str, unix_start: int, unix_epoch: int) -> Dict[str, Any]:
             "local_iso": start.astimezone(ZoneInfo(tz)).isoformat()}
 
 
-def scene_record(scene: Scene, scenario_id: int, unix_start: int, rng: np.random.Generator) -> Dict[str, Any]:
+def random_order(valid: np.ndarray, rng: random.Random) -> np.ndarray:
+    """Valid agents shuffled, then invalid ones shuffled, as the reference draws them. ``[N] -> [N]``."""
+    idx = np.arange(valid.shape[0])
+    first, rest = idx[valid].tolist(), idx[~valid].tolist()
+    rng.shuffle(first)
+    rng.shuffle(rest)
+    return np.asarray(first + rest, dtype=np.int64)
+
+
+def sorted_order(scores: np.ndarray) -> np.ndarray:
+    """Descending order, ties to the higher index (portable form of the reference's). ``[N] -> [N]``."""
+    return np.argsort(scores, kind="stable")[::-1]
+
+
+def scene_record(scene: Scene, scenario_id: int, unix_start: int, rng: random.Random,
+                 compat: bool = False) -> Dict[str, Any]:
     """One scene as Amelia's pickle dict (keys and dtypes of §3; ``meta`` as in §5)."""
-    crit = scene.scores[:, 2]
-    valid_idx, invalid_idx = np.flatnonzero(scene.valid), np.flatnonzero(~scene.valid)
-    order_random = np.concatenate([rng.permutation(valid_idx), rng.permutation(invalid_idx)])
+    order = amelia_compat.agent_order if compat else sorted_order
     meta = {"agent_scores": {name: scene.scores[:, k].copy() for k, name in enumerate(AGENT_SCORE_NAMES)},
-            "agent_order": {"random": order_random, "interactive": np.argsort(-scene.scores[:, 1], kind="stable"),
-                            "critical": np.argsort(-crit, kind="stable")},
+            "agent_order": {"random": random_order(scene.valid.astype(bool), rng),
+                            "interactive": order(scene.scores[:, 1]), "critical": order(scene.scores[:, 2])},
             "scene_scores": {name: scene.scene_scores[name] for name in SCENE_SCORE_NAMES}}
     return {"scenario_id": f"{scenario_id:06d}", "num_agents": scene.num_agents, "airport_id": scene.icao.lower(),
             "agent_sequences": scene.seq.astype(np.float64), "agent_ids": [int(a) for a in scene.agent_ids],
@@ -50,15 +74,19 @@ def scene_record(scene: Scene, scenario_id: int, unix_start: int, rng: np.random
 
 def export_amelia(index: SceneIndex, out_dir: Path, seed: int = 42, limit: Optional[int] = None) -> Dict[str, int]:
     """Write every scene (or the first ``limit``) of the index; returns counts of pickles and blacklisted files."""
-    rng = np.random.default_rng(seed)
+    rng = random.Random(seed)
+    visit = list(range(len(index.paths)))
+    rng.shuffle(visit)  # the reference shuffles its file list with the seeded generator first
+    rank = np.empty(len(visit), dtype=np.int64)
+    rank[visit] = np.arange(len(visit))
     root = Path(out_dir) / "proc_full_scenes"
     written: Dict[int, int] = {}
     n = len(index) if limit is None else min(limit, len(index))
-    for i in range(n):
+    for i in np.argsort(rank[index.scene_file[:n]], kind="stable").tolist():
         fi = int(index.scene_file[i])
         tf = index.track(fi)
         k = written.get(fi, 0)
-        rec = scene_record(index.scene(i), k, tf.unix_start, rng)
+        rec = scene_record(index.scene(i), k, tf.unix_start, rng, index.cfg.amelia_compat)
         folder = root / tf.icao.lower() / tf.stem
         folder.mkdir(parents=True, exist_ok=True)
         with open(folder / f"{k:06d}_n-{rec['num_agents']}.pkl", "wb") as fh:

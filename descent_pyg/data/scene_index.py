@@ -8,7 +8,8 @@ their valid flags and scores, and the scene scores; :meth:`SceneIndex.scene` bui
 
 Deliberate difference: a kept agent's missing frames inside the window are filled by linear interpolation
 in window order (mask False); Amelia's filler slices by absolute frame number and can put such rows out
-of order (marked TODO in its code), which we do not reproduce.
+of order (marked TODO in its code), which we do not reproduce unless ``cfg.amelia_compat``
+(:mod:`descent_pyg.data.amelia_compat`).
 """
 
 from __future__ import annotations
@@ -25,8 +26,10 @@ import numpy as np
 from descent_pyg.core.config import SceneConfig
 from descent_pyg.core.errors import DescentInputError
 from descent_pyg.core.keys import EVAL_HORIZONS
+from descent_pyg.data import amelia_compat as compat
 from descent_pyg.data import criticality as crit
-from descent_pyg.data.amelia_csv import SPEED, X, Y, TrackFile, airport_limits, list_track_files, read_track_file
+from descent_pyg.data.amelia_csv import (ANGLE_COLUMNS, SPEED, X, Y, TrackFile, airport_limits, list_track_files,
+                                        read_track_file)
 
 log = logging.getLogger(__name__)
 PAIR_BLOCK = 4096
@@ -97,8 +100,14 @@ def window_rules(tf: TrackFile, cfg: SceneConfig) -> Dict[str, np.ndarray]:
     kept = tf.present[:, starts] & tf.present[:, starts + seq_len - 1]
     org = _cum(tf.org)
     valid = kept & (_window_sum(org, starts, 0, hist) >= cfg.min_valid_points)
-    for horizon in sorted({h for h in EVAL_HORIZONS if h < cfg.fut_len} | {cfg.fut_len}):
+    horizons = sorted({h for h in EVAL_HORIZONS if h < cfg.fut_len} | {cfg.fut_len})
+    for horizon in horizons:
         valid &= _window_sum(org, starts, hist, hist + horizon) >= cfg.min_valid_points
+    if cfg.amelia_compat:  # the reference counts rows, not frames, where a kept agent has absent frames
+        a, w = np.nonzero(kept & (_window_sum(_cum(tf.present), starts, 0, seq_len) < seq_len))
+        t = starts[w][:, None] + np.arange(seq_len)[None, :]
+        valid[a, w] = compat.row_valid(tf.present[a[:, None], t], tf.org[a[:, None], t], hist, horizons,
+                                       cfg.min_valid_points)
     rules = {
         "still": ~moving,
         "no_aircraft": ~aircraft,
@@ -187,6 +196,8 @@ def index_file(tf: TrackFile, cfg: SceneConfig, hold_lines_km: np.ndarray) -> Di
     s_int = _interactive(arrs, e_agent, e_start, e_scene, valid, weight, seq_len)
     count = np.bincount(e_scene, minlength=win.size)
     ptr = np.r_[0, np.cumsum(count)]
+    if cfg.amelia_compat:
+        compat.rescore_shifted(tf, ptr, e_agent, e_start, valid, hold_lines_km, seq_len, s_kin, s_int)
     scene_scores = crit.scene_scores_csr(ptr, weight, s_kin, s_int, valid)
     return {"start": rules["starts"][win], "count": count, "agent": e_agent, "valid": valid,
             "agent_scores": np.stack([s_kin, s_int, s_kin + s_int], axis=1), "scene_scores": scene_scores,
@@ -270,8 +281,12 @@ class SceneIndex:
         lo, hi = int(self.ptr[i]), int(self.ptr[i + 1])
         idx = self.agent_idx[lo:hi]
         seq = _fill_missing(tf.values[idx, s:s + seq_len], tf.present[idx, s:s + seq_len])
+        mask = tf.org[idx, s:s + seq_len].copy()
+        if self.cfg.amelia_compat:
+            moved = np.flatnonzero(compat.shifted(tf, idx, np.full(idx.size, s), seq_len))
+            seq[moved], mask[moved] = compat.reference_windows(tf, idx[moved], np.full(moved.size, s), seq_len)
         sc = self.scene_scores[i]
-        return Scene(seq=seq, mask=tf.org[idx, s:s + seq_len].copy(), valid=self.agent_valid[lo:hi].copy(),
+        return Scene(seq=seq, mask=mask, valid=self.agent_valid[lo:hi].copy(),
                      agent_ids=tf.agent_ids[idx].copy(), agent_types=tf.agent_type[idx].copy(),
                      scores=self.agent_scores[lo:hi].copy(),
                      scene_scores=dict(zip(crit.SCENE_SCORE_NAMES, map(float, sc))),
@@ -283,8 +298,7 @@ class SceneIndex:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         arrays = {k: getattr(self, k) for k in _CSR_KEYS}
-        cfg = np.array([self.cfg.hist_len, self.cfg.fut_len, self.cfg.skip, self.cfg.min_agents,
-                        self.cfg.max_agents, self.cfg.min_valid_points])
+        cfg = np.array(_cfg_key(self.cfg))
         tmp = path.with_name(path.name + ".tmp.npz")
         np.savez(tmp, paths=np.array([str(p) for p in self.paths]), cfg=cfg, key=np.array(key), **arrays)
         tmp.replace(path)
@@ -297,10 +311,15 @@ class SceneIndex:
         if not path.is_file():
             return None
         with np.load(path, allow_pickle=False) as z:
-            want = [cfg.hist_len, cfg.fut_len, cfg.skip, cfg.min_agents, cfg.max_agents, cfg.min_valid_points]
-            if z["cfg"].tolist() != want or str(z["key"]) != key:
+            if z["cfg"].tolist() != _cfg_key(cfg) or str(z["key"]) != key:
                 return None
             return cls([Path(p) for p in z["paths"]], cfg, {k: z[k] for k in _CSR_KEYS}, loader=loader)
+
+
+def _cfg_key(cfg: SceneConfig) -> List[int]:
+    """The scene settings a saved index depends on, with the scoring version."""
+    return [cfg.hist_len, cfg.fut_len, cfg.skip, cfg.min_agents, cfg.max_agents, cfg.min_valid_points,
+            int(cfg.amelia_compat), crit.SCORES_VERSION]
 
 
 def build_airport_index(data_root: Path, icao: str, cfg: SceneConfig, hold_lines_km: np.ndarray,
@@ -344,11 +363,32 @@ def _concat(parts: List[Dict[str, np.ndarray]]) -> Dict[str, np.ndarray]:
 
 
 def _fill_missing(seq: np.ndarray, present: np.ndarray) -> np.ndarray:
-    """Linear interpolation (in window order) of absent steps. Shapes: ``[N, L, D], [N, L] -> [N, L, D]``."""
+    """Linear interpolation (in window order) of absent steps; angles (Heading, Bearing) on the circle.
+
+    Shapes: ``[N, L, D], [N, L] -> [N, L, D]``.
+    """
     out = seq.copy()
     steps = np.arange(seq.shape[1])
     for n in np.flatnonzero(~present.all(1)):
         have = present[n]
         for d in range(seq.shape[2]):
-            out[n, ~have, d] = np.interp(steps[~have], steps[have], seq[n, have, d])
+            if d in ANGLE_COLUMNS:
+                out[n, ~have, d] = _interp_angle(steps[~have], steps[have], seq[n, have, d], *ANGLE_COLUMNS[d])
+            else:
+                out[n, ~have, d] = np.interp(steps[~have], steps[have], seq[n, have, d])
     return out
+
+
+def _interp_angle(t: np.ndarray, tp: np.ndarray, fp: np.ndarray, period: float, low: float,
+                  low_closed: bool) -> np.ndarray:
+    """``np.interp`` of angles along the shorter arc between known steps, wrapped into the column's range.
+
+    The range is ``[low, low + period)`` when ``low_closed`` (Heading, degrees), else ``(low, low + period]``
+    (Bearing, radians). Shapes: ``[M], [K], [K] -> [M]``.
+    """
+    filled = np.interp(t, tp, np.unwrap(fp, period=period))
+    if low_closed:
+        off = np.mod(filled - low, period)
+        return low + np.where(off >= period, 0.0, off)  # mod may round up to exactly ``period``
+    off = np.mod(low + period - filled, period)
+    return low + period - np.where(off >= period, 0.0, off)

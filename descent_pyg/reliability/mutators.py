@@ -9,13 +9,17 @@ reader must return unchanged, CSV), ``name`` (a replacement file name).
 from __future__ import annotations
 
 import csv
+import functools
 import io
 from dataclasses import dataclass, field
 from typing import Any, Callable, Dict, List, Tuple
 
 import numpy as np
 
+from descent_pyg.core.airports import get_airport
+from descent_pyg.core.limits import plausible_ranges
 from descent_pyg.data.amelia_csv import COLUMNS
+from descent_pyg.reliability.seeds import SEED_AIRPORT
 
 GARBAGE_TOKENS = ("nan", "NaN", "inf", "-inf", "", "abc", "1e400", "0x1F", "--", "None")
 NUMERIC_VALUE_COLUMNS = ("Altitude", "Speed", "Heading", "Lat", "Lon", "Range", "Bearing", "x", "y")
@@ -26,9 +30,19 @@ BAD_CELLS = (("Speed", "1000000", "speed_range"), ("Speed", "-5", "speed_range")
              ("Altitude", "nan", "non_finite"), ("x", "inf", "non_finite"), ("Heading", "-inf", "non_finite"),
              ("Frame", "abc", "non_numeric"), ("ID", "", "non_numeric"), ("Frame", "nan", "non_numeric"),
              ("ID", "inf", "non_numeric"), ("Lat", "12..5", "non_numeric"), ("y", "0x1F", "non_numeric"))
-# Valid replacement ranges per column (the reader must keep the row and return the value exactly).
-GOOD_RANGES = {"Altitude": (-100.0, 5000.0), "Speed": (0.0, 999.0), "Heading": (-360.0, 720.0), "Lat": (-89.9, 89.9),
-               "Lon": (-179.9, 179.9), "Range": (0.0, 50.0), "Bearing": (-7.0, 7.0), "x": (-30.0, 30.0), "y": (-30.0, 30.0)}
+GOOD_MARGIN = 1e-6  # valid replacements stay this far inside the plausible range (6-decimal rounding)
+
+
+@functools.lru_cache(maxsize=1)
+def seed_ranges() -> Dict[str, Tuple[float, float]]:
+    """Plausible value ranges of the seed CSV's airport (what the reader accepts per column)."""
+    return plausible_ranges(get_airport(SEED_AIRPORT))
+
+
+def good_range(col: str) -> Tuple[float, float]:
+    """Range of valid replacements of ``col`` (the reader must keep the row and return the value exactly)."""
+    lo, hi = seed_ranges()[col]
+    return lo + GOOD_MARGIN, hi - GOOD_MARGIN
 
 
 @dataclass
@@ -109,7 +123,7 @@ def csv_good_values(data: bytes, rng: np.random.Generator) -> Mutation:
     values = []
     for r in _pick_rows(rng, len(rows)):
         col = NUMERIC_VALUE_COLUMNS[int(rng.integers(len(NUMERIC_VALUE_COLUMNS)))]
-        lo, hi = GOOD_RANGES[col]
+        lo, hi = good_range(col)
         val = float(np.round(rng.uniform(lo, hi), 6))
         rows[r][COLUMNS.index(col)] = repr(val)
         values.append((int(rows[r][1]), int(rows[r][0]), col, val))
