@@ -18,10 +18,11 @@ ALLOWED = {
     "baselines": {"core", "maps", "sampling"},
     "viz": {"core", "maps", "sampling", "data"},
     "training": {"core", "maps", "sampling", "data", "model", "losses", "metrics"},
-    "reliability": {"core", "maps", "sampling", "data", "sim", "model", "losses", "metrics", "training"},
+    "live": {"core", "maps", "sampling", "data", "sim", "model", "losses", "metrics", "training", "baselines"},
+    "reliability": {"core", "maps", "sampling", "data", "sim", "model", "losses", "metrics", "training", "live"},
     "reports": {"core", "maps", "sampling", "data", "sim", "model", "losses", "metrics", "training", "baselines", "viz"},
     "cli": set(ALLOWED_ALL := {"core", "maps", "sampling", "data", "sim", "model", "losses", "metrics", "training",
-                               "baselines", "viz", "reports", "reliability"}),
+                               "baselines", "viz", "reports", "reliability", "live"}),
 }
 
 

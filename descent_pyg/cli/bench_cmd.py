@@ -1,4 +1,5 @@
-"""``descent bench latency --agents 32 64 128 [--json]`` and ``descent bench train --batch-size 128``."""
+"""``descent bench latency --agents 32 64 128 [--json]``, ``descent bench train --batch-size 128`` and
+``descent bench live --agents 10 20 40``."""
 
 from __future__ import annotations
 
@@ -26,6 +27,46 @@ def register(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("--airport", default="KMDW")
     tr.add_argument("--config", default=None, help="experiment YAML (default: paper settings)")
     tr.set_defaults(func=run_train)
+    register_live(bsub)
+
+
+def register_live(bsub: argparse._SubParsersAction) -> None:
+    lv = bsub.add_parser("live", help="per-tick latency of the live path (scenes, predictor, alerts) for N agents")
+    lv.add_argument("--agents", type=int, nargs="+", default=[10, 20, 40])
+    lv.add_argument("--configs", nargs="+", default=["configs/cpu/quickstart.yaml", "configs/paper/default.yaml"],
+                    help="experiment YAMLs, each built untrained")
+    lv.add_argument("--checkpoint", default=None, help="also time this trained checkpoint")
+    lv.add_argument("--data-root", default=None, help="recorded root (default: simulate one hour at --airport)")
+    lv.add_argument("--airport", default="KSFO")
+    lv.add_argument("--repeats", type=int, default=10)
+    lv.add_argument("--window-s", type=int, default=3600, help="seconds of the first CSV the tick windows come from")
+    lv.add_argument("--threads", type=int, default=1)
+    lv.add_argument("--json", action="store_true")
+    lv.set_defaults(func=run_live_bench)
+
+
+def run_live_bench(args: argparse.Namespace) -> int:
+    import torch
+
+    from descent_pyg.core.config import load_config
+    from descent_pyg.live.bench import bench_live, untrained
+    from descent_pyg.training.evaluate import model_from_checkpoint
+
+    torch.set_num_threads(args.threads)
+    models = {Path(c).stem + " (untrained)": untrained(load_config(c)) for c in args.configs}
+    if args.checkpoint:
+        models[Path(args.checkpoint).name] = model_from_checkpoint(Path(args.checkpoint))
+    res = bench_live(args.agents, models, Path(args.data_root) if args.data_root else None, args.airport.upper(),
+                     args.repeats, args.window_s)
+    if args.json:
+        print(json.dumps(res, sort_keys=True))
+        return 0
+    print(f"{res['airport']}: busiest recorded second {res['busiest_second_agents']} agents, {args.threads} thread(s)")
+    print("| model | agents | seconds pooled | tick median | tick p95 | p95 / 1 s tick |\n|---|---|---|---|---|---|")
+    for r in res["rows"]:
+        print(f"| {r['model']} | {r['agents']} | {r['seconds_pooled']} | {r['tick_median_s']:.3f} s | "
+              f"{r['tick_p95_s']:.3f} s | {r['ratio_to_tick_p95']:.2f} |")
+    return 0
 
 
 def run_latency(args: argparse.Namespace) -> int:

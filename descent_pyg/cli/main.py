@@ -27,6 +27,8 @@ COMMANDS = (
     "descent_pyg.cli.quickstart_cmd",
     "descent_pyg.cli.bench_cmd",
     "descent_pyg.cli.experiments_cmd",
+    "descent_pyg.cli.live_cmd",
+    "descent_pyg.cli.alerts_cmd",
 )
 
 

@@ -35,6 +35,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--no-graph", action="store_true", help="do not write semantic_graph.pkl")
     p.add_argument("--calibrate", action="store_true", help="also compute calibration statistics and PNGs")
     p.add_argument("--png-dir", default=None, help="where --calibrate writes sim_<icao>.png (default ROOT/calibration)")
+    p.add_argument("--inject-errors", type=float, default=None, metavar="P",
+                   help="inject operational errors: each held runway crossing proceeds onto the occupied runway, and "
+                        "each departure / arrival closes on the one ahead, with probability P; true events go to "
+                        "ROOT/injected_events/<icao>.jsonl")
     p.set_defaults(func=run)
 
 
@@ -43,6 +47,8 @@ def _check(args: argparse.Namespace) -> None:
         raise DescentInputError(f"--hours must be in 1..24, got {args.hours}", field="--hours")
     if args.days < 1:
         raise DescentInputError(f"--days must be >= 1, got {args.days}", field="--days")
+    if args.inject_errors is not None and not 0.0 <= args.inject_errors <= 1.0:
+        raise DescentInputError(f"--inject-errors must be in [0, 1], got {args.inject_errors}", field="--inject-errors")
     if not 0 <= args.start_hour <= 23 or args.start_hour + args.hours > 24:
         raise DescentInputError("--start-hour + --hours must stay within one UTC day", field="--start-hour")
     try:
@@ -56,9 +62,12 @@ def run(args: argparse.Namespace) -> int:
     _check(args)
     from descent_pyg.sim.simulate import simulate
 
+    from descent_pyg.sim.errors import ErrorParams
+
     airports = parse_airports(args.airport)
+    errors = None if args.inject_errors is None else ErrorParams(args.inject_errors, args.inject_errors)
     report = simulate(airports, args.hours, args.days, args.start, args.seed, Path(args.out), start_hour=args.start_hour,
-                      keep_truth=args.calibrate, write_graph=not args.no_graph)
+                      keep_truth=args.calibrate, write_graph=not args.no_graph, errors=errors)
     out = {
         "files": {k: [str(p) for p in v] for k, v in report.files.items()},
         "counts": report.counts,

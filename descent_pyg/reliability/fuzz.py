@@ -31,20 +31,23 @@ from descent_pyg.maps.amelia_pkl import raw_graph_from_pkl
 from descent_pyg.maps.osm import read_osm
 from descent_pyg.reliability import formats
 from descent_pyg.reliability import mutators as mut
+from descent_pyg.reliability import values
+from descent_pyg.reliability.feed_fuzz import FEED_MUTATORS, FEED_TARGETS
 from descent_pyg.reliability.seeds import KINDS, SEED_AIRPORT
 from descent_pyg.training.evaluate import model_from_checkpoint
 
 log = logging.getLogger(__name__)
 
 CASE_TIMEOUT_S = 5.0
-MUTATORS: Dict[str, Tuple[mut.Mutator, ...]] = {
-    "csv": mut.CSV_MUTATORS + mut.BYTE_MUTATORS,
-    "osm": formats.OSM_MUTATORS + mut.BYTE_MUTATORS,
-    "pkl": formats.PKL_MUTATORS + mut.BYTE_MUTATORS,
-    "limits": formats.LIMITS_MUTATORS + mut.BYTE_MUTATORS,
-    "yaml": formats.YAML_MUTATORS + mut.BYTE_MUTATORS,
-    "checkpoint": formats.CKPT_MUTATORS + mut.BYTE_MUTATORS,
+_STRUCTURE: Dict[str, Tuple[mut.Mutator, ...]] = {
+    "csv": mut.CSV_MUTATORS, "osm": formats.OSM_MUTATORS, "pkl": formats.PKL_MUTATORS,
+    "limits": formats.LIMITS_MUTATORS, "yaml": formats.YAML_MUTATORS, "checkpoint": formats.CKPT_MUTATORS,
 }
+# Per kind: structure-aware, value-level (issue 15) and byte-level mutators.
+MUTATORS: Dict[str, Tuple[mut.Mutator, ...]] = {
+    kind: structure + values.VALUE_MUTATORS[kind] + mut.BYTE_MUTATORS for kind, structure in _STRUCTURE.items()
+}
+MUTATORS.update(FEED_MUTATORS)
 
 
 class CaseTimeout(Exception):
@@ -142,6 +145,7 @@ TARGETS: Dict[str, Callable[[Path, bytes, Mapping[str, Any], Mapping[str, Any]],
     "csv": _read_csv, "osm": _read_osm, "pkl": _read_pkl, "limits": _read_limits, "yaml": _read_yaml,
     "checkpoint": _read_ckpt,
 }
+TARGETS.update(FEED_TARGETS)
 
 
 # ------------------------------------------------------------------------------------------ runner

@@ -1,7 +1,8 @@
 """Valid seed files for the fuzzer, one per input kind, written by the project's own writers.
 
 Seeds: a simulated trajectory CSV (cut to its first frames), a shipped OSM map (gunzipped), the
-simulator's ``semantic_graph.pkl`` and ``limits.json``, a YAML experiment config and a tiny checkpoint.
+simulator's ``semantic_graph.pkl`` and ``limits.json``, a YAML experiment config, a tiny checkpoint, and
+the live feed's two formats (:mod:`descent_pyg.reliability.feed_fuzz`).
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ log = logging.getLogger(__name__)
 
 SEED_AIRPORT = "KMSY"
 SEED_FRAMES = 300
-KINDS = ("csv", "osm", "pkl", "limits", "yaml", "checkpoint")
+KINDS = ("csv", "osm", "pkl", "limits", "yaml", "checkpoint", "feed_csv", "feed_adsb")
 TINY_MODEL = {"hidden_dim": 8, "num_heads": 2, "motion_layers": 1, "scene_layers": 1, "decoder_depth": 1}
 
 
@@ -71,5 +72,9 @@ def make_seed_files(work_dir: Path, seed: int = 0) -> Dict[str, Path]:
     model = build_model(cfg)
     save_checkpoint(paths["checkpoint"], {"model": model.state_dict(), "config": cfg.to_dict(), "epoch": 1,
                                           "airports": [SEED_AIRPORT], "metrics": {"val/loss": 1.0}})
+    from descent_pyg.reliability.feed_fuzz import write_feed_seeds
+
+    (seeds_dir / "feed").mkdir(exist_ok=True)
+    paths.update(write_feed_seeds(paths["csv"], seeds_dir / "feed"))
     log.info("fuzz seeds written to %s", seeds_dir)
     return paths

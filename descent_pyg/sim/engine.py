@@ -18,6 +18,7 @@ import networkx as nx
 import numpy as np
 
 from descent_pyg.sim import routes
+from descent_pyg.sim.errors import ErrorInjector
 from descent_pyg.sim.kinematics import estimate_time, make_path, stop_speed_step
 from descent_pyg.sim.locks import RunwayLocks
 from descent_pyg.sim.params import FT, SimParams
@@ -44,10 +45,13 @@ class Engine:
         rng: the agents' random stream.
         configs: runway configuration per hour index (index 0 = the hour starting at t = 0).
         max_alt_ft: altitude at which climbing aircraft are removed (plus a margin).
+        injector: injected operational errors (:mod:`descent_pyg.sim.errors`); ``None``: none.
     """
 
-    def __init__(self, world: World, params: SimParams, rng: np.random.Generator, configs: Dict[int, RunwayConfig], max_alt_ft: float) -> None:
+    def __init__(self, world: World, params: SimParams, rng: np.random.Generator, configs: Dict[int, RunwayConfig], max_alt_ft: float,
+                 injector: Optional[ErrorInjector] = None) -> None:
         self.world, self.p, self.rng, self.configs = world, params, rng, configs
+        self.injector = injector
         self.locks = RunwayLocks(world.n_groups)
         self.active: List[Agent] = []
         self.scheduled: List[Agent] = []
@@ -173,7 +177,8 @@ class Engine:
                 if back is not None and a.id < ids[j] and np.any(ahead[back] & (ids == a.id)):
                     ahead[k, j] = False
             if ahead[k].any():
-                out[idx[k]] = stop_speed_step(float(dist[k][ahead[k]].min()) - p.follow_gap_m, a.v, FOLLOW_BRAKE, p.dt)
+                gap = getattr(a, "follow_gap_m", p.follow_gap_m)  # an injected close follower keeps less
+                out[idx[k]] = stop_speed_step(float(dist[k][ahead[k]].min()) - gap, a.v, FOLLOW_BRAKE, p.dt)
         return out
 
     def step(self, t: int) -> None:
@@ -184,7 +189,12 @@ class Engine:
         movers = [a for a in self.active if a.t_move <= t]
         limits = self._follow_limits(t, movers)
         for a, lim in zip(movers, limits):
+            if self.injector is not None and a.injector is None:
+                a.injector = self.injector
+                self.injector.assign(a)
             result = a.step(t, self.p.dt, lim, self.locks)
+            if self.injector is not None:
+                self.injector.after_step(a, t)
             self._blocked(a, t, lim)
             if result == "go_around":
                 self._go_around(a)

@@ -21,6 +21,7 @@ from descent_pyg.core.airports import get_airport, parse_airports
 from descent_pyg.maps.airfield import load_airfield
 from descent_pyg.sim import writer
 from descent_pyg.sim.engine import Engine
+from descent_pyg.sim.errors import STREAM_ERRORS, ErrorInjector, ErrorParams, write_events
 from descent_pyg.sim.params import STREAM_AGENTS, STREAM_SCHEDULE, STREAM_SENSOR, STREAM_WIND, SimParams, rng_stream
 from descent_pyg.sim.scheduler import choose_config, hour_events, initial_parked, wind_series
 from descent_pyg.sim.sensor import SensorParams, Truth, process_tracks
@@ -63,12 +64,19 @@ def _day_unix(start_date: str, day: int, start_hour: int) -> int:
     return int((d + dt.timedelta(days=day, hours=start_hour)).timestamp())
 
 
-def run_day(world: World, icao: str, day: int, hours: int, seed: int, params: SimParams) -> tuple:
-    """Simulate one airport-day; returns ``(truths, counts)`` with times relative to the first hour."""
+def run_day(world: World, icao: str, day: int, hours: int, seed: int, params: SimParams,
+            errors: Optional[ErrorParams] = None, injected: Optional[List[Dict]] = None) -> tuple:
+    """Simulate one airport-day; returns ``(truths, counts)`` with times relative to the first hour.
+
+    With ``errors``, operational errors are injected (their own random stream) and their true events
+    are appended to ``injected``.
+    """
     warm = int(params.warmup_s)
     winds = wind_series(rng_stream(seed, icao, day, -1, STREAM_WIND), hours + 1)
     configs = {h: choose_config(world, winds[h + 1]) for h in range(-1, hours)}
-    engine = Engine(world, params, rng_stream(seed, icao, day, -1, STREAM_AGENTS), configs, get_airport(icao).max_alt_ft)
+    injector = None if errors is None else \
+        ErrorInjector(errors, rng_stream(seed, icao, day, -1, STREAM_ERRORS), [rw.name for rw in world.runways])
+    engine = Engine(world, params, rng_stream(seed, icao, day, -1, STREAM_AGENTS), configs, get_airport(icao).max_alt_ft, injector)
     n_st = len(world.stands)
     events = initial_parked(icao, rng_stream(seed, icao, day, -1, STREAM_SCHEDULE), params, -warm, n_st)
     for h in range(-1, hours):
@@ -83,6 +91,11 @@ def run_day(world: World, icao: str, day: int, hours: int, seed: int, params: Si
     truths = engine.truths(hours * HOUR_S)
     counts = dict(engine.counts)
     counts.update(event_counts(truths))
+    if injector is not None:
+        injector.separation_events(truths)
+        injected.extend(injector.events)
+        counts["injected_incursions"] = sum(e["kind"] == "runway_incursion" for e in injector.events)
+        counts["injected_separations"] = sum(e["kind"] == "separation" for e in injector.events)
     return truths, counts
 
 
@@ -117,6 +130,7 @@ def simulate(
     params: Optional[SimParams] = None,
     sensor: Optional[SensorParams] = None,
     write_graph: bool = True,
+    errors: Optional[ErrorParams] = None,
 ) -> SimReport:
     """Simulate and write ``out_root`` in the Amelia-10 layout.
 
@@ -127,6 +141,8 @@ def simulate(
         seed: master seed.
         out_root: data root to write.
         keep_truth: keep the noise-free tracks and worlds in the report (tests, calibration).
+        errors: inject operational errors and write their true events to
+            ``ROOT/injected_events/<icao>.jsonl`` (:mod:`descent_pyg.sim.errors`); ``None``: none.
 
     Returns:
         :class:`SimReport`.
@@ -141,7 +157,10 @@ def simulate(
         files, nrows, counts = [], [], {}
         for day in range(days):
             t0 = time.perf_counter()
-            truths, c = run_day(world, icao, day, hours, seed, params)
+            events: List[Dict] = []
+            truths, c = run_day(world, icao, day, hours, seed, params, errors, events)
+            if errors is not None:
+                write_events(out_root, icao, events, _day_unix(start_date, day, start_hour), hours)
             rows = process_tracks(truths, airport, rng_stream(seed, icao, day, -1, STREAM_SENSOR), sensor)
             c["removed_alt"], c["removed_fence"] = int(rows.pop("removed_alt")), int(rows.pop("removed_fence"))
             for h, part in enumerate(_split_hours(writer.quantise(rows), hours)):

@@ -32,7 +32,7 @@ REBOOK_LATE_S = 20.0  # ... and this late it books a fresh window (first in line
 
 
 class Agent:
-    """One track.
+    """One track (``injector``: the engine's :class:`~descent_pyg.sim.errors.ErrorInjector` when errors are injected).
 
     Args:
         agent_id: Amelia ``ID``.
@@ -42,6 +42,8 @@ class Agent:
         t_off: last second of the track once the plan is over (or while parked).
         pose: ``(x, y, heading)`` while parked before/without a plan.
     """
+
+    injector = None
 
     def __init__(self, agent_id: int, type_code: int, plan: Optional[Plan], t_on: int, t_move: int, t_off: int, pose: tuple) -> None:
         self.id, self.type_code, self.plan = agent_id, type_code, plan
@@ -91,6 +93,9 @@ class Agent:
         if t - obj.since < obj.wait:
             return "wait"
         if hasattr(obj, "groups"):
+            if self.injector is not None and not obj.acquired and self.injector.incursion(self, obj, t, locks):
+                obj.acquired = True  # proceeds without the runway's lock: an injected incursion
+                return None
             if obj.slot is None:
                 obj.slot = locks.book(obj.windows, self.id, t)
             late = t > obj.slot + LATE_START_S  # the previous user overran: a late start must not delay an arrival

@@ -1,0 +1,45 @@
+"""``descent alerts-eval``: replay a recorded root through the live path and score DESCENT's and constant
+velocity's alerts against the true events.
+
+Example::
+
+    descent alerts-eval --checkpoint run/best.pt --airport KMDW --data-root /tmp/inj --out-dir /tmp/alerts_eval
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from descent_pyg.cli.live_cmd import _common, live_config
+from descent_pyg.core.errors import DescentInputError
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("alerts-eval", help="replay recorded data through the live path; recall / precision / "
+                       "warning time / false alerts of DESCENT and constant velocity")
+    _common(p)
+    p.add_argument("--out-dir", required=True, help="alerts_eval.json, alerts_eval.md and the PNGs")
+    p.add_argument("--max-files", type=int, default=None, help="replay only the first N CSV files")
+    p.add_argument("--max-seconds", type=int, default=None, help="replay only the first S seconds of each file")
+    p.add_argument("--no-figures", action="store_true")
+    p.set_defaults(func=run_alerts_eval)
+
+
+def run_alerts_eval(args: argparse.Namespace) -> int:
+    from descent_pyg.live.alert_eval import replay_root
+    from descent_pyg.live.alert_report import write_report
+    from descent_pyg.live.runtime import load_runtime
+
+    if args.data_root is None:
+        raise DescentInputError("--data-root is required (the recorded root to replay)", field="--data-root")
+    for name in ("max_files", "max_seconds"):
+        if getattr(args, name) is not None and getattr(args, name) < 1:
+            raise DescentInputError(f"--{name.replace('_', '-')} must be >= 1", field=f"--{name.replace('_', '-')}")
+    root = Path(args.data_root)
+    rt = load_runtime(Path(args.checkpoint), args.airport, root, live_config(args), args.threads)
+    replays = replay_root(rt, root, args.max_files, args.max_seconds)
+    out = Path(args.out_dir)
+    write_report(rt, replays, out, figures=not args.no_figures)
+    print((out / "alerts_eval.md").read_text())
+    return 0

@@ -1,0 +1,1 @@
+"""Live prediction on a surveillance feed: feed readers, 1 Hz tracks, the predictor loop, alerts, evaluation."""

@@ -1,0 +1,183 @@
+"""``descent alerts-eval``: replay recorded files through the live path, score each predictor's alerts.
+
+Each CSV of the root is fed, as fast as it runs, through :class:`~descent_pyg.live.loop.LiveLoop` and
+one :class:`~descent_pyg.live.predict.TickRunner` holding DESCENT and constant velocity (one scene build
+per tick for both); each predictor has its own :class:`~descent_pyg.live.alerts.AlertEngine`, so both
+go through the same alert logic. True events come from :mod:`descent_pyg.live.events`.
+
+Matching, per kind: an alert episode matches a true event of the same pair if it was open at some tick
+in ``[t_event - F, t_event + late_s]`` (F: the prediction horizon). The event's warning time is
+``t_event`` minus the first such tick (at most F; negative when the first alert came after the onset).
+Recall at lead L: the share of warnable events with a warning >= L; the median warning is over the
+events warned before their onset. Precision: the share of alert
+episodes matching an event; the others are false alerts, counted per replayed hour.
+"""
+
+from __future__ import annotations
+
+import logging
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Dict, List, Optional, Sequence
+
+import numpy as np
+
+from descent_pyg.data.amelia_csv import TrackFile, airport_limits, list_track_files, read_track_file
+from descent_pyg.live.alerts import KINDS, Alert, AlertEngine, AlertTracker
+from descent_pyg.live.events import TrueEvent, root_events
+from descent_pyg.live.loop import LiveLoop
+from descent_pyg.live.predict import TickPrediction
+from descent_pyg.live.runtime import Runtime
+from descent_pyg.live.source import LineSource
+from descent_pyg.live.zones import RunwayZones
+
+log = logging.getLogger(__name__)
+
+LEADS_S = (10, 20, 30)
+LATE_S = 5
+
+
+@dataclass
+class Snapshot:
+    """The two agents' predictions at the tick an alert opened.
+
+    Shapes:
+        pos ``[2, 2]`` (m), modes ``[2, k, F, 2]`` (m), probs ``[2, k]``, xy ``[2]`` the conflict point (m).
+    """
+
+    t: int
+    pos: np.ndarray
+    modes: np.ndarray
+    probs: np.ndarray
+    xy: np.ndarray
+    t_conflict: int
+
+
+@dataclass
+class Replay:
+    """One recorded file replayed: its alerts (and their opening snapshots) per predictor, and its truth."""
+
+    file: Path
+    track: TrackFile
+    events: List[TrueEvent]
+    alerts: Dict[str, List[Alert]]
+    snapshots: Dict[str, Dict[int, Snapshot]]
+    seconds: int
+    tick_s: List[float] = field(default_factory=list)
+
+
+class _Recorder:
+    """One predictor's alert engine plus a snapshot of every alert when it opens."""
+
+    def __init__(self, rt: Runtime, zones: RunwayZones) -> None:
+        self.engine = AlertEngine(zones, AlertTracker(rt.airport.frame, rt.live), rt.live)
+        self.snaps: Dict[int, Snapshot] = {}
+
+    def __call__(self, pred: TickPrediction) -> None:
+        self.engine(pred)
+        for a in self.engine.tracker.open.values():
+            if a.id in self.snaps or a.first_t != pred.t:
+                continue
+            rows = [int(np.flatnonzero(pred.agent_ids == g)[0]) for g in a.agents]
+            self.snaps[a.id] = Snapshot(pred.t, pred.pos[rows], pred.modes[rows], pred.probs[rows], a.xy.copy(),
+                                        a.t_conflict)
+
+
+def head_csv(path: Path, seconds: int, folder: Path) -> Path:
+    """A copy of the CSV holding its header and its first ``seconds`` frames."""
+    lines = path.read_text().splitlines()
+    out = folder / path.name
+    out.write_text("\n".join([lines[0]] + [ln for ln in lines[1:] if int(ln.split(",", 1)[0]) < seconds]) + "\n")
+    return out
+
+
+def replay_file(rt: Runtime, root: Path, path: Path, max_seconds: Optional[int] = None) -> Replay:
+    """Replay one Amelia CSV (its first ``max_seconds`` seconds, or all) through the live path."""
+    zones = RunwayZones.from_airfield(rt.airfield)
+    runner = rt.runner(with_baseline=True)
+    recorders = {name: _Recorder(rt, zones) for name in runner.predictors}
+
+    def on_tick(win: object, preds: Dict[str, TickPrediction]) -> None:
+        for name, pred in preds.items():
+            recorders[name](pred)
+
+    track = read_track_file(path, airport_limits(root, rt.icao))
+    loop = LiveLoop(rt.airport, rt.store(smooth=False), runner, on_tick, fmt="csv", source_path=str(path))
+    with tempfile.TemporaryDirectory() as tmp:
+        feed = path if max_seconds is None else head_csv(path, max_seconds, Path(tmp))
+        loop.run(LineSource(str(feed)))
+    for rec in recorders.values():
+        rec.engine.finish()
+    seconds = len(loop.latencies)
+    events = root_events(root, rt.icao, track, zones, rt.live, rt.cfg.scenes.min_valid_points)
+    if max_seconds is not None:
+        end = track.unix_start + max_seconds
+        events = [e for e in events if e.t < end]
+    log.info("alerts-eval %s: %d ticks, %d true events, alerts %s", path.name, seconds, len(events),
+             {n: len(r.engine.tracker.all()) for n, r in recorders.items()})
+    return Replay(path, track, events, {n: r.engine.tracker.all() for n, r in recorders.items()},
+                  {n: r.snaps for n, r in recorders.items()}, seconds, list(loop.latencies))
+
+
+def replay_root(rt: Runtime, root: Path, max_files: Optional[int] = None, max_seconds: Optional[int] = None) -> List[Replay]:
+    """Replay the root's files at the runtime's airport (the first ``max_files``, or all)."""
+    paths = list_track_files(root, rt.icao)[: max_files or None]
+    return [replay_file(rt, root, p, max_seconds) for p in paths]
+
+
+def warning_time(alert: Alert, event: TrueEvent, horizon: int, late_s: int = LATE_S) -> Optional[int]:
+    """``event.t`` minus the alert's first tick in ``[event.t - horizon, event.t + late_s]`` (``None``: no such tick)."""
+    ticks = [h[0] for h in alert.history if event.t - horizon <= h[0] <= event.t + late_s]
+    return int(event.t - min(ticks)) if ticks else None
+
+
+@dataclass
+class Match:
+    """An event and its best warning per predictor (``None``: missed); alert ids that matched."""
+
+    event: TrueEvent
+    warning: Dict[str, Optional[int]]
+    alert_id: Dict[str, Optional[int]]
+
+
+def match(replay: Replay, horizon: int) -> Dict[str, object]:
+    """Per predictor: the events' matches and the set of alert ids that matched some event."""
+    matches = [Match(e, {}, {}) for e in replay.events]
+    matched: Dict[str, set] = {}
+    for name, alerts in replay.alerts.items():
+        matched[name] = set()
+        for m in matches:
+            best, best_id = None, None
+            for a in alerts:
+                if a.kind != m.event.kind or a.agents != m.event.agents:
+                    continue
+                w = warning_time(a, m.event, horizon)
+                if w is not None:
+                    matched[name].add(a.id)
+                    if best is None or w > best:
+                        best, best_id = w, a.id
+            m.warning[name], m.alert_id[name] = best, best_id
+    return {"matches": matches, "matched_alerts": matched}
+
+
+def metrics(replays: Sequence[Replay], horizon: int, leads: Sequence[int] = LEADS_S) -> Dict[str, Dict[str, Dict]]:
+    """``{predictor: {kind: {events, alerts, recall_at_<L>s, precision, median_warning_s, false_alerts_per_hour}}}``."""
+    hours = sum(r.seconds for r in replays) / 3600.0
+    scored = [match(r, horizon) for r in replays]
+    out: Dict[str, Dict[str, Dict]] = {}
+    for name in (replays[0].alerts if replays else {}):
+        out[name] = {}
+        for kind in KINDS:
+            ms = [m for s in scored for m in s["matches"] if m.event.kind == kind and m.event.warnable]
+            alerts = [(i, a) for i, r in enumerate(replays) for a in r.alerts[name] if a.kind == kind]
+            good = sum(a.id in scored[i]["matched_alerts"][name] for i, a in alerts)
+            warn = [m.warning[name] for m in ms if (m.warning[name] or 0) > 0]
+            row = {"events": len(ms), "alerts": len(alerts), "caught": sum(m.warning[name] is not None for m in ms)}
+            for lead in leads:
+                row[f"recall_at_{lead}s"] = (sum((m.warning[name] or -1) >= lead for m in ms) / len(ms)) if ms else None
+            row["precision"] = good / len(alerts) if alerts else None
+            row["median_warning_s"] = float(np.median(warn)) if warn else None
+            row["false_alerts_per_hour"] = (len(alerts) - good) / hours if hours > 0 else None
+            out[name][kind] = row
+    return out

@@ -1,0 +1,57 @@
+"""The ``descent alerts-eval`` report: metrics JSON, a Markdown table and the figures."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Dict, Mapping, Sequence
+
+import numpy as np
+
+from descent_pyg.live.alert_eval import LEADS_S, Replay, metrics
+from descent_pyg.live.alert_plots import all_pngs
+from descent_pyg.live.alerts import KINDS
+from descent_pyg.live.runtime import MODEL_NAME, Runtime
+
+
+def _cell(v: object, fmt: str) -> str:
+    return "–" if v is None else format(v, fmt)
+
+
+def markdown(table: Mapping[str, Mapping[str, Mapping]], info: Mapping[str, object]) -> str:
+    """The alert table, one row per kind and predictor."""
+    leads = " | ".join(f"recall @{lead} s" for lead in LEADS_S)
+    lines = [f"# alerts-eval {info['airport']}: {info['hours']:.2f} h replayed, {info['files']} file(s)", "",
+             f"| kind | predictor | events | alerts | {leads} | precision | median warning | false alerts / h |",
+             "|---|---|---|---|" + "---|" * len(LEADS_S) + "---|---|---|"]
+    for kind in KINDS:
+        for name, per_kind in table.items():
+            r = per_kind[kind]
+            rec = " | ".join(_cell(r[f"recall_at_{lead}s"], ".2f") for lead in LEADS_S)
+            lines.append(f"| {kind} | {name} | {r['events']} | {r['alerts']} | {rec} | {_cell(r['precision'], '.2f')} | "
+                         f"{_cell(r['median_warning_s'], '.0f')} s | {_cell(r['false_alerts_per_hour'], '.1f')} |")
+    lines += ["", f"Tick latency (both predictors, one scene build): median {info['tick_median_s']:.3f} s, "
+              f"p95 {info['tick_p95_s']:.3f} s. Events without {info['min_history_s']} s of both tracks before "
+              f"them (not scored): {info['unwarnable_events']}."]
+    return "\n".join(lines) + "\n"
+
+
+def write_report(rt: Runtime, replays: Sequence[Replay], out_dir: Path, figures: bool = True) -> Dict[str, object]:
+    """Write ``alerts_eval.json``, ``alerts_eval.md`` (and the PNGs) under ``out_dir``; returns the JSON content."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    horizon = rt.cfg.scenes.fut_len
+    table = metrics(replays, horizon)
+    ticks = np.array([s for r in replays for s in r.tick_s]) if replays else np.zeros(1)
+    info = {"airport": rt.icao, "files": len(replays), "hours": sum(r.seconds for r in replays) / 3600.0,
+            "horizon_s": horizon, "min_history_s": rt.cfg.scenes.min_valid_points,
+            "unwarnable_events": sum(not e.warnable for r in replays for e in r.events),
+            "tick_median_s": float(np.median(ticks)), "tick_p95_s": float(np.quantile(ticks, 0.95)),
+            "event_sources": {s: sum(e.source == s for r in replays for e in r.events)
+                              for s in ("tracks", "both", "side_file")}}
+    report = {"info": info, "metrics": table,
+              "events": [e.record() for r in replays for e in r.events]}
+    if figures and replays:
+        report["figures"] = all_pngs(replays, rt.airfield, out_dir, MODEL_NAME, horizon)
+    (out_dir / "alerts_eval.json").write_text(json.dumps(report, indent=1, sort_keys=True))
+    (out_dir / "alerts_eval.md").write_text(markdown(table, info))
+    return report

@@ -1,0 +1,248 @@
+"""Alerts from predicted modes: separation and runway incursion, merged into episodes that open, update and close.
+
+Each agent's modes are independent draws with their probabilities; a pair's conflict probability is
+``sum_ab p_a q_b [mode pair (a, b) conflicts]``:
+
+- *separation*: the two agents within their class minimum (:func:`~descent_pyg.live.zones.separation_minima`)
+  at the same future second; at least one of them is moving now, and a pair already that close opens no
+  new alert (an open one stays open while the conflict lasts);
+- *runway incursion*: both agents occupy one runway (:func:`~descent_pyg.live.zones.occupancy`: the
+  strip, or short final) at the same second, at least one of them entering it; the entrant is the
+  agent not on it now (else the later one).
+
+The conflict time and place are those of the most probable conflicting mode pair (the entrant's
+position for an incursion). An episode is updated when its probability moves by ``update_probability``
+or its conflict time by ``update_time_s``, and closed after ``clear_ticks`` ticks without a candidate.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable, Dict, List, Mapping, Optional, Set, Tuple
+
+import numpy as np
+
+from descent_pyg.core.geodesy import AirportFrame
+from descent_pyg.live.config import LiveConfig
+from descent_pyg.live.output import iso_time
+from descent_pyg.live.predict import TickPrediction
+from descent_pyg.live.zones import RunwayZones, occupancy, separation_minima
+
+SEPARATION, INCURSION = "separation", "runway_incursion"
+KINDS = (SEPARATION, INCURSION)
+Key = Tuple[str, Tuple[int, int], str]
+
+
+@dataclass
+class Candidate:
+    """A predicted conflict at one tick (``step``: seconds ahead; ``xy``: place, m)."""
+
+    kind: str
+    agents: Tuple[int, int]
+    runway: str
+    prob: float
+    step: int
+    xy: np.ndarray
+
+    @property
+    def key(self) -> Key:
+        return (self.kind, self.agents, self.runway)
+
+
+def _paths(pred: TickPrediction) -> np.ndarray:
+    """``[B, k, F+2, 2]``: previous position, position now, then the modes."""
+    b, k = pred.modes.shape[:2]
+    head = np.broadcast_to(np.stack([pred.prev, pred.pos], 1)[:, None], (b, k, 2, 2))
+    return np.concatenate([head, pred.modes], axis=2)
+
+
+def _best(hit: np.ndarray, joint: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """Per pair: conflict probability and the first conflicting step of the most probable pair.
+
+    Shapes: hit ``[P, k, k, T]``, joint ``[P, k, k]`` -> ``[P]``, ``[P]``.
+    """
+    any_hit = hit.any(-1)
+    prob = (joint * any_hit).sum((1, 2))
+    flat = np.where(any_hit, joint, -1.0).reshape(len(joint), -1).argmax(1)
+    p_idx = np.arange(len(joint))
+    a, b = np.unravel_index(flat, joint.shape[1:])
+    return prob, hit[p_idx, a, b].argmax(-1)
+
+
+def separation_candidates(pred: TickPrediction, cfg: LiveConfig, open_keys: Set[Key]) -> List[Candidate]:
+    """Pairs predicted within their separation minimum (steps 1..F)."""
+    n = pred.num_agents
+    if n < 2:
+        return []
+    iu, ju = np.triu_indices(n, 1)
+    path = _paths(pred)[:, :, 1:]  # [B, k, F+1, 2], step 0 = now
+    dmin = separation_minima(pred.type_codes, cfg)[iu, ju]  # [P]
+    now = np.linalg.norm(pred.pos[iu] - pred.pos[ju], axis=-1)
+    moving = (pred.speed_mps[iu] >= cfg.moving_mps) | (pred.speed_mps[ju] >= cfg.moving_mps)
+    lo, hi = path.min((1, 2)), path.max((1, 2))  # [B, 2] boxes around every mode
+    reach = ((lo[iu] - dmin[:, None] <= hi[ju]) & (lo[ju] - dmin[:, None] <= hi[iu])).all(1)
+    out = []
+    for p in np.flatnonzero(moving & reach):
+        i, j = iu[p], ju[p]
+        key = (SEPARATION, tuple(sorted((int(pred.agent_ids[i]), int(pred.agent_ids[j])))), "")
+        if now[p] < dmin[p] and key not in open_keys:
+            continue
+        d = np.linalg.norm(path[i][:, None, 1:] - path[j][None, :, 1:], axis=-1)  # [k, k, F]
+        hit = (d < dmin[p])[None]
+        if not hit.any():
+            continue
+        prob, step = _best(hit, (pred.probs[i][:, None] * pred.probs[j][None, :])[None])
+        if prob[0] >= cfg.min_probability:
+            s = int(step[0])
+            xy = 0.5 * (_mode_point(pred, path, i, j, s, 0) + _mode_point(pred, path, i, j, s, 1))
+            out.append(Candidate(SEPARATION, key[1], "", float(prob[0]), s + 1, xy))
+    return out
+
+
+def _mode_point(pred: TickPrediction, path: np.ndarray, i: int, j: int, s: int, which: int) -> np.ndarray:
+    """Position at future step ``s+1`` of the most probable mode of agent i (which=0) or j (which=1)."""
+    agent = i if which == 0 else j
+    return path[agent, int(np.argmax(pred.probs[agent])), s + 1]
+
+
+def incursion_candidates(pred: TickPrediction, zones: RunwayZones, cfg: LiveConfig, open_keys: Set[Key]) -> List[Candidate]:
+    """Pairs predicted to occupy one runway at the same second, at least one entering it."""
+    if pred.num_agents < 2 or len(zones) == 0:
+        return []
+    path = _paths(pred)
+    occ = occupancy(path, zones, cfg)[..., 1:]  # [B, k, R, F+1], step 0 = now
+    out = []
+    for r in range(len(zones)):
+        on_now = occ[:, :, r, 0].any(1)  # [B]
+        users = np.flatnonzero(occ[:, :, r].any((1, 2)))
+        if len(users) < 2:
+            continue
+        iu, ju = np.triu_indices(len(users), 1)
+        ai, aj = users[iu], users[ju]
+        hit = occ[ai, :, r][:, :, None] & occ[aj, :, r][:, None]  # [P, k, k, F+1]
+        joint = pred.probs[ai][:, :, None] * pred.probs[aj][:, None, :]
+        prob, step = _best(hit, joint)
+        for p in np.flatnonzero(prob >= cfg.min_probability):
+            i, j = int(ai[p]), int(aj[p])
+            key = (INCURSION, tuple(sorted((int(pred.agent_ids[i]), int(pred.agent_ids[j])))), zones.names[r])
+            if on_now[i] and on_now[j] and key not in open_keys:
+                continue
+            entrant = j if on_now[i] and not on_now[j] else i if on_now[j] and not on_now[i] else \
+                (i if _first_on(occ[i, :, r]) >= _first_on(occ[j, :, r]) else j)
+            s = int(step[p])
+            xy = path[entrant, int(np.argmax(pred.probs[entrant])), s + 1]
+            out.append(Candidate(INCURSION, key[1], key[2], float(prob[p]), s, xy))
+    return out
+
+
+def _first_on(occ: np.ndarray) -> int:
+    """Earliest step any mode occupies the runway. Shapes: ``[k, T]`` -> int (T when never)."""
+    steps = np.where(occ.any(-1), occ.argmax(-1), occ.shape[-1])
+    return int(steps.min())
+
+
+@dataclass
+class Alert:
+    """One alert episode (times in feed seconds)."""
+
+    id: int
+    kind: str
+    agents: Tuple[int, int]
+    runway: str
+    first_t: int
+    t: int
+    prob: float
+    t_conflict: int
+    xy: np.ndarray
+    first_t_conflict: int
+    max_prob: float
+    missing: int = 0
+    closed_t: Optional[int] = None
+    history: List[Tuple[int, int, float]] = field(default_factory=list)  # (tick, conflict time, probability)
+
+
+class AlertTracker:
+    """Merges per-tick candidates into episodes and reports their changes.
+
+    Args:
+        frame: the airport frame (lat/lon of conflict places).
+        cfg: alert settings.
+        emit: called with each JSON-ready record (``event``: open, update, close).
+    """
+
+    def __init__(self, frame: AirportFrame, cfg: LiveConfig, emit: Optional[Callable[[Mapping], None]] = None) -> None:
+        self.frame, self.cfg, self.emit = frame, cfg, emit
+        self.open: Dict[Key, Alert] = {}
+        self.closed: List[Alert] = []
+        self._next = 1
+
+    def all(self) -> List[Alert]:
+        return self.closed + list(self.open.values())
+
+    def _record(self, event: str, a: Alert, t: int) -> None:
+        if self.emit is None:
+            return
+        lat, lon = self.frame.metric_to_latlon(a.xy)
+        self.emit({"event": event, "id": a.id, "kind": a.kind, "agents": list(a.agents), "runway": a.runway or None,
+                   "t": int(t), "time": iso_time(t), "t_conflict": int(a.t_conflict), "lead_s": int(a.t_conflict - t),
+                   "probability": round(a.prob, 3), "lat": round(float(lat), 7), "lon": round(float(lon), 7),
+                   "x_m": round(float(a.xy[0]), 1), "y_m": round(float(a.xy[1]), 1), "first_t": int(a.first_t)})
+
+    def update(self, t: int, candidates: List[Candidate]) -> None:
+        """Fold one tick's candidates in (open, update, close)."""
+        seen = set()
+        for c in candidates:
+            seen.add(c.key)
+            a = self.open.get(c.key)
+            tc = t + c.step
+            if a is None:
+                a = self.open[c.key] = Alert(self._next, c.kind, c.agents, c.runway, t, t, c.prob, tc, c.xy, tc, c.prob)
+                self._next += 1
+                self._record("open", a, t)
+            else:
+                changed = abs(c.prob - a.prob) >= self.cfg.update_probability or abs(tc - a.t_conflict) >= self.cfg.update_time_s
+                a.t, a.prob, a.t_conflict, a.xy, a.missing = t, c.prob, tc, c.xy, 0
+                a.max_prob = max(a.max_prob, c.prob)
+                if changed:
+                    self._record("update", a, t)
+            a.history.append((t, tc, c.prob))
+        for key in [k for k in self.open if k not in seen]:
+            a = self.open[key]
+            a.missing += 1
+            if a.missing >= self.cfg.clear_ticks:
+                self._close(key, t)
+
+    def _close(self, key: Key, t: int) -> None:
+        a = self.open.pop(key)
+        a.closed_t = t
+        self.closed.append(a)
+        self._record("close", a, t)
+
+    def close_all(self, t: int) -> None:
+        """Close every open episode (end of the feed or shutdown)."""
+        for key in list(self.open):
+            self._close(key, t)
+
+
+class AlertEngine:
+    """Both alert kinds on one predictor's ticks.
+
+    Args:
+        zones: the airport's runway zones.
+        tracker: the episode tracker.
+        cfg: alert settings.
+    """
+
+    def __init__(self, zones: RunwayZones, tracker: AlertTracker, cfg: LiveConfig) -> None:
+        self.zones, self.tracker, self.cfg = zones, tracker, cfg
+        self.last_t: Optional[int] = None
+
+    def __call__(self, pred: TickPrediction) -> None:
+        keys = set(self.tracker.open)
+        cands = separation_candidates(pred, self.cfg, keys) + incursion_candidates(pred, self.zones, self.cfg, keys)
+        self.tracker.update(int(pred.t), cands)
+        self.last_t = int(pred.t)
+
+    def finish(self) -> None:
+        if self.last_t is not None:
+            self.tracker.close_all(self.last_t)

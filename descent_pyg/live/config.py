@@ -1,0 +1,38 @@
+"""Settings of a live session and of its alert logic (defaults named and justified once, here).
+
+Separation minima are centre-to-centre distances by agent class. The aircraft pair uses ICAO Annex 14's
+minimum distance between parallel taxiway centrelines for code C (44 m; A320 / B737 class, most of the
+simulated and real traffic at these fields), rounded to 45 m; aircraft-vehicle uses the code C taxiway
+centreline-to-object distance (26 m) rounded to 30 m; vehicle-vehicle 10 m (a vehicle length and a
+half). The simulator's car-following keeps 60 m, so ordinary queues never trip them.
+
+A runway is *occupied* by an agent inside its paved strip (``runway_half_width_m`` of the centreline,
+between the paved ends; 30 m is half of a 60 m runway and the simulator's own rule), or on short final:
+within ``final_zone_m`` (900 m, about 13 s at approach speed) of a paved end on the extended
+centreline, moving towards the runway faster than ``final_min_speed_mps``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from descent_pyg.live.tracks import DEFAULT_SILENCE_S
+
+
+@dataclass(frozen=True)
+class LiveConfig:
+    """Live-session and alert settings (metres, seconds, probabilities)."""
+
+    silence_s: float = DEFAULT_SILENCE_S
+    sep_aircraft_m: float = 45.0
+    sep_mixed_m: float = 30.0
+    sep_vehicle_m: float = 10.0
+    moving_mps: float = 1.0
+    runway_half_width_m: float = 30.0
+    final_zone_m: float = 900.0
+    final_half_width_m: float = 60.0
+    final_min_speed_mps: float = 20.0
+    min_probability: float = 0.3
+    clear_ticks: int = 3
+    update_probability: float = 0.1
+    update_time_s: float = 3.0

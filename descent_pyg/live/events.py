@@ -1,0 +1,130 @@
+"""True conflict events of a recorded root: from the recorded tracks, by the alert logic's own geometry,
+and from the simulator's side file (``ROOT/injected_events/<icao>.jsonl``) where present.
+
+From the tracks (every second of one Amelia CSV):
+
+- *separation*: a pair within its class minimum (:func:`~descent_pyg.live.zones.separation_minima`) at the
+  same second, at least one of them moving (``moving_mps``), as :func:`~descent_pyg.live.alerts.separation_candidates`;
+- *runway incursion*: a pair occupying one runway (:func:`~descent_pyg.live.zones.occupancy`) at the same
+  second, not both on it the second before (one is entering), as :func:`~descent_pyg.live.alerts.incursion_candidates`.
+
+An event is a run of such seconds (gaps shorter than ``clear_ticks`` closed, as an alert episode
+stays open), dated by its first second. An event whose two agents were not both tracked for
+``min_history_s`` seconds before it is kept aside (``unwarnable``): no predictor had a track to project.
+A side-file event of the same kind and pair within ``match_s`` of a track event marks it ``both``;
+otherwise it is added (``side_file``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from descent_pyg.core import keys as K
+from descent_pyg.data.amelia_csv import TrackFile
+from descent_pyg.live.alerts import INCURSION, SEPARATION
+from descent_pyg.live.config import LiveConfig
+from descent_pyg.live.zones import RunwayZones, occupancy, separation_minima
+from descent_pyg.sim.errors import read_events
+
+MATCH_S = 10
+
+
+@dataclass
+class TrueEvent:
+    """One true conflict (``t``: unix s of its first second; ``xy``: place, m north / east)."""
+
+    kind: str
+    agents: Tuple[int, int]
+    runway: str
+    t: int
+    xy: np.ndarray
+    source: str = "tracks"
+    warnable: bool = True
+
+    def record(self) -> Dict[str, object]:
+        return {"kind": self.kind, "agents": list(self.agents), "runway": self.runway or None, "t": int(self.t),
+                "x_m": round(float(self.xy[0]), 1), "y_m": round(float(self.xy[1]), 1), "source": self.source,
+                "warnable": self.warnable}
+
+
+def _onsets(active: np.ndarray, gap: int) -> np.ndarray:
+    """First seconds of the runs of ``active`` (runs apart by fewer than ``gap`` seconds merged). ``[T]`` -> ``[E]``."""
+    idx = np.flatnonzero(active)
+    if len(idx) == 0:
+        return idx
+    return idx[np.r_[True, np.diff(idx) > gap]]
+
+
+def _positions(tf: TrackFile) -> Tuple[np.ndarray, np.ndarray]:
+    """World metres ``[N, T, 2]`` (NaN where absent) and speed m/s ``[N, T]``."""
+    xy = tf.values[..., [K.SEQ_X, K.SEQ_Y]] * 1000.0
+    xy = np.where(tf.present[..., None], xy, np.nan)
+    return xy, np.where(tf.present, tf.values[..., K.SEQ_SPEED] * K.KNOTS_TO_MPS, 0.0)
+
+
+def _tracked_since(present: np.ndarray, i: int, j: int, s: int, need: int) -> bool:
+    lo = s - need
+    return lo >= 0 and bool(present[i, lo:s].all() and present[j, lo:s].all())
+
+
+def track_events(tf: TrackFile, zones: RunwayZones, cfg: LiveConfig, min_history_s: int) -> List[TrueEvent]:
+    """Every separation and incursion event of one recorded file (see the module docstring)."""
+    xy, speed = _positions(tf)
+    times = tf.unix_start + tf.frames.astype(np.int64)
+    moving = speed >= cfg.moving_mps
+    dmin = separation_minima(tf.agent_type, cfg)
+    occ = occupancy(xy, zones, cfg)  # [N, R, T]
+    ids = tf.agent_ids.astype(np.int64)
+    out: List[TrueEvent] = []
+
+    def add(kind: str, i: int, j: int, runway: str, onsets: np.ndarray, place: np.ndarray) -> None:
+        for s in onsets:
+            pair = tuple(sorted((int(ids[i]), int(ids[j]))))
+            out.append(TrueEvent(kind, pair, runway, int(times[s]), place[s], "tracks",
+                                 _tracked_since(tf.present, i, j, int(s), min_history_s)))
+
+    for i in range(tf.num_agents - 1):
+        j = np.arange(i + 1, tf.num_agents)
+        d = np.linalg.norm(xy[j] - xy[i][None], axis=-1)  # [M, T], NaN where either is absent
+        close = (d < dmin[i, j][:, None]) & (moving[i][None] | moving[j])
+        for m in np.flatnonzero(close.any(1)):
+            add(SEPARATION, i, int(j[m]), "", _onsets(close[m], cfg.clear_ticks), 0.5 * (xy[i] + xy[j[m]]))
+    for r, name in enumerate(zones.names):
+        users = np.flatnonzero(occ[:, r].any(1))
+        for a, i in enumerate(users):
+            for j in users[a + 1:]:
+                both = occ[i, r] & occ[j, r]
+                start = both & ~np.r_[False, both[:-1]]
+                onsets = _onsets(start, cfg.clear_ticks)
+                entrant = np.where(np.r_[False, occ[i, r, :-1]][:, None], xy[j], xy[i])
+                add(INCURSION, int(i), int(j), name, onsets, entrant)
+    return out
+
+
+def merge_side_file(events: List[TrueEvent], side: Optional[Sequence[Dict]], t_range: Tuple[int, int],
+                    match_s: int = MATCH_S) -> List[TrueEvent]:
+    """Track events plus the side file's events inside ``t_range`` (``[start, end)`` unix s)."""
+    out = list(events)
+    for ev in side or []:
+        if not t_range[0] <= ev["t"] < t_range[1] or ev.get("kind") not in (SEPARATION, INCURSION):
+            continue
+        pair = tuple(sorted(int(a) for a in ev["agents"]))
+        near = [e for e in out if e.kind == ev["kind"] and e.agents == pair and abs(e.t - ev["t"]) <= match_s]
+        if near:
+            for e in near:
+                e.source = "both" if e.source == "tracks" else e.source
+        else:
+            out.append(TrueEvent(ev["kind"], pair, ev.get("runway") or "", int(ev["t"]),
+                                 np.array([ev.get("x_m", np.nan), ev.get("y_m", np.nan)], dtype=float), "side_file"))
+    return sorted(out, key=lambda e: (e.t, e.kind, e.agents))
+
+
+def root_events(root: Path, icao: str, tf: TrackFile, zones: RunwayZones, cfg: LiveConfig,
+                min_history_s: int) -> List[TrueEvent]:
+    """The true events of one recorded file: its tracks' events and the side file's inside its window."""
+    t_range = (int(tf.unix_start + tf.frames[0]), int(tf.unix_start + tf.frames[-1]) + 1)
+    return merge_side_file(track_events(tf, zones, cfg, min_history_s), read_events(root, icao), t_range)

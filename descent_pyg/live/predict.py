@@ -1,0 +1,90 @@
+"""One live tick: window -> heterographs -> any predictor -> world-frame modes of every agent.
+
+A predictor is what :mod:`descent_pyg.training.evaluate` scores: ``batch -> {"loc" [B, k, F, 3] (focal
+frame), "logits" [B, k], "focal_pos" [B, 2], "focal_yaw" [B], optional "var"}``, so a DESCENT checkpoint
+of any architecture and the constant-velocity baseline go through the same code.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Dict, Mapping
+
+import numpy as np
+import torch
+from torch_geometric.data import Batch
+
+from descent_pyg.core import keys as K
+from descent_pyg.core.geometry import to_world
+from descent_pyg.live.scenes import LiveScenes
+from descent_pyg.live.tracks import Window
+
+Predictor = Callable[[object], Dict[str, torch.Tensor]]
+
+
+@dataclass
+class TickPrediction:
+    """Predicted modes of the focal agents of one tick.
+
+    Shapes:
+        agent_ids, type_codes ``[B]``; pos ``[B, 2]`` (m, x north / y east, now); modes ``[B, k, F, 2]``
+        world metres at seconds ``t+1 .. t+F``; probs ``[B, k]`` (sum to 1); alt_ft, speed_mps ``[B]`` now;
+        prev ``[B, 2]`` position one second before ``t`` (m).
+    """
+
+    t: int
+    agent_ids: np.ndarray
+    type_codes: np.ndarray
+    pos: np.ndarray
+    modes: np.ndarray
+    probs: np.ndarray
+    alt_ft: np.ndarray
+    speed_mps: np.ndarray
+    prev: np.ndarray
+
+    @property
+    def num_agents(self) -> int:
+        return int(len(self.agent_ids))
+
+
+def empty_prediction(t: int, fut_len: int) -> TickPrediction:
+    return TickPrediction(t, np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 2)), np.zeros((0, 1, fut_len, 2)),
+                          np.zeros((0, 1)), np.zeros(0), np.zeros(0), np.zeros((0, 2)))
+
+
+def to_prediction(out: Mapping[str, torch.Tensor], win: Window, rows: np.ndarray, z_bounds: tuple) -> TickPrediction:
+    """World-frame modes from a predictor's focal-frame output."""
+    loc = out["loc"][..., :2].detach().double().numpy()  # [B, k, F, 2]
+    pos = out["focal_pos"].detach().double().numpy()
+    yaw = out["focal_yaw"].detach().double().numpy()
+    b, k, f, _ = loc.shape
+    world = to_world(loc.reshape(b, k * f, 2), pos, yaw).reshape(b, k, f, 2)
+    probs = torch.softmax(out["logits"].detach().double(), -1).numpy()
+    last = win.seq[rows, -1]  # [B, 9]
+    alt = last[:, K.SEQ_Z] * (z_bounds[1] - z_bounds[0]) + z_bounds[0]
+    prev_km = win.seq[rows, -2][:, [K.SEQ_X, K.SEQ_Y]]
+    prev = np.where(np.isfinite(prev_km), prev_km * 1000.0, pos)
+    return TickPrediction(win.t, win.agent_ids[rows], win.type_codes[rows], pos, world, probs, alt,
+                          last[:, K.SEQ_SPEED] * K.KNOTS_TO_MPS, prev)
+
+
+class TickRunner:
+    """Builds a tick's heterographs once and runs one or more predictors on them.
+
+    Args:
+        scenes: the live scene builder.
+        predictors: ``{name: predictor}``.
+        z_bounds: altitude normalisation ``(min, max)`` ft.
+    """
+
+    def __init__(self, scenes: LiveScenes, predictors: Mapping[str, Predictor], z_bounds: tuple) -> None:
+        self.scenes, self.predictors, self.z_bounds = scenes, dict(predictors), z_bounds
+
+    @torch.no_grad()
+    def run(self, win: Window) -> Dict[str, TickPrediction]:
+        rows = self.scenes.focal_rows(win)
+        fut = self.scenes.cfg.scenes.fut_len
+        if len(rows) == 0:
+            return {name: empty_prediction(win.t, fut) for name in self.predictors}
+        batch = Batch.from_data_list(self.scenes.items(win, rows))
+        return {name: to_prediction(p(batch), win, rows, self.z_bounds) for name, p in self.predictors.items()}

@@ -1,0 +1,74 @@
+"""A ``descent live`` session: feed -> loop -> prediction and alert JSON lines, closed cleanly on any exit."""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+from typing import Dict, Optional
+
+from descent_pyg.core.airports import get_airport, normalize_icao
+from descent_pyg.core.errors import DescentInputError
+from descent_pyg.data.amelia_csv import altitude_bounds
+from descent_pyg.live.alerts import AlertEngine, AlertTracker
+from descent_pyg.live.config import LiveConfig
+from descent_pyg.live.loop import LiveLoop
+from descent_pyg.live.output import JsonLinesWriter, prediction_records
+from descent_pyg.live.runtime import MODEL_NAME, load_runtime
+from descent_pyg.live.source import LineSource
+from descent_pyg.live.tracks import TrackStore
+from descent_pyg.live.zones import RunwayZones
+
+log = logging.getLogger(__name__)
+
+
+def _require_reports(loop: LiveLoop, feed: str, follow: bool) -> None:
+    """A plain file that held no usable report is an input error (after the outputs are closed)."""
+    if feed != "-" and not follow and loop.stats.accepted == 0:
+        raise DescentInputError(f"no usable report in the feed ({loop.stats.summary()['bad']})", file=feed)
+
+
+def run_session(checkpoint: Path, airport: str, feed: str, out: Optional[str], alerts: Optional[str], fmt: str = "auto",
+                follow: bool = False, realtime: bool = False, data_root: Optional[Path] = None,
+                live: Optional[LiveConfig] = None, threads: Optional[int] = None) -> Dict[str, object]:
+    """Run ``descent live`` until the feed ends or SIGINT / SIGTERM; returns the loop's summary."""
+    rt = load_runtime(checkpoint, airport, data_root, live, threads)
+    source = LineSource(feed, follow=follow)
+    preds, alert_out = JsonLinesWriter(out), JsonLinesWriter(alerts)
+    engine = AlertEngine(RunwayZones.from_airfield(rt.airfield), AlertTracker(rt.airport.frame, rt.live, alert_out.write),
+                         rt.live) if alerts else None
+
+    def on_tick(win: object, predictions: Dict[str, object]) -> None:
+        pred = predictions[MODEL_NAME]
+        for rec in prediction_records(pred, rt.airport.frame, rt.icao):
+            preds.write(rec)
+        if engine is not None:
+            engine(pred)
+        preds.flush()
+        alert_out.flush()
+
+    loop = LiveLoop(rt.airport, rt.store(), rt.runner(), on_tick, fmt=fmt, source_path=feed, realtime=realtime)
+    try:
+        summary = loop.run(source)
+    finally:
+        if engine is not None:
+            engine.finish()
+        preds.close()
+        alert_out.close()
+    summary.update(predictions=preds.count, alert_records=alert_out.count, stopped_by_signal=loop.stop)
+    log.info("live: %s", summary)
+    _require_reports(loop, feed, follow)
+    return summary
+
+
+def scan_feed(path: Path, airport: str, fmt: str = "auto", hist_len: int = 10, silence_s: float = 10.0) -> LiveLoop:
+    """The feed reader and tracks without a model (what the fuzzer exercises); returns the finished loop.
+
+    Raises:
+        DescentInputError: the file held no usable report (naming the file).
+    """
+    ap = get_airport(normalize_icao(airport))
+    store = TrackStore(ap, altitude_bounds(None, ap.icao), hist_len, silence_s)
+    loop = LiveLoop(ap, store, None, None, fmt=fmt, source_path=str(path))
+    loop.run(LineSource(str(path)))
+    _require_reports(loop, str(path), False)
+    return loop

@@ -1,0 +1,101 @@
+"""``descent alerts-eval`` and ``descent bench live`` on real simulated data: truth, matching, the CLI."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from descent_pyg.core import keys as K
+from descent_pyg.core.config import Config
+from descent_pyg.data.amelia_csv import airport_limits, list_track_files, read_track_file
+from descent_pyg.live.alert_eval import Replay, metrics, warning_time
+from descent_pyg.live.alerts import INCURSION, SEPARATION, Alert
+from descent_pyg.live.config import LiveConfig
+from descent_pyg.live.events import TrueEvent, merge_side_file, track_events
+from descent_pyg.live.zones import RunwayZones
+from descent_pyg.maps.airfield import load_airfield
+from test_live_fixtures import TINY, live_ckpt, live_root  # noqa: F401
+
+ENV = {**os.environ, "OMP_NUM_THREADS": "1"}
+
+
+def _track(root: Path):
+    return read_track_file(list_track_files(root, "KMDW")[0], airport_limits(root, "KMDW"))
+
+
+def test_track_events_find_a_planted_separation(live_root: Path) -> None:  # noqa: F811
+    tf = _track(live_root)
+    zones = RunwayZones.from_airfield(load_airfield("KMDW", data_root=live_root))
+    base = {(e.agents, e.t) for e in track_events(tf, zones, LiveConfig(), 10) if e.kind == SEPARATION}
+    s0 = next(s for s in range(0, 3000, 30) if ((tf.present[:, s:s + 60].all(1) & (tf.values[:, s:s + 60, K.SEQ_SPEED] > 5)
+                                                 .all(1)).any() and tf.present[:, s:s + 60].all(1).sum() >= 2))
+    there = tf.present[:, s0:s0 + 60].all(1)
+    i = np.flatnonzero(there & (tf.values[:, s0:s0 + 60, K.SEQ_SPEED] > 5).all(1))[0]
+    j = np.flatnonzero(there & (np.arange(tf.num_agents) != i))[0]
+    a, b = s0 + 30, s0 + 40
+    tf.values[j, a:b, [K.SEQ_X, K.SEQ_Y]] = tf.values[i, a:b, [K.SEQ_X, K.SEQ_Y]] + 0.005  # 7 m apart
+    found = [e for e in track_events(tf, zones, LiveConfig(), 10) if e.kind == SEPARATION and (e.agents, e.t) not in base]
+    pair = tuple(sorted((int(tf.agent_ids[i]), int(tf.agent_ids[j]))))
+    assert [(e.agents, e.t - tf.unix_start) for e in found] == [(pair, a)] and found[0].warnable
+
+
+def test_side_file_events_merge_or_are_added() -> None:
+    ev = [TrueEvent(INCURSION, (1, 2), "04R/22L", 100, np.zeros(2))]
+    side = [{"kind": INCURSION, "agents": [2, 1], "t": 104, "x_m": 0, "y_m": 0},
+            {"kind": SEPARATION, "agents": [3, 4], "t": 150, "x_m": 5, "y_m": 6},
+            {"kind": SEPARATION, "agents": [5, 6], "t": 999, "x_m": 5, "y_m": 6}]
+    out = merge_side_file(ev, side, (0, 500))
+    assert [(e.kind, e.agents, e.source) for e in out] == [(INCURSION, (1, 2), "both"), (SEPARATION, (3, 4), "side_file")]
+
+
+def _alert(aid: int, kind: str, agents: tuple, ticks: range) -> Alert:
+    a = Alert(aid, kind, agents, "", ticks[0], ticks[-1], 0.5, ticks[-1] + 5, np.zeros(2), ticks[0] + 5, 0.5)
+    a.history = [(t, t + 5, 0.5) for t in ticks]
+    return a
+
+
+def test_matching_recall_precision_and_false_alerts() -> None:
+    events = [TrueEvent(INCURSION, (1, 2), "r", 1000, np.zeros(2)), TrueEvent(INCURSION, (3, 4), "r", 2000, np.zeros(2))]
+    early = _alert(1, INCURSION, (1, 2), range(975, 1001))  # 25 s before the first event
+    false = _alert(2, INCURSION, (5, 6), range(1500, 1510))
+    wrong_kind = _alert(3, SEPARATION, (3, 4), range(1990, 2001))
+    assert warning_time(early, events[0], 50) == 25 and warning_time(early, events[1], 50) is None
+    rep = Replay(Path("x"), None, events, {"m": [early, false, wrong_kind]}, {"m": {}}, 7200)
+    inc = metrics([rep], 50)["m"][INCURSION]
+    assert inc["recall_at_10s"] == inc["recall_at_20s"] == 0.5 and inc["recall_at_30s"] == 0.0
+    assert inc["precision"] == 0.5 and inc["false_alerts_per_hour"] == 0.5 and inc["median_warning_s"] == 25
+    assert metrics([rep], 50)["m"][SEPARATION]["false_alerts_per_hour"] == 0.5
+
+
+def test_alerts_eval_cli(tmp_path: Path, live_root: Path, live_ckpt: Path) -> None:  # noqa: F811
+    out = tmp_path / "eval"
+    cmd = [sys.executable, "-m", "descent_pyg.cli.main", "alerts-eval", "--checkpoint", str(live_ckpt), "--airport",
+           "KMDW", "--data-root", str(live_root), "--out-dir", str(out), "--max-seconds", "40"]
+    res = subprocess.run(cmd, capture_output=True, text=True, env=ENV, timeout=240)
+    assert res.returncode == 0, res.stderr[-2000:]
+    rep = json.loads((out / "alerts_eval.json").read_text())
+    assert set(rep["metrics"]) == {"descent", "constant_velocity"}
+    assert rep["info"]["hours"] == pytest.approx(40 / 3600)
+    assert all(e["t"] < 1672574400 + 40 for e in rep["events"])
+    for row in rep["metrics"]["descent"].values():
+        assert {"recall_at_10s", "recall_at_20s", "recall_at_30s", "precision", "median_warning_s",
+                "false_alerts_per_hour"} <= set(row)
+    assert "| runway_incursion | descent |" in (out / "alerts_eval.md").read_text()
+    assert (out / "alerts_timeline.png").stat().st_size > 1000
+
+
+def test_bench_live_pools_agents_to_the_requested_count(live_root: Path) -> None:  # noqa: F811
+    from descent_pyg.live.bench import bench_live, untrained
+
+    cfg = Config.from_dict({**TINY, "data": {**TINY["data"], "data_root": str(live_root)}})
+    res = bench_live([3, 12], {"tiny": untrained(cfg)}, live_root, "KMDW", repeats=1, window_s=240)
+    rows = {r["requested"]: r for r in res["rows"]}
+    assert rows[3]["agents"] == 3 and rows[3]["seconds_pooled"] == 1
+    assert rows[12]["agents"] == 12 and rows[12]["seconds_pooled"] >= 2 > 0 < rows[12]["tick_p95_s"]
+    assert res["busiest_second_agents"] < 12

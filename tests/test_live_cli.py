@@ -1,0 +1,65 @@
+"""``descent live`` end to end in subprocesses: a damaged replay, a followed file stopped by SIGTERM."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from test_live_fixtures import csv_head, live_ckpt, live_root  # noqa: F401
+
+ENV = {**os.environ, "OMP_NUM_THREADS": "1"}
+
+
+def _cmd(ckpt: Path, root: Path, feed: Path, out: Path, alerts: Path, *extra: str) -> list:
+    return [sys.executable, "-m", "descent_pyg.cli.main", "live", "--checkpoint", str(ckpt), "--airport", "KMDW",
+            "--data-root", str(root), "--input", str(feed), "--out", str(out), "--alerts", str(alerts), *extra]
+
+
+def _records(path: Path) -> list:
+    return [json.loads(line) for line in path.read_text().splitlines()]
+
+
+def test_live_replay_of_a_damaged_feed(tmp_path: Path, live_ckpt: Path, live_root: Path) -> None:  # noqa: F811
+    lines = csv_head(live_root, 25).splitlines()
+    body = lines[1:]
+    body.insert(10, "%%garbage%%")
+    body[30], body[31] = body[31], body[30]
+    feed = tmp_path / "KMDW_1_1672574400.csv"
+    feed.write_text("\n".join([lines[0]] + body) + "\n" + lines[-1][:20])
+    out, alerts = tmp_path / "p.jsonl", tmp_path / "a.jsonl"
+    res = subprocess.run(_cmd(live_ckpt, live_root, feed, out, alerts), capture_output=True, text=True, env=ENV, timeout=240)
+    assert res.returncode == 0, res.stderr[-2000:]
+    summary = json.loads(res.stderr.strip().splitlines()[-1])
+    assert summary["bad"]["malformed"] == 1 and summary["bad"]["truncated"] == 1 and summary["ticks"] >= 20
+    recs = _records(out)
+    assert recs and {r["t"] for r in recs} >= {1672574400 + 20}
+    r = recs[-1]
+    assert r["airport"] == "KMDW" and abs(sum(m["p"] for m in r["modes"]) - 1.0) < 1e-3
+    assert len(r["modes"][0]["lat"]) == 50 and abs(r["lat"] - 41.786) < 0.05
+    for a in _records(alerts):
+        assert a["event"] in ("open", "update", "close") and a["kind"] in ("separation", "runway_incursion")
+
+
+def test_follow_then_sigterm_closes_outputs(tmp_path: Path, live_ckpt: Path, live_root: Path) -> None:  # noqa: F811
+    text = csv_head(live_root, 12)
+    feed = tmp_path / "growing.csv"
+    feed.write_text(text)
+    out, alerts = tmp_path / "p.jsonl", tmp_path / "a.jsonl"
+    proc = subprocess.Popen(_cmd(live_ckpt, live_root, feed, out, alerts, "--follow"), stderr=subprocess.PIPE, text=True, env=ENV)
+    deadline = time.time() + 180
+    while time.time() < deadline and (not out.exists() or not out.read_text().strip()):
+        time.sleep(0.5)
+    with open(feed, "a") as fh:
+        fh.write("11,999,0.00,1.0")  # an unfinished last line
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 0, err[-2000:]
+    summary = json.loads(err.strip().splitlines()[-1])
+    assert summary["stopped_by_signal"] and summary["bad"].get("truncated") == 1
+    assert _records(out) and out.read_text().endswith("\n")
