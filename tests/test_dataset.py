@@ -13,6 +13,7 @@ from descent_pyg.core.geometry import relative_pose, to_local, wrap_angle
 from descent_pyg.data.dataset import AirportScenes, AmeliaSceneDataset, build_item
 from descent_pyg.data.heterograph import agent_tensors, segment_agent_edges
 from descent_pyg.sampling.association import current_segments
+from descent_pyg.sampling.routes import candidate_routes, route_table
 from descent_pyg.sampling.samplers import build_sampler
 
 H, F = K.HIST_LEN, K.FUT_LEN
@@ -160,7 +161,10 @@ def _reference_item(part, sid, focal, cfg):
     a2a = np.stack(np.nonzero((d < cfg.scenes.agent_radius_m) & ~np.eye(len(pos), dtype=bool)))
     edges = {K.SUCC: (local[seg.succ[:, inside]], sp, sy, sp, sy), K.SEG_TO_AGENT: (s2a, sp, sy, pos, yaw),
              K.AGENT_TO_AGENT: (a2a, pos, yaw, pos, yaw)}
-    out = {K.AGENT: agent, K.SEGMENT: segment}
+    speed = float(agents["hist"][focal, -1, 3]) if agents["hist_mask"][focal, -1] else 0.0
+    pts, kind = candidate_routes(route_table(seg, cfg.routes), int(cur[focal]), pos[focal], float(yaw[focal]), speed,
+                                 float(cfg.scenes.fut_len))
+    out = {K.AGENT: agent, K.SEGMENT: segment, K.ROUTE: {"pts": pts, "kind": kind, "num_nodes": len(pts)}}
     for et, (ei, p0, y0, p1, y1) in edges.items():
         out[et] = {"edge_index": ei, "edge_attr": relative_pose(p0[ei[0]], y0[ei[0]], p1[ei[1]], y1[ei[1]])}
     return out
@@ -179,7 +183,7 @@ def test_items_equal_reference_build(prs_ds, overrides):
     for j in np.linspace(0, len(part.scenes) - 1, 10).astype(int):
         sid, focal = int(part.scenes[j]), int(part.focal[j])
         got, ref = build_item(part, sid, focal, cfg), _reference_item(part, sid, focal, cfg)
-        assert [s._key for s in got.node_stores] == [K.AGENT, K.SEGMENT]
+        assert [s._key for s in got.node_stores] == [K.AGENT, K.SEGMENT, K.ROUTE]
         assert [s._key for s in got.edge_stores] == [K.SUCC, K.SEG_TO_AGENT, K.AGENT_TO_AGENT]
         for key, want in ref.items():
             store = got[key]

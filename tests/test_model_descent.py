@@ -17,7 +17,10 @@ from descent_pyg.model import SCENE_ENCODERS, Descent, focal_index
 from scene_fixtures import move_scene, permute_scene, random_scene
 
 FUT, POINTS = 50, 20
-SMALL = ModelConfig(hidden_dim=32, num_heads=4, motion_layers=1, scene_layers=2, decoder_depth=1, dropout=0.0)
+# The synthetic scenes hold no candidate routes: these tests run the paper's learned-query decoder (the route
+# decoder is tested on real map data in test_model_route_decoder.py).
+PAPER = ModelConfig(decoder="query")
+SMALL = dataclasses.replace(PAPER, hidden_dim=32, num_heads=4, motion_layers=1, scene_layers=2, decoder_depth=1, dropout=0.0)
 
 
 def _scenes():
@@ -46,7 +49,7 @@ def scenes():
 @pytest.fixture(scope="module")
 def model():
     torch.manual_seed(0)
-    return Descent(ModelConfig(), hist_dim=6, fut_len=FUT, num_points=POINTS).eval()
+    return Descent(PAPER, hist_dim=6, fut_len=FUT, num_points=POINTS).eval()
 
 
 def test_parameter_count_matches_paper_scale(model):
@@ -62,7 +65,7 @@ def test_fixture_isolated_focal_has_no_agent_edges(scenes):
 @pytest.mark.parametrize("name", sorted(SCENE_ENCODERS))
 def test_forward_shapes_batched(scenes, name):
     torch.manual_seed(0)
-    cfg = dataclasses.replace(ModelConfig(), scene_encoder=name)
+    cfg = dataclasses.replace(PAPER, scene_encoder=name)
     net = Descent(cfg, hist_dim=6, fut_len=FUT, num_points=POINTS).eval()
     batch = next(iter(DataLoader(scenes, batch_size=len(scenes))))
     with torch.no_grad():
@@ -87,7 +90,7 @@ def test_batched_equals_single_scene(model, scenes):
 @pytest.mark.parametrize("name", sorted(SCENE_ENCODERS))
 def test_rigid_motion_and_permutation_invariance(scenes, name):
     torch.manual_seed(0)
-    net = Descent(dataclasses.replace(ModelConfig(), scene_encoder=name), 6, FUT, POINTS).eval()
+    net = Descent(dataclasses.replace(PAPER, scene_encoder=name), 6, FUT, POINTS).eval()
     base = Batch.from_data_list(scenes)
     moved = Batch.from_data_list([move_scene(s, angle=1.1 + i, shift=(2500.0, -1700.0)) for i, s in enumerate(scenes)])
     permuted = Batch.from_data_list([permute_scene(s, seed=i) for i, s in enumerate(scenes)])
@@ -168,7 +171,7 @@ def test_velocity_anchor_predicts_constant_velocity_when_the_head_is_silent(anch
     focal heading (speed from the last history step); without the anchor it predicts standing still."""
     scene = random_scene(3, 12, seed=3)
     net = Descent(dataclasses.replace(SMALL, velocity_anchor=anchor), hist_dim=6, fut_len=FUT, num_points=POINTS).eval()
-    last = net.heads.loc[-1]
+    last = net.decoder.heads.loc[-1]
     torch.nn.init.zeros_(last.weight)
     torch.nn.init.zeros_(last.bias)
     out = net(scene)

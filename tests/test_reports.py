@@ -34,6 +34,11 @@ def test_quickstart_cli_end_to_end(tmp_path):
     assert (report / "prs_example.png").stat().st_size > 1000 and "prs_example.png" in text
     res = json.loads((report / "results.json").read_text())["results"]
     assert res["DESCENT"]["KMDW"]["critical"]["count"] > 0
+    for name in ("DESCENT", "constant velocity", "map following"):
+        node = res[name]["KMDW"]["critical"]
+        assert sum(n["count"] for n in node["by_manoeuvre"].values()) == node["count"] and "branch_hit" in node
+    assert "| critical | turning |" in text
+    assert (report / "turning_overview.png").is_file() == ("turning_overview.png" in text)
 
 
 def test_latency_and_training_benchmarks(sim_root_4days):

@@ -75,7 +75,8 @@ class ScriptedScenes(Dataset):
 
 def _config(out_dir: Path, scenario: Scenario) -> Config:
     return Config.from_dict({
-        "model": {"hidden_dim": 16, "num_heads": 2, "motion_layers": 1, "scene_layers": 1, "decoder_depth": 1},
+        "model": {"decoder": "query", "hidden_dim": 16, "num_heads": 2, "motion_layers": 1, "scene_layers": 1,
+                  "decoder_depth": 1},
         "loss": {"sdf_weight": 0.0},
         "train": {"batch_size": BATCH, "lr": 1e-3, "max_epochs": scenario.max_epochs, "max_minutes": MAX_MINUTES,
                   "max_nonfinite_steps": scenario.max_nonfinite_steps, "out_dir": str(out_dir)},

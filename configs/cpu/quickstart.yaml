@@ -1,11 +1,14 @@
-# CPU-scale config used by `descent quickstart`: same architecture as the paper, narrower (hidden 64),
-# a shallower PRS (10 forward / 2 backward segments) and a time-bounded run. Simulated traffic only.
+# CPU-scale config used by `descent quickstart`: the paper's architecture with the route-anchored decoder (the
+# default; configs/cpu/quickstart_query.yaml has the paper's learned-query decoder), narrower (hidden 64), a
+# shallower PRS (10 forward / 2 backward segments), a 600-scene validation split and a time-bounded run.
+# Simulated traffic only.
 name: quickstart
 data:
   airports: [KMDW]
   split_type: day
   scene_stride: 5
   max_scenes_per_split: 4000
+  max_val_scenes: 600
 sampler:
   name: prs
   forward_depth: {taxiway: 10, runway: 10, hold_line: 10}

@@ -13,6 +13,9 @@ model:
   scene_layers: 4
   decoder_depth: 3
   num_modes: 4
+  # Not in the paper (README "Deviations from the paper"): mode candidates anchored on the directed graph's
+  # routes; `decoder: query` is the paper's learned-query decoder.
+  decoder: route
   # Not in the paper, off (README "Deviations from the paper"): modes as deviations from constant velocity.
   velocity_anchor: false
 loss:

@@ -1,4 +1,7 @@
-"""``descent evaluate --checkpoint C --data-root R --airport A|all --focal random critical --split test``."""
+"""``descent evaluate --checkpoint C --data-root R --airport A|all --focal random critical --split test``.
+
+Prints the headline table and the breakdown by manoeuvre (``--json``: the nested results of
+:func:`descent_pyg.training.evaluate.evaluate_predictor`, with ``by_manoeuvre`` under every strategy)."""
 
 from __future__ import annotations
 
@@ -29,7 +32,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
-    from descent_pyg.training.evaluate import Collected, evaluate_predictor, markdown_table, model_from_checkpoint
+    from descent_pyg.training.evaluate import (
+        Collected, evaluate_predictor, manoeuvre_table, markdown_table, model_from_checkpoint,
+    )
 
     model, cfg = model_from_checkpoint(Path(args.checkpoint))
     if args.max_scenes is not None:
@@ -49,4 +54,5 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(results, sort_keys=True))
     else:
         print(markdown_table(results, args.focal, title=f"DESCENT on {args.split} (simulated traffic)"))
+        print(manoeuvre_table(results, args.focal, title="by manoeuvre (all airports)"))
     return 0

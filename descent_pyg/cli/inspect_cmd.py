@@ -14,6 +14,7 @@ from typing import Optional, Tuple
 import numpy as np
 
 from descent_pyg.core.errors import DescentInputError
+from descent_pyg.data.criticality import scoring_hold_lines_km
 
 SAMPLER_NAMES = ("prs", "radius", "topk")
 
@@ -68,7 +69,7 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     cfg = Config.from_dict({"data": {"data_root": str(args.data_root), "airports": [icao]},
                             "sampler": {"name": args.sampler}})
     af = load_airfield(icao, data_root=Path(args.data_root), cfg=cfg.maps)
-    index = build_airport_index(Path(args.data_root), icao, cfg.scenes, af.hold_line_xy / 1000.0)
+    index = build_airport_index(Path(args.data_root), icao, cfg.scenes, scoring_hold_lines_km(Path(args.data_root), icao, af))
     sid, focal, how = locate_scene(index, cfg.scenes.hist_len, args.file, args.frame, args.agent)
     names = SAMPLER_NAMES if args.compare else (args.sampler,)
     part = AirportScenes(icao, af, build_sampler(af, cfg.sampler), index, np.array([sid]), np.array([focal]))

@@ -12,6 +12,7 @@ import numpy as np
 
 from descent_pyg.core.airports import normalize_icao
 from descent_pyg.core.config import SceneConfig
+from descent_pyg.data.criticality import scoring_hold_lines_km
 
 log = logging.getLogger(__name__)
 PERCENTILES = (1, 5, 10, 25, 50, 75, 90, 95, 99)
@@ -37,7 +38,7 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     icao = normalize_icao(args.airport)
     cfg = SceneConfig(skip=args.skip, amelia_compat=args.amelia_compat)
-    index = build_airport_index(args.data_root, icao, cfg, _hold_lines_km(Path(args.data_root), icao))
+    index = build_airport_index(args.data_root, icao, cfg, scoring_hold_lines_km(Path(args.data_root), icao))
     n_agents = index.num_agents
     stems = [p.stem for fi, p in enumerate(index.paths) if np.any(index.scene_file == fi)]
     splits = {}
@@ -62,26 +63,6 @@ def run(args: argparse.Namespace) -> int:
     report["seconds"] = round(time.perf_counter() - t0, 3)
     print(json.dumps(report, indent=2) if args.json else _text(report))
     return 0
-
-
-def _hold_lines_km(data_root: Path, icao: str) -> np.ndarray:
-    """Hold lines (km) as the reference reads them from the root's pickle, else from the map's nodes."""
-    from descent_pyg.data.criticality import stored_hold_lines_km
-    from descent_pyg.maps.sources import find_semantic_graph
-
-    has_pkl = any(data_root.glob(f"graph_data_*/{icao.lower()}/semantic_graph.pkl"))
-    if has_pkl:
-        hold = stored_hold_lines_km(find_semantic_graph(data_root, icao))
-        if hold is not None:
-            return hold
-        log.warning("%s stores no hold_lines: hold lines from its graph nodes", data_root)
-    else:
-        log.warning("%s has no graph_data_*/%s/semantic_graph.pkl: hold lines from the shipped map",
-                    data_root, icao.lower())
-    from descent_pyg.maps.airfield import load_airfield
-
-    field = load_airfield(icao, data_root if has_pkl else None)
-    return np.asarray(field.hold_line_xy, dtype=np.float64) / 1000.0
 
 
 def _stats(x: np.ndarray) -> dict:

@@ -53,11 +53,11 @@ class RouteConfig:
 
     ``num_routes`` graph paths (plus the heading line) per focal agent, ``num_points`` points every
     ``spacing_m`` metres; branches are enumerated up to the smallest of ``branch_lengths_m`` that covers the
-    distance the agent may travel in the horizon. ``num_routes: 0`` (the paper) builds no routes; the CPU and
-    paper configs set 12 for the route decoder.
+    distance the agent may travel in the horizon. Routes are built only for ``model.decoder: route``.
     """
 
-    num_routes: int = 0
+    num_routes: int = 12
+    speed_modes: int = 2  # decoder candidates per route (its own query slot each: several speeds on one route)
     spacing_m: float = 10.0
     num_points: int = 160
     blend_m: float = 30.0
@@ -90,9 +90,11 @@ class DataConfig:
     airports: List[str] = field(default_factory=lambda: ["KBOS"])
     split_type: str = "day"
     split_seed: int = 42
+    eval_seed: Optional[int] = None  # random focal agents of val/test (None: split_seed); train uses train.seed
     focal: str = "random"
     balanced: bool = False
     max_scenes_per_split: Optional[int] = None
+    max_val_scenes: Optional[int] = None  # a smaller validation split (it runs after every epoch)
     scene_stride: int = 1
 
 
@@ -108,9 +110,13 @@ class ModelConfig:
     num_modes: int = 4
     dropout: float = 0.1
     scene_encoder: str = "transformer_conv"
-    # "query": the paper's k learned mode queries; "route": candidates anchored on the directed graph's
-    # routes (needs routes.num_routes > 0; README "Deviations from the paper").
-    decoder: str = "query"
+    # "route" (not in the paper, README "Deviations from the paper"): mode candidates anchored on the directed
+    # graph's routes (the dataset then builds routes.num_routes routes per scene); "query": the paper's k
+    # learned mode queries.
+    decoder: str = "route"
+    # Route decoder: the k output modes are the most confident candidates whose end points lie at least this
+    # far apart (non-maximum suppression; 50 m beat 10 and 30 m on turning scenes in a CPU run, BENCHMARKS.md).
+    mode_nms_m: float = 50.0
     min_std: float = 0.1  # floor of the predicted std of x, y (m)
     min_std_z: float = 1e-3  # floor of the predicted std of z (normalised altitude)
     # Not in the paper, off by default: predict the modes as deviations from constant velocity along the focal
@@ -137,6 +143,9 @@ class LossConfig:
     min_std: float = 0.1  # NLL clamps the std of x, y (m) at least to this
     min_std_z: float = 1e-3  # ... and the std of z (normalised altitude) to this
     sdf_best_mode_only: bool = False  # SDF term over all modes (default) or only the best mode
+    # Route decoder: the winner is the best candidate among those within this many metres (mean distance) of
+    # the route nearest to the ground truth (losses/route_assignment.py); None: the best by displacement.
+    route_assign_tol_m: Optional[float] = 2.0
 
 
 @dataclass

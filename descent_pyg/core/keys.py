@@ -20,6 +20,11 @@ Scene ``HeteroData`` schema (one scene = one focal agent at the last history ste
     - ``seg_type``   long  ``[S]``       0 taxiway, 1 runway, 2 hold line
     - ``length``     float ``[S]``       metres
     - ``global_id``  long  ``[S]``       index into the airfield's full segment table
+``data['route']`` (``C`` candidate routes of the focal agent, only with ``routes.num_routes > 0``; see
+:mod:`descent_pyg.sampling.routes`):
+    - ``pts``        float ``[C, M, 2]`` route points every ``routes.spacing_m`` of arc length, focal frame (m);
+      route 0 is the heading line
+    - ``kind``       long  ``[C, M]``    segment type under each point (0 taxiway, 1 runway, 2 hold line, 3 off graph)
 Edges (``edge_index`` [2, E], ``edge_attr`` [E, 4] = relative pose of src seen from dst,
 see :func:`descent_pyg.core.geometry.relative_pose_t`):
     - ``(segment, succ, segment)``   b follows a (a -> b)
@@ -35,6 +40,7 @@ last history step), ``agent_id`` (ints, collated to ``[B]`` tensors).
 
 AGENT = "agent"
 SEGMENT = "segment"
+ROUTE = "route"
 
 SUCC = (SEGMENT, "succ", SEGMENT)
 SEG_TO_AGENT = (SEGMENT, "to", AGENT)

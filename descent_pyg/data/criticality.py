@@ -16,7 +16,8 @@ waiting terms are 0.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Dict, Optional, Tuple
+import logging
+from typing import Any, Dict, Optional, Tuple
 
 import numpy as np
 from scipy import ndimage
@@ -24,6 +25,8 @@ from scipy.spatial import cKDTree
 
 from descent_pyg.core.keys import AMELIA_TYPE_WEIGHT, KNOTS_TO_MPS
 from descent_pyg.data.conflict_time import CLOSE_M, EPS, _mttcp
+
+log = logging.getLogger(__name__)
 
 KM = 1000.0
 WAIT_STEP_KM = 0.01
@@ -297,3 +300,27 @@ def score_scene(seq: np.ndarray, mask: np.ndarray, valid: np.ndarray, types: np.
     s_int = np.bincount(a, pair, minlength=n) + np.bincount(b, pair, minlength=n)
     agent = np.stack([s_kin, s_int, s_kin + s_int], axis=1)
     return {"agent": agent, "scene": scene_scores(w, s_kin, s_int, valid.astype(bool))}
+
+
+def scoring_hold_lines_km(data_root: Path, icao: str, airfield: Optional[Any] = None) -> np.ndarray:
+    """Hold lines (km) the criticality scores use: as the reference reads them from the root's pickle
+    (:func:`stored_hold_lines_km`), else the map's hold-line nodes (``airfield``, loaded when not given).
+
+    Every caller that builds a scene index (``descent scenes``, ``descent inspect``, the dataset) goes
+    through here, so they share one cached index. Shapes: ``-> [M, 2]`` float64 km.
+    """
+    from descent_pyg.maps.airfield import load_airfield
+    from descent_pyg.maps.sources import find_semantic_graph
+
+    data_root = Path(data_root)
+    has_pkl = any(data_root.glob(f"graph_data_*/{icao.lower()}/semantic_graph.pkl"))
+    if has_pkl:
+        hold = stored_hold_lines_km(find_semantic_graph(data_root, icao))
+        if hold is not None:
+            return hold
+        log.warning("%s stores no hold_lines: hold lines from its graph nodes", data_root)
+    else:
+        log.warning("%s has no graph_data_*/%s/semantic_graph.pkl: hold lines from the shipped map", data_root,
+                    icao.lower())
+    field = airfield if airfield is not None else load_airfield(icao, data_root if has_pkl else None)
+    return np.asarray(field.hold_line_xy, dtype=np.float64) / 1000.0

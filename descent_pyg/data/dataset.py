@@ -18,12 +18,14 @@ import numpy as np
 from torch_geometric.data import Dataset, HeteroData
 
 from descent_pyg.core.config import Config
+from descent_pyg.data.criticality import scoring_hold_lines_km
 from descent_pyg.data.focal import select_focal
 from descent_pyg.data.heterograph import agent_tensors, build_scene_graph
 from descent_pyg.data.scene_index import SceneIndex, build_airport_index
 from descent_pyg.data.splits import make_splits
 from descent_pyg.maps.airfield import Airfield, load_airfield
 from descent_pyg.sampling.association import current_segments
+from descent_pyg.sampling.routes import candidate_routes, route_table
 from descent_pyg.sampling.samplers import ContextSampler, build_sampler
 
 log = logging.getLogger(__name__)
@@ -60,6 +62,15 @@ def choose_focals(index: SceneIndex, scene_ids: np.ndarray, strategy: str, seed:
         view = SimpleNamespace(valid=index.agent_valid[lo:hi], scores=index.agent_scores[lo:hi])
         out[j] = select_focal(view, strategy, np.random.default_rng((seed, int(s))))
     return out
+
+
+def focal_seed(cfg: Config, split: str) -> int:
+    """Seed of the random focal draws: ``train.seed`` for the training split; for validation and test the
+    evaluation seed (``data.eval_seed``, default ``data.split_seed``), so every model and baseline compared
+    is scored on the same focal agents whatever its training seed."""
+    if split == "train":
+        return cfg.train.seed
+    return cfg.data.split_seed if cfg.data.eval_seed is None else cfg.data.eval_seed
 
 
 def build_item(part: AirportScenes, sid: int, focal: int, cfg: Config,
@@ -106,8 +117,20 @@ def build_items(part: AirportScenes, sids: Sequence[int], focals: Sequence[int],
         agents = {name: value[rows] for name, value in agents_all.items()}
         cur = cur_all[rows]
         seg_ids = (sampler or part.sampler).sample(pos_all[rows], yaw_all[rows], int(focal), cur=cur)
-        items.append(build_scene_graph(agents, int(focal), seg_ids, cur, part.airfield.segments, cfg.scenes, meta))
+        routes = focal_routes(part, agents, int(focal), int(cur[focal]), cfg)
+        items.append(build_scene_graph(agents, int(focal), seg_ids, cur, part.airfield.segments, cfg.scenes, meta,
+                                       routes))
     return items
+
+
+def focal_routes(part: AirportScenes, agents: dict, focal: int, cur: int, cfg: Config) -> Optional[tuple]:
+    """Candidate routes of the focal agent (:func:`~descent_pyg.sampling.routes.candidate_routes`) for the
+    route decoder; ``None`` for the other decoders."""
+    if cfg.model.decoder != "route":
+        return None
+    speed = float(agents["hist"][focal, -1, 3]) if agents["hist_mask"][focal, -1] else 0.0
+    return candidate_routes(route_table(part.airfield.segments, cfg.routes), cur, agents["pos"][focal].astype(np.float64),
+                            float(agents["yaw"][focal]), speed, float(cfg.scenes.fut_len))
 
 
 class AmeliaSceneDataset(Dataset):
@@ -143,15 +166,18 @@ class AmeliaSceneDataset(Dataset):
     def _load_airport(self, icao: str) -> AirportScenes:
         cfg = self.cfg
         af = load_airfield(icao, data_root=self.data_root, cfg=cfg.maps)
-        index = build_airport_index(self.data_root, icao, cfg.scenes, af.hold_line_xy / 1000.0)
+        index = build_airport_index(self.data_root, icao, cfg.scenes, scoring_hold_lines_km(self.data_root, icao, af))
         if not index.paths:
             log.warning("no trajectory files for %s under %s", icao, self.data_root)
         ids = split_scene_ids(index, icao, self.split, cfg.data.split_type, cfg.data.split_seed)
         ids = ids[:: max(1, cfg.data.scene_stride)]
-        if cfg.data.max_scenes_per_split is not None and len(ids) > cfg.data.max_scenes_per_split:
-            keep = np.random.default_rng(cfg.data.split_seed).choice(len(ids), cfg.data.max_scenes_per_split, replace=False)
+        cap = cfg.data.max_scenes_per_split
+        if self.split == "val" and cfg.data.max_val_scenes is not None:
+            cap = cfg.data.max_val_scenes if cap is None else min(cap, cfg.data.max_val_scenes)
+        if cap is not None and len(ids) > cap:
+            keep = np.random.default_rng(cfg.data.split_seed).choice(len(ids), cap, replace=False)
             ids = ids[np.sort(keep)]
-        focal = choose_focals(index, ids, self.focal_strategy, cfg.train.seed)
+        focal = choose_focals(index, ids, self.focal_strategy, focal_seed(cfg, self.split))
         log.info("%s %s: %d scenes", icao, self.split, len(ids))
         return AirportScenes(icao, af, build_sampler(af, cfg.sampler), index, ids, focal)
 

@@ -8,7 +8,7 @@ frames; only the focal agent's are scored.
 
 from __future__ import annotations
 
-from typing import Optional
+from typing import Optional, Tuple
 
 import numpy as np
 import torch
@@ -105,6 +105,7 @@ def build_scene_graph(
     segments,
     cfg: SceneConfig,
     meta: Optional[dict] = None,
+    routes: Optional[Tuple[np.ndarray, np.ndarray]] = None,
 ) -> HeteroData:
     """Assemble the heterograph of one scene.
 
@@ -116,6 +117,8 @@ def build_scene_graph(
         segments: the airfield's ``SegmentTable`` (sliced through its cached :func:`segment_arrays`).
         cfg: scene parameters (``segment_neighbors``, ``agent_radius_m``).
         meta: graph-level metadata (airport, file, frame, agent_id).
+        routes: the focal agent's candidate routes ``(points [C, M, 2], kinds [C, M])`` in its frame
+            (:func:`~descent_pyg.sampling.routes.candidate_routes`), stored as ``route`` nodes.
 
     Returns:
         ``HeteroData`` following :mod:`descent_pyg.core.keys`.
@@ -156,6 +159,11 @@ def build_scene_graph(
         store = data[etype]
         store.edge_index = torch.from_numpy(ei)
         store.edge_attr = torch.from_numpy(np.ascontiguousarray(ea))
+    if routes is not None:
+        store = data[K.ROUTE]
+        store.pts = torch.from_numpy(np.ascontiguousarray(routes[0], dtype=np.float32))
+        store.kind = torch.from_numpy(np.ascontiguousarray(routes[1], dtype=np.int64))
+        store.num_nodes = len(routes[0])
     for key, value in (meta or {}).items():
         data[key] = value
     return data

@@ -9,6 +9,7 @@ import torch
 import torch.nn.functional as F
 
 from descent_pyg.core.config import LossConfig
+from descent_pyg.losses.route_assignment import route_winner
 from descent_pyg.losses.sdf import SdfSource, as_lookup, sdf_penalty
 
 _LOG_2PI = math.log(2 * math.pi)
@@ -32,6 +33,13 @@ def best_mode(loc: torch.Tensor, target: torch.Tensor, mask: torch.Tensor) -> tu
         return ade.argmin(-1), ade
 
 
+def mode_outputs(out: Dict[str, torch.Tensor]) -> tuple:
+    """``(loc, var, logits)`` the loss runs over: the candidates where the model has them, else the modes."""
+    if "cand_loc" in out:
+        return out["cand_loc"], out["cand_var"], out["cand_logits"]
+    return out["loc"], out["var"], out["logits"]
+
+
 def compute_losses(
     out: Dict[str, torch.Tensor],
     target: torch.Tensor,
@@ -44,7 +52,10 @@ def compute_losses(
 ) -> Dict[str, torch.Tensor]:
     """Winner-takes-all Gaussian NLL + confidence cross-entropy + SDF map compliance + best-mode regression.
 
-    - best mode: the lowest mean x, y displacement over the valid steps (winner-takes-all);
+    - best mode: the lowest mean x, y displacement over the valid steps (winner-takes-all); for route-anchored
+      candidates (``route_pts`` in ``out``) the lowest among those on the ground truth's route
+      (:func:`~descent_pyg.losses.route_assignment.route_winner`, ``cfg.route_assign_tol_m``; ``None``: by
+      displacement alone);
     - ``nll``: Gaussian NLL (x, y, z; std clamped at ``cfg.min_std`` m / ``cfg.min_std_z``) of the best mode,
       summed over dims, averaged over valid steps;
     - ``reg``: smooth-L1 of the best mode's x, y error divided by ``cfg.reg_scale_m``, summed over x, y,
@@ -55,6 +66,8 @@ def compute_losses(
       distance raster, ``relu(d - cfg.sdf_free_m)`` averaged over all ``F`` steps and the modes (metres).
       Samples without a raster contribute 0.
     Every term is averaged over the samples with at least one valid step (others contribute 0).
+    Where the model returns candidates (``cand_loc``, ``cand_var``, ``cand_logits``: the route decoder), the
+    winner, the cross-entropy and the SDF term run over all candidates, not only the ``k`` selected modes.
 
     Args:
         out: model output with ``loc [B, k, F, 3]``, ``var [B, k, F, 3]``, ``logits [B, k]``.
@@ -71,7 +84,7 @@ def compute_losses(
         ``total`` (differentiable) and detached ``nll``, ``cls``, ``reg``, ``sdf``, ``min_ade`` (best-mode mean
         2D displacement, m) and ``num_valid`` (samples that counted).
     """
-    loc, var, logits = out["loc"], out["var"], out["logits"]
+    loc, var, logits = mode_outputs(out)
     b = loc.shape[0]
     mask = mask.bool()
     target = torch.where(mask[..., None], target, torch.zeros_like(target))
@@ -80,6 +93,8 @@ def compute_losses(
     counted = (steps > 0).to(loc.dtype)  # [B]
     num_valid = counted.sum()
     best, ade = best_mode(loc, target, mask)
+    if "route_pts" in out and cfg.route_assign_tol_m is not None:
+        best = route_winner(out["route_pts"], ade, target, mask, cfg.route_assign_tol_m)
     rows = torch.arange(b, device=loc.device)
 
     floor = loc.new_tensor([cfg.min_std, cfg.min_std, cfg.min_std_z]).square()
@@ -91,7 +106,7 @@ def compute_losses(
     reg_steps = F.smooth_l1_loss(err, torch.zeros_like(err), reduction="none").sum(-1) * valid  # [B, F]
     reg = _sample_mean(reg_steps.sum(-1) / steps.clamp_min(1.0), counted, num_valid)
     cls = _sample_mean(F.cross_entropy(logits, best, reduction="none"), counted, num_valid)
-    min_ade = _sample_mean(ade[rows, best], counted, num_valid)
+    min_ade = _sample_mean(ade.amin(-1), counted, num_valid)
 
     sdf_term = loc.new_zeros(())
     if sdf is not None and cfg.sdf_weight != 0.0:

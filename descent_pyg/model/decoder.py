@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Optional
+
 import torch
 from torch import nn
 
@@ -23,7 +25,7 @@ class ModeDecoder(nn.Module):
         dropout: Dropout probability.
 
     Shapes:
-        focal ``[B, D]``, scene ``[B, N, D]``, scene_valid ``[B, N]`` bool -> ``[B, k, D]``.
+        focal ``[B, D]``, scene ``[B, N, D]``, scene_valid ``[B, N]`` bool, extra ``[B, k, D]`` -> ``[B, k, D]``.
     """
 
     def __init__(self, dim: int, heads: int, depth: int, num_modes: int, dropout: float) -> None:
@@ -42,8 +44,11 @@ class ModeDecoder(nn.Module):
             block.reset_parameters()
         self.norm.reset_parameters()
 
-    def forward(self, focal: torch.Tensor, scene: torch.Tensor, scene_valid: torch.Tensor) -> torch.Tensor:
+    def forward(self, focal: torch.Tensor, scene: torch.Tensor, scene_valid: torch.Tensor,
+                extra: Optional[torch.Tensor] = None) -> torch.Tensor:
         q = self.queries.unsqueeze(0) + focal.unsqueeze(1)  # [B, k, D]
+        if extra is not None:
+            q = q + extra
         memory = focal.unsqueeze(1)  # [B, 1, D]
         pad = guard_padding(~scene_valid)
         for to_focal, to_scene, modes, ffn in zip(self.to_focal, self.to_scene, self.modes, self.ffns):

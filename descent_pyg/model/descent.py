@@ -2,19 +2,17 @@
 
 from __future__ import annotations
 
-from typing import Dict
+from typing import Dict, Optional
 
 import torch
 from torch import nn
 from torch_geometric.data import HeteroData
 
-from descent_pyg.core.config import ModelConfig
+from descent_pyg.core.config import ModelConfig, RouteConfig
 from descent_pyg.core.keys import AGENT, HIST_LEN, SEGMENT
-from descent_pyg.model.decoder import ModeDecoder
 from descent_pyg.model.embeddings import TokenEmbedding
-from descent_pyg.model.heads import PredictionHeads
 from descent_pyg.model.motion_encoder import MotionEncoder, focal_speed
-from descent_pyg.model.registry import build_scene_encoder
+from descent_pyg.model.registry import build_decoder, build_scene_encoder
 from descent_pyg.model.segment_encoder import SegmentEncoder
 from descent_pyg.model.tokens import focal_index, scene_tokens
 
@@ -33,15 +31,18 @@ class Descent(nn.Module):
         num_points: Points per segment ``P`` (the segment encoder pools over any ``P``; kept for
             checkpoints and ``__repr__``).
         hist_len: History steps ``H`` (sizes the learned time embedding).
+        routes: Candidate-route settings (size the route decoder).
 
     Shapes:
         ``forward(data)`` with ``B`` scenes returns, in graph order:
         ``loc [B, k, F, 3]`` (x, y metres and z normalised, focal frame), ``var [B, k, F, 3]`` (> 0),
-        ``logits [B, k]``, plus ``focal_index [B]`` (into ``data['agent']``), ``focal_pos [B, 2]`` and
+        ``logits [B, k]`` (the route decoder adds its ``C`` candidates: ``cand_loc``, ``cand_var``,
+        ``cand_logits`` and the chosen ``mode_index [B, k]``), plus ``focal_index [B]`` (into ``data['agent']``), ``focal_pos [B, 2]`` and
         ``focal_yaw [B]`` for the loss (targets are ``data['agent'].fut[focal_index]``).
     """
 
-    def __init__(self, cfg: ModelConfig, hist_dim: int, fut_len: int, num_points: int, hist_len: int = HIST_LEN) -> None:
+    def __init__(self, cfg: ModelConfig, hist_dim: int, fut_len: int, num_points: int, hist_len: int = HIST_LEN,
+                 routes: Optional[RouteConfig] = None) -> None:
         super().__init__()
         self.cfg = cfg
         self.hist_dim, self.fut_len, self.num_points, self.hist_len = hist_dim, fut_len, num_points, hist_len
@@ -51,11 +52,10 @@ class Descent(nn.Module):
         self.embed = TokenEmbedding(d)
         # The decoder reads agent and segment tokens, so both are outputs of the scene encoder.
         self.scene = build_scene_encoder(cfg, output_types=(AGENT, SEGMENT))
-        self.decoder = ModeDecoder(d, cfg.num_heads, cfg.decoder_depth, cfg.num_modes, cfg.dropout)
-        self.heads = PredictionHeads(d, fut_len, cfg.min_std, cfg.min_std_z)
+        self.decoder = build_decoder(cfg, routes or RouteConfig(), fut_len)
 
     def reset_parameters(self) -> None:
-        for module in (self.motion, self.segments, self.embed, self.scene, self.decoder, self.heads):
+        for module in (self.motion, self.segments, self.embed, self.scene, self.decoder):
             module.reset_parameters()
 
     def num_parameters(self, trainable_only: bool = True) -> int:
@@ -68,13 +68,13 @@ class Descent(nn.Module):
         x = {AGENT: self.motion(agent.hist, agent.hist_mask), SEGMENT: self.segments(seg.points)}
         x = self.scene(self.embed(x, data, focal), data)
         dense, valid, _ = scene_tokens(x[AGENT], x[SEGMENT], data)  # [B, N, D], [B, N]
-        speed = focal_speed(agent.hist, agent.hist_mask, focal) if self.cfg.velocity_anchor else None
-        out = self.heads(self.decoder(x[AGENT][focal], dense, valid), speed)
+        speed = focal_speed(agent.hist, agent.hist_mask, focal)  # [B] m/s
+        out = self.decoder(x[AGENT][focal], dense, valid, data, speed)
         out.update(focal_index=focal, focal_pos=agent.pos[focal], focal_yaw=agent.yaw[focal])
         return out
 
     def extra_repr(self) -> str:
         return (
             f"hist_dim={self.hist_dim}, hist_len={self.hist_len}, fut_len={self.fut_len}, num_points={self.num_points}, "
-            f"scene_encoder={self.cfg.scene_encoder!r}"
+            f"scene_encoder={self.cfg.scene_encoder!r}, decoder={self.cfg.decoder!r}"
         )

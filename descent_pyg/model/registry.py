@@ -1,4 +1,4 @@
-"""Scene-encoder registry: ``ModelConfig.scene_encoder`` name -> class."""
+"""Registries: ``ModelConfig.scene_encoder`` and ``ModelConfig.decoder`` names -> modules."""
 
 from __future__ import annotations
 
@@ -6,9 +6,11 @@ from typing import Dict, Sequence, Type
 
 from torch import nn
 
-from descent_pyg.core.config import ModelConfig
+from descent_pyg.core.config import ModelConfig, RouteConfig
 from descent_pyg.core.errors import DescentInputError
 from descent_pyg.model.dense_scene_encoder import DenseSceneEncoder
+from descent_pyg.model.query_decoder import QueryDecoder
+from descent_pyg.model.route_decoder import RouteDecoder
 from descent_pyg.model.scene_encoder import SceneEncoder
 
 SCENE_ENCODERS: Dict[str, Type[nn.Module]] = {
@@ -30,3 +32,27 @@ def build_scene_encoder(cfg: ModelConfig, output_types: Sequence[str]) -> nn.Mod
             f"unknown scene encoder {cfg.scene_encoder!r}; choose one of {sorted(SCENE_ENCODERS)}", field="model.scene_encoder"
         ) from None
     return cls(cfg.hidden_dim, cfg.num_heads, cfg.scene_layers, cfg.dropout, output_types=output_types)
+
+
+DECODERS = ("query", "route")
+
+
+def build_decoder(cfg: ModelConfig, routes: RouteConfig, fut_len: int) -> nn.Module:
+    """The mode decoder named by ``cfg.decoder``: ``query`` (the paper's learned queries) or ``route``
+    (candidates anchored on the directed graph's routes, which need ``routes.num_routes > 0``).
+
+    Raises:
+        DescentInputError: for an unknown name, or the route decoder without routes.
+    """
+    d = cfg.hidden_dim
+    if cfg.decoder == "query":
+        return QueryDecoder(d, cfg.num_heads, cfg.decoder_depth, cfg.num_modes, fut_len, cfg.min_std, cfg.min_std_z,
+                            cfg.dropout, cfg.velocity_anchor)
+    if cfg.decoder == "route":
+        if routes.num_routes <= 0:
+            raise DescentInputError("the route decoder needs candidate routes: set routes.num_routes > 0",
+                                    field="routes.num_routes")
+        return RouteDecoder(d, cfg.num_heads, cfg.decoder_depth, routes.num_routes + 1, routes.speed_modes, routes.num_points,
+                            routes.spacing_m, fut_len, cfg.num_modes, cfg.min_std, cfg.min_std_z, cfg.dropout,
+                            cfg.mode_nms_m)
+    raise DescentInputError(f"unknown decoder {cfg.decoder!r}; choose one of {list(DECODERS)}", field="model.decoder")

@@ -11,19 +11,24 @@ import logging
 import time
 from importlib import resources
 from pathlib import Path
-from typing import Dict, Optional, Sequence
+from typing import Dict, List, Optional, Sequence
+
+import numpy as np
 
 from descent_pyg.baselines import ConstantVelocity, MapFollowing
 from descent_pyg.core.config import Config, load_config
 from descent_pyg.data.dataset import AmeliaSceneDataset
 from descent_pyg.sim.simulate import simulate
-from descent_pyg.training.evaluate import Collected, evaluate_predictor, markdown_table, model_from_checkpoint
+from descent_pyg.training.evaluate import (
+    Collected, evaluate_predictor, manoeuvre_table, markdown_table, model_from_checkpoint,
+)
 from descent_pyg.training.run import run_training
 
 log = logging.getLogger(__name__)
 
 STRATEGIES = ("random", "critical")
 HEADLINE_METRIC = "xy_2d/fde@50"
+OVERVIEW_SCENES = 12
 
 
 def default_config_path() -> Path:
@@ -100,12 +105,22 @@ def run_quickstart(out_dir: Path, airports: Sequence[str] = ("KMDW",), days: int
     return summary
 
 
+def turning_rows(collect: Collected, strategy: str = "critical", num: int = OVERVIEW_SCENES) -> List[int]:
+    """Rows of ``collect`` for ``num`` turning scenes of ``strategy``, spread evenly over the test set."""
+    rows = [i for i, (f, m) in enumerate(zip(collect.meta["focal"], collect.meta["manoeuvre"]))
+            if f == strategy and m == "turning"]
+    if len(rows) <= num:
+        return rows
+    return [rows[int(j)] for j in np.linspace(0, len(rows) - 1, num).round()]
+
+
 def _write_report(report: Path, results: Dict, record: Dict, collect: Collected, data_root: Path, cfg: Config, sim) -> None:
     md = ["# descent quickstart report", "",
           "All figures are on **simulated** traffic (descent-pyg's simulator on the real Amelia-10 maps), not on the "
           "real Amelia-10 trajectories.", ""]
     for name, res in results.items():
         md.append(markdown_table(res, STRATEGIES, title=name))
+        md.append(manoeuvre_table(res, STRATEGIES, title=f"{name} by manoeuvre (turning: ends > 50 m aside)"))
     md += ["", f"Training: {record.get('epoch')} epochs, last val loss {record.get('val/loss', float('nan')):.3f}.", "",
            "![learning curve](learning_curve.png)", ""]
     learning_curve_png(Path(cfg.train.out_dir) / "log.jsonl", report / "learning_curve.png")
@@ -118,8 +133,11 @@ def _write_report(report: Path, results: Dict, record: Dict, collect: Collected,
             md.append(f"![{icao} map](map_{icao.lower()}.png)")
         prs_example_png(cfg, data_root, report / "prs_example.png")
         md.append("![PRS context of a critical test scene](prs_example.png)")
-        from descent_pyg.viz.predictions import plot_predictions
+        from descent_pyg.viz.predictions import plot_overview, plot_predictions
 
+        if plot_overview(collect, data_root, report / "turning_overview.png", turning_rows(collect)):
+            md += ["", "Turning critical test scenes: do the modes take the branches?", "",
+                   "![turning critical test scenes](turning_overview.png)", ""]
         for path in plot_predictions(collect, data_root, report / "predictions") or []:
             md.append(f"![prediction](predictions/{Path(path).name})")
     except ImportError as exc:  # pictures need the [viz] extra

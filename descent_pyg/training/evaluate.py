@@ -1,5 +1,7 @@
 """Evaluation under the Amelia protocol: minADE/minFDE at 20 s and 50 s (k modes), miss rate, off-map
-rate, per airport and focal strategy; markdown + JSON reports and an exportable prediction file.
+rate, lateral hit and the topology measures (branch hit, mode diversity), per airport and focal strategy and
+broken down by manoeuvre class (:mod:`descent_pyg.metrics.manoeuvre`: turning, starting, stationary,
+straight); markdown + JSON reports and an exportable prediction file.
 
 Any *predictor* (a callable ``batch -> {"loc": [B, k, F, 3], "logits": [B, k], ...}`` in the focal frame)
 can be scored: the DESCENT model and the baselines go through the same code.
@@ -22,10 +24,13 @@ from descent_pyg.core.errors import DescentInputError
 from descent_pyg.core.geometry import to_world_t
 from descent_pyg.data.dataset import AmeliaSceneDataset
 from descent_pyg.losses import RasterSet
-from descent_pyg.metrics import MetricAccumulator, compute_metrics
+from descent_pyg.metrics import (
+    BY_CLASS, MANOEUVRES, MetricAccumulator, classify_manoeuvre, compute_metrics, lateral_hit, manoeuvre_names,
+)
 from descent_pyg.training.checkpoints import load_checkpoint
 from descent_pyg.training.run import build_model, raster_set
 from descent_pyg.training.step import batch_airport_index, focal_targets
+from descent_pyg.training.topology import TopologyScorer
 
 log = logging.getLogger(__name__)
 
@@ -39,9 +44,11 @@ class Collected:
     """Predictions kept for export and pictures."""
 
     arrays: Dict[str, List[np.ndarray]] = field(default_factory=lambda: {k: [] for k in EXPORT_KEYS})
-    meta: Dict[str, List] = field(default_factory=lambda: {"airport": [], "file": [], "frame": [], "agent_id": [], "focal": []})
+    meta: Dict[str, List] = field(default_factory=lambda: {"airport": [], "file": [], "frame": [], "agent_id": [], "focal": [],
+                                                           "manoeuvre": []})
 
-    def add(self, out: Mapping[str, torch.Tensor], gt: torch.Tensor, mask: torch.Tensor, batch, strategy: str) -> None:
+    def add(self, out: Mapping[str, torch.Tensor], gt: torch.Tensor, mask: torch.Tensor, batch, strategy: str,
+            manoeuvre: Sequence[str]) -> None:
         loc = out["loc"]
         var = out.get("var", torch.zeros_like(loc))
         agent = batch[K.AGENT]
@@ -55,16 +62,18 @@ class Collected:
             v = v.tolist() if torch.is_tensor(v) else v
             self.meta[k].extend(v if isinstance(v, (list, tuple)) else [v])
         self.meta["focal"].extend([strategy] * loc.shape[0])
+        self.meta["manoeuvre"].extend(manoeuvre)
 
     def save_npz(self, path: Path) -> None:
         """Arrays: loc/var ``[N, k, F, 3]`` (focal frame: x, y m; z normalised), probs ``[N, k]``, gt ``[N, F, 3]``,
         mask ``[N, F]`` ([ORG] steps), hist ``[N, H, 2]`` (the focal agent's history x, y in its frame, m) and
         hist_mask ``[N, H]``, focal_pos ``[N, 2]`` (m, x north / y east), focal_yaw ``[N]`` (rad),
-        airport/csv_file/focal ``[N]`` str, frame (Frame value at the last history step)/agent_id ``[N]`` int."""
+        airport/csv_file/focal/manoeuvre ``[N]`` str, frame (Frame value at the last history step)/agent_id ``[N]`` int."""
         path.parent.mkdir(parents=True, exist_ok=True)
         arrays = {k: np.concatenate(v) if v else np.zeros(0) for k, v in self.arrays.items()}
         meta = {"airport": np.array(self.meta["airport"], dtype=str), "csv_file": np.array(self.meta["file"], dtype=str),
-                "focal": np.array(self.meta["focal"], dtype=str), "frame": np.array(self.meta["frame"], dtype=np.int64),
+                "focal": np.array(self.meta["focal"], dtype=str), "manoeuvre": np.array(self.meta["manoeuvre"], dtype=str),
+                "frame": np.array(self.meta["frame"], dtype=np.int64),
                 "agent_id": np.array(self.meta["agent_id"], dtype=np.int64)}
         np.savez_compressed(path, **arrays, **meta)
 
@@ -82,16 +91,22 @@ def off_map_fraction(out: Mapping[str, torch.Tensor], rasters: RasterSet, airpor
 @torch.no_grad()
 def score(predictor: Predictor, dataset: AmeliaSceneDataset, strategy: str, acc: MetricAccumulator,
           batch_size: int = 64, collect: Optional[Collected] = None) -> None:
-    """Run ``predictor`` over ``dataset`` and add every metric to ``acc``."""
+    """Run ``predictor`` over ``dataset`` and add every metric to ``acc``, per manoeuvre class too."""
     rasters = raster_set(dataset.airfields(), dataset.airports)
+    topology = TopologyScorer(dataset.airfields(), dataset.cfg.sampler)
     for batch in DataLoader(dataset, batch_size=batch_size, shuffle=False):
         out = predictor(batch)
         gt, mask = focal_targets(batch)
+        airports = [batch.airport] * gt.shape[0] if isinstance(batch.airport, str) else list(batch.airport)
+        agent = batch[K.AGENT]
+        classes = manoeuvre_names(classify_manoeuvre(gt, mask, agent.hist[agent.focal][:, -1, 3]))
         values = compute_metrics(out["loc"], gt, mask)
         values["off_map"] = off_map_fraction(out, rasters, batch_airport_index(batch, dataset.airports, gt.device))
-        acc.update(values, batch.airport, strategy)
+        values["lateral_hit"] = lateral_hit(out["loc"], gt, mask)
+        values.update(topology(out, gt, mask, airports))
+        acc.update(values, airports, strategy, classes)
         if collect is not None:
-            collect.add(out, gt, mask, batch, strategy)
+            collect.add(out, gt, mask, batch, strategy, classes)
 
 
 def model_from_checkpoint(path: Path) -> tuple:
@@ -109,17 +124,33 @@ def model_from_checkpoint(path: Path) -> tuple:
 def evaluate_predictor(predictor: Predictor, cfg: Config, data_root: Path, airports: Sequence[str],
                        strategies: Sequence[str], split: str = "test", collect: Optional[Collected] = None,
                        batch_size: int = 64) -> Dict:
-    """Metrics of one predictor: ``{airport: {strategy: {metric: value}}}`` (plus airport ``all``)."""
+    """Metrics of one predictor (plus airport ``all``)::
+
+        {airport: {strategy: {metric: value, "count": n, "junction_scenes": n, "nan_excluded": {metric: n},
+                              "by_manoeuvre": {class: {metric: value, "count": n, "junction_scenes": n, ...}}}}}
+    """
     acc = MetricAccumulator()
     for strategy in strategies:
         ds = AmeliaSceneDataset(cfg, split, data_root=data_root, airports=airports, focal=strategy)
         score(predictor, ds, strategy, acc, batch_size, collect)
-    return acc.compute()
+    results = acc.compute()
+    for by_strategy in results.values():
+        for node in by_strategy.values():
+            for n in [node, *node.get(BY_CLASS, {}).values()]:
+                n["junction_scenes"] = n["count"] - n["nan_excluded"].get("branch_hit", n["count"])
+    return results
 
 
 HEADLINE = (("xy_2d/ade@20", "mADE@20"), ("xy_2d/fde@20", "mFDE@20"), ("xy_2d/ade@50", "mADE@50"),
             ("xy_2d/fde@50", "mFDE@50"), ("amelia_xyz/ade@50", "mADE@50 (xyz)"), ("amelia_xyz/fde@50", "mFDE@50 (xyz)"),
-            ("miss@50", "miss@50"), ("off_map", "off-map"))
+            ("miss@50", "miss@50"), ("off_map", "off-map"), ("lateral_hit", "lateral hit"), ("branch_hit", "branch hit"),
+            ("mode_diversity", "mode diversity"))
+RATES = ("miss@50", "off_map", "lateral_hit", "branch_hit", "mode_diversity")
+
+
+def _cell(node: Mapping, key: str) -> str:
+    v = node.get(key)
+    return "–" if v is None or v != v else (f"{v:.3f}" if key in RATES else f"{v:.1f}")
 
 
 def markdown_table(results: Mapping, strategies: Sequence[str], title: str = "") -> str:
@@ -129,9 +160,20 @@ def markdown_table(results: Mapping, strategies: Sequence[str], title: str = "")
     lines += ["| focal | metric | " + " | ".join(airports) + " |", "|---|---|" + "---|" * len(airports)]
     for strategy in strategies:
         for key, label in HEADLINE:
-            cells = []
-            for a in airports:
-                v = results.get(a, {}).get(strategy, {}).get(key)
-                cells.append("–" if v is None or v != v else (f"{v:.3f}" if key in ("miss@50", "off_map") else f"{v:.1f}"))
+            cells = [_cell(results.get(a, {}).get(strategy, {}), key) for a in airports]
             lines.append(f"| {strategy} | {label} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def manoeuvre_table(results: Mapping, strategies: Sequence[str], airport: str = "all", title: str = "") -> str:
+    """One row per (strategy, manoeuvre class) of ``airport``: scene and junction counts, then every headline metric."""
+    lines = [f"**{title}**", ""] if title else []
+    lines += ["| focal | manoeuvre | scenes | junction scenes | " + " | ".join(label for _, label in HEADLINE) + " |",
+              "|---|---|---|---|" + "---|" * len(HEADLINE)]
+    for strategy in strategies:
+        node = results.get(airport, {}).get(strategy, {})
+        rows = [(name, node.get(BY_CLASS, {}).get(name, {})) for name in MANOEUVRES] + [("all", node)]
+        for name, n in rows:
+            counts = f"{n.get('count', 0)} | {n.get('junction_scenes', 0)}"
+            lines.append(f"| {strategy} | {name} | {counts} | " + " | ".join(_cell(n, key) for key, _ in HEADLINE) + " |")
     return "\n".join(lines) + "\n"

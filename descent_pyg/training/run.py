@@ -33,7 +33,7 @@ def build_model(cfg: Config) -> Descent:
     """The network described by ``cfg`` (input sizes from the scene schema, not magic numbers)."""
     hist_dim = BASE_HIST_FEATURES + int(cfg.scenes.encode_interp)
     return Descent(cfg.model, hist_dim=hist_dim, fut_len=cfg.scenes.fut_len, num_points=cfg.maps.points_per_segment,
-                   hist_len=cfg.scenes.hist_len)
+                   hist_len=cfg.scenes.hist_len, routes=cfg.routes)
 
 
 def raster_set(airfields: Mapping[str, Airfield], airports: Sequence[str]) -> RasterSet:

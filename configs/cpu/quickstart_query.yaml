@@ -1,0 +1,28 @@
+# The quickstart with the paper's learned-query decoder (README "Deviations from the paper"): the comparison run
+# for the route decoder (same data, same budget). Simulated traffic only.
+name: quickstart_query
+data:
+  airports: [KMDW]
+  split_type: day
+  scene_stride: 5
+  max_scenes_per_split: 4000
+  max_val_scenes: 600
+sampler:
+  name: prs
+  forward_depth: {taxiway: 10, runway: 10, hold_line: 10}
+  backward_depth: 2
+scenes:
+  segment_neighbors: 8
+model:
+  decoder: query
+  hidden_dim: 64
+  num_heads: 4
+  dropout: 0.0
+train:
+  lr: 0.001
+  batch_size: 32
+  max_epochs: 30
+  lr_patience: 1
+  min_lr: 1.0e-6
+  max_minutes: 8.0
+  out_dir: runs/quickstart_query

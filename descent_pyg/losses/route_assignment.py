@@ -1,0 +1,46 @@
+"""Winner assignment for route-anchored candidates: the candidate on the route the ground truth follows.
+
+With candidates anchored on routes, the winner-takes-all target is chosen by the anchor, not by the
+prediction (MTR assigns its positive mode by the nearest intention point the same way): the routes whose
+mean distance to the ground truth is within ``tol_m`` of the nearest route's are the ones the agent
+follows, and among those the candidate with the lowest displacement wins (so repeated slots of one route
+can specialise on different speeds). Early in training, when every candidate still moves at a similar
+speed, a winner chosen by displacement alone is often a wrong branch at the right distance; the anchor
+rule teaches the confidence head the branch and the speed head the profile along it.
+"""
+
+from __future__ import annotations
+
+import torch
+
+
+def route_distance(route_pts: torch.Tensor, target: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """Mean distance (m) of the valid ground-truth positions to each route's polyline.
+
+    Shapes:
+        route_pts ``[B, C, M, 2]``, target ``[B, F, >=2]``, mask ``[B, F]`` -> ``[B, C]``.
+    """
+    a, b = route_pts[:, :, :-1], route_pts[:, :, 1:]  # [B, C, M-1, 2]
+    ab = b - a
+    p = target[:, None, :, None, :2]  # [B, 1, F, 1, 2]
+    ap = p - a[:, :, None]  # [B, C, F, M-1, 2]
+    t = ((ap * ab[:, :, None]).sum(-1) / ab.square().sum(-1).clamp_min(1e-9)[:, :, None]).clamp(0.0, 1.0)
+    dist = (ap - t.unsqueeze(-1) * ab[:, :, None]).norm(dim=-1).amin(-1)  # [B, C, F]
+    w = mask[:, None].to(dist.dtype)
+    return (dist * w).sum(-1) / w.sum(-1).clamp_min(1.0)
+
+
+def route_winner(route_pts: torch.Tensor, ade: torch.Tensor, target: torch.Tensor, mask: torch.Tensor,
+                 tol_m: float) -> torch.Tensor:
+    """Index of the winning candidate: lowest ``ade`` among the candidates on the ground truth's route.
+
+    ``C = R * S`` candidates run along the ``R`` routes, ``S`` consecutive ones per route.
+
+    Shapes:
+        route_pts ``[B, R, M, 2]``, ade ``[B, C]``, target ``[B, F, >=2]``, mask ``[B, F]`` -> ``[B]`` long.
+    """
+    with torch.no_grad():
+        per_route = ade.shape[1] // route_pts.shape[1]
+        dist = route_distance(route_pts, target, mask).repeat_interleave(per_route, dim=1)  # [B, C]
+        on_route = dist <= dist.amin(-1, keepdim=True) + tol_m
+        return torch.where(on_route, ade, torch.full_like(ade, float("inf"))).argmin(-1)

@@ -1,0 +1,167 @@
+"""Route-anchored decoder: one mode candidate per route of the directed graph, moved along it.
+
+Each candidate route (``data['route']``, :mod:`descent_pyg.sampling.routes`) becomes a query: an MLP
+embedding of its points and point kinds, plus a learned slot embedding and the focal token. The queries
+go through the same factorized attention layers as the learned-query decoder (focal token, scene
+tokens, the other candidates). Per candidate the heads predict a speed profile along the route (the
+focal agent's current speed plus a learned deviation, integrated into arc length), a lateral offset
+from the route's centreline, altitude, standard deviations and a confidence. So a candidate's mean
+follows its route's branches by construction, and what the network learns is which route, how fast,
+and how far off the centreline. Each route has ``speed_modes`` candidates (query slots of their own), so
+one route can carry a slow and a fast profile (an aircraft at a stop may leave now or later). The ``k`` output modes are the most confident candidates after a
+non-maximum suppression on their end points (MTR's selection), so they cover different branches.
+
+The anchors play the role of MTR's intention points and of the lane/goal candidates of TNT/DenseTNT,
+here taken from the airfield's directed graph.
+"""
+
+from __future__ import annotations
+
+from typing import Dict, Tuple
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+from torch_geometric.data import HeteroData
+from torch_geometric.utils import to_dense_batch
+
+from descent_pyg.core.keys import ROUTE
+from descent_pyg.model.decoder import ModeDecoder
+from descent_pyg.model.heads import OUT_DIMS
+from descent_pyg.model.layers import POS_SCALE_M, SPEED_SCALE_MPS, mlp, reset_module
+from descent_pyg.model.tokens import batch_vector, num_graphs
+
+ROUTE_KINDS = 4  # taxiway, runway, hold line, off graph (sampling.routes.NUM_KINDS)
+LATERAL_SCALE_M = 10.0  # metres per network unit of the lateral offset
+
+
+def routes_dense(data: HeteroData) -> Tuple[torch.Tensor, torch.Tensor]:
+    """The batch's routes per scene: ``pts [B, C, M, 2]`` and ``kind [B, C, M]`` (every scene has ``C``).
+
+    Raises:
+        ValueError: when the batch holds no routes or scenes hold different numbers of them.
+    """
+    if ROUTE not in data.node_types:
+        raise ValueError("the route decoder needs data['route'] (set routes.num_routes > 0 in the config)")
+    store = data[ROUTE]
+    batch, b = batch_vector(data, ROUTE), num_graphs(data)
+    pts, valid = to_dense_batch(store.pts, batch, batch_size=b)  # [B, C, M, 2]
+    if not bool(valid.all()):
+        raise ValueError("every scene must hold the same number of routes")
+    kind, _ = to_dense_batch(store.kind, batch, batch_size=b)
+    return pts, kind
+
+
+def along_route(pts: torch.Tensor, arc: torch.Tensor, lateral: torch.Tensor, spacing_m: float) -> torch.Tensor:
+    """Positions at arc lengths ``arc`` along polylines sampled every ``spacing_m``, moved ``lateral`` metres
+    to the left of the travel direction; linear extrapolation before the first and past the last point.
+
+    Shapes:
+        pts ``[B, C, M, 2]``, arc / lateral ``[B, C, F]`` -> ``[B, C, F, 2]``.
+    """
+    m = pts.shape[2]
+    idx = arc / spacing_m
+    i0 = idx.detach().floor().clamp(0, m - 2).long()  # [B, C, F]
+    frac = (idx - i0.to(idx.dtype)).unsqueeze(-1)
+    gather = lambda i: torch.gather(pts, 2, i.unsqueeze(-1).expand(*i.shape, 2))  # noqa: E731
+    p0, p1 = gather(i0), gather(i0 + 1)  # [B, C, F, 2]
+    step = p1 - p0
+    tangent = step / step.norm(dim=-1, keepdim=True).clamp_min(1e-6)
+    normal = torch.stack([-tangent[..., 1], tangent[..., 0]], dim=-1)  # left of travel (y is left in the focal frame)
+    return p0 + frac * step + lateral.unsqueeze(-1) * normal
+
+
+def select_modes(loc: torch.Tensor, logits: torch.Tensor, k: int, min_gap_m: float) -> torch.Tensor:
+    """Greedy non-maximum suppression: the ``k`` most confident candidates whose end points lie at least
+    ``min_gap_m`` apart, filled up with the most confident remaining ones where too few are apart.
+
+    Shapes:
+        loc ``[B, C, F, >=2]``, logits ``[B, C]`` -> ``[B, k]`` long candidate indices.
+    """
+    b, c = logits.shape
+    end = loc[:, :, -1, :2]  # [B, C, 2]
+    gap = torch.cdist(end, end)  # [B, C, C]
+    order = logits.argsort(dim=-1, descending=True)  # [B, C]
+    rows = torch.arange(b, device=logits.device)
+    taken = torch.zeros(b, c, dtype=torch.bool, device=logits.device)
+    for i in range(c):  # pass 1: far enough from everything chosen so far
+        cand = order[:, i]
+        far = ~(taken & (gap[rows, cand] < min_gap_m)).any(-1)
+        ok = far & (taken.sum(-1) < k)
+        taken[rows[ok], cand[ok]] = True
+    # pass 2: the kept ones first, then the most confident rest; in confidence order within each group
+    spread = (logits.max(-1, keepdim=True).values - logits.min(-1, keepdim=True).values) + 1.0
+    score = torch.where(taken, logits, logits - spread)
+    return score.topk(min(k, c), dim=-1).indices
+
+
+class RouteDecoder(nn.Module):
+    """Candidates from routes -> ``k`` modes (see the module docstring).
+
+    Args:
+        dim: Token width ``D``.
+        heads: Attention heads.
+        depth: Decoder layers.
+        num_routes: Routes per scene ``R`` (``routes.num_routes + 1``).
+        speed_modes: Candidates per route ``S`` (each its own query slot, so one route can carry several
+            speed profiles); ``C = R * S``.
+        route_points: Points per route ``M``.
+        spacing_m: Arc length between route points (m).
+        fut_len: Future steps ``F``.
+        num_modes: Output modes ``k``.
+        min_std, min_std_z: Standard-deviation floors (m; normalised altitude).
+        dropout: Dropout probability.
+        min_gap_m: End-point distance of the mode selection's suppression.
+
+    Shapes:
+        ``forward(focal [B, D], scene [B, N, D], scene_valid [B, N], data, speed [B])`` ->
+        ``cand_loc / cand_var [B, C, F, 3]``, ``cand_logits [B, C]``, ``route_pts [B, R, M, 2]`` (for the loss's
+        winner assignment; candidate ``c`` runs along route ``c // S``) and the selected ``loc / var [B, k, F, 3]``, ``logits [B, k]``, ``mode_index [B, k]``.
+    """
+
+    def __init__(self, dim: int, heads: int, depth: int, num_routes: int, speed_modes: int, route_points: int,
+                 spacing_m: float, fut_len: int, num_modes: int, min_std: float, min_std_z: float, dropout: float,
+                 min_gap_m: float = 10.0) -> None:
+        super().__init__()
+        self.num_routes, self.speed_modes, self.route_points, self.spacing_m = num_routes, speed_modes, route_points, spacing_m
+        self.fut_len, self.num_modes, self.min_gap_m = fut_len, num_modes, min_gap_m
+        self.route_mlp = mlp(route_points * (2 + ROUTE_KINDS), [2 * dim], dim)
+        self.decoder = ModeDecoder(dim, heads, depth, num_routes * speed_modes, dropout)
+        self.speed = mlp(dim, [dim, 2 * dim], fut_len)
+        self.lateral = mlp(dim, [dim, 2 * dim], fut_len)
+        self.z = mlp(dim, [dim, 2 * dim], fut_len)
+        self.std = mlp(dim, [dim, 2 * dim], fut_len * OUT_DIMS)
+        self.conf = mlp(dim, [dim, 2 * dim], 1)
+        self.register_buffer("std_scale", torch.tensor([POS_SCALE_M, POS_SCALE_M, 1.0]), persistent=False)
+        self.register_buffer("std_floor", torch.tensor([min_std, min_std, min_std_z]), persistent=False)
+        self.reset_parameters()
+
+    def reset_parameters(self) -> None:
+        reset_module(self)
+
+    def embed_routes(self, pts: torch.Tensor, kind: torch.Tensor) -> torch.Tensor:
+        """``pts [B, C, M, 2]``, ``kind [B, C, M]`` -> route tokens ``[B, C, D]``."""
+        feats = torch.cat([pts / POS_SCALE_M, F.one_hot(kind.clamp(0, ROUTE_KINDS - 1), ROUTE_KINDS).to(pts.dtype)], -1)
+        return self.route_mlp(feats.flatten(2))
+
+    def forward(self, focal: torch.Tensor, scene: torch.Tensor, scene_valid: torch.Tensor, data: HeteroData,
+                speed: torch.Tensor) -> Dict[str, torch.Tensor]:
+        pts, kind = routes_dense(data)  # [B, C, M, 2], [B, C, M]
+        if pts.shape[1:3] != (self.num_routes, self.route_points):
+            raise ValueError(f"routes of shape {tuple(pts.shape[1:3])}, the decoder was built for "
+                             f"({self.num_routes}, {self.route_points})")
+        route_tok = self.embed_routes(pts, kind).repeat_interleave(self.speed_modes, dim=1)  # [B, C, D]
+        q = self.decoder(focal, scene, scene_valid, extra=route_tok)  # [B, C, D]
+        b, c, _ = q.shape
+        cand_pts = pts.repeat_interleave(self.speed_modes, dim=1)  # [B, C, M, 2]
+        step = self.speed(q) * SPEED_SCALE_MPS + speed.view(b, 1, 1)  # [B, C, F] metres per step
+        arc = step.cumsum(dim=-1)
+        xy = along_route(cand_pts, arc, self.lateral(q) * LATERAL_SCALE_M, self.spacing_m)  # [B, C, F, 2]
+        loc = torch.cat([xy, self.z(q).unsqueeze(-1)], dim=-1)  # [B, C, F, 3]
+        std = F.softplus(self.std(q).view(b, c, self.fut_len, OUT_DIMS)) * self.std_scale + self.std_floor
+        logits = self.conf(q).squeeze(-1)  # [B, C]
+        var = std.square()
+        pick = select_modes(loc.detach(), logits.detach(), self.num_modes, self.min_gap_m)  # [B, k]
+        rows = torch.arange(b, device=q.device)[:, None]
+        return {"cand_loc": loc, "cand_var": var, "cand_logits": logits, "mode_index": pick, "route_pts": pts,
+                "loc": loc[rows, pick], "var": var[rows, pick], "logits": logits[rows, pick]}

@@ -1,0 +1,32 @@
+"""evaluate_predictor on real simulated scenes: the manoeuvre breakdown and the topology measures of the baselines."""
+
+from conftest import tiny_config_dict
+from descent_pyg.baselines import ConstantVelocity, MapFollowing
+from descent_pyg.core.config import Config
+from descent_pyg.data.dataset import AmeliaSceneDataset
+from descent_pyg.metrics import MANOEUVRES
+from descent_pyg.training.evaluate import Collected, evaluate_predictor, manoeuvre_table, markdown_table
+
+
+def test_baselines_get_the_breakdown(sim_root_4days):
+    d = tiny_config_dict(sim_root_4days, "unused")
+    cfg = Config.from_dict(d)
+    airfields = AmeliaSceneDataset(cfg, "test", data_root=sim_root_4days, airports=["KMDW"]).airfields()
+    collect = Collected()
+    cv = evaluate_predictor(ConstantVelocity(cfg.scenes.fut_len), cfg, sim_root_4days, ["KMDW"], ["critical"], collect=collect)
+    mf = evaluate_predictor(MapFollowing(airfields, 4, cfg.sampler, cfg.scenes.fut_len), cfg, sim_root_4days, ["KMDW"],
+                            ["critical"])
+    for res in (cv, mf):
+        node = res["KMDW"]["critical"]
+        by = node["by_manoeuvre"]
+        assert set(by) <= set(MANOEUVRES) and sum(n["count"] for n in by.values()) == node["count"] > 0
+        assert 0 < node["junction_scenes"] == sum(n["junction_scenes"] for n in by.values()) <= node["count"]
+        assert all(0.0 <= node[k] <= 1.0 for k in ("lateral_hit", "branch_hit", "mode_diversity"))
+        pooled = res["all"]["critical"]["by_manoeuvre"]
+        assert {c: n["count"] for c, n in pooled.items()} == {c: n["count"] for c, n in by.items()}
+    assert cv["KMDW"]["critical"]["mode_diversity"] == 0.0  # one mode takes at most one branch
+    assert cv["KMDW"]["critical"]["junction_scenes"] == mf["KMDW"]["critical"]["junction_scenes"]  # set by the truth
+    assert set(collect.meta["manoeuvre"]) == set(cv["KMDW"]["critical"]["by_manoeuvre"])
+    table = manoeuvre_table(mf, ["critical"])
+    assert all(f"| critical | {name} |" in table for name in (*MANOEUVRES, "all"))
+    assert "branch hit" in markdown_table(mf, ["critical"])

@@ -1,0 +1,127 @@
+"""Route decoder: arc-length geometry, mode selection, real batches with routes, and an overfit probe on
+real turning scenes (the modes must take the turns)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from torch_geometric.loader import DataLoader
+
+from descent_pyg.core.config import Config
+from descent_pyg.core.keys import AGENT, ROUTE
+from descent_pyg.data.dataset import AmeliaSceneDataset
+from descent_pyg.losses import compute_losses
+from descent_pyg.model.route_decoder import along_route, select_modes
+from descent_pyg.training.run import build_model
+from descent_pyg.training.step import focal_targets
+
+SPACING = 10.0
+
+
+def _config(root, **model) -> Config:
+    return Config.from_dict({
+        "data": {"data_root": str(root), "airports": ["KMDW"], "scene_stride": 20, "focal": "critical"},
+        "sampler": {"forward_depth": {"taxiway": 4, "runway": 4, "hold_line": 4}, "backward_depth": 1},
+        "routes": {"num_routes": 6, "num_points": 60},
+        "model": {"decoder": "route", "hidden_dim": 32, "num_heads": 2, "motion_layers": 1, "scene_layers": 1,
+                  "decoder_depth": 1, "dropout": 0.0, **model},
+    })
+
+
+@pytest.fixture(scope="module")
+def val_ds(sim_root_4days):
+    return AmeliaSceneDataset(_config(sim_root_4days), "val")
+
+
+def test_along_route_interpolates_extrapolates_and_offsets_left():
+    x = torch.arange(6, dtype=torch.float32) * SPACING
+    corner = torch.stack([torch.cat([x, x.new_full((5,), 50.0)]), torch.cat([torch.zeros(6), (torch.arange(1, 6) * SPACING)])], -1)
+    pts = corner.view(1, 1, 11, 2)  # 50 m along x, then 50 m along +y (a left turn)
+    arc = torch.tensor([[[5.0, 25.0, -5.0, 70.0, 130.0]]])
+    lat = torch.full_like(arc, 2.0)
+    out = along_route(pts, arc, lat, SPACING)[0, 0]
+    expected = torch.tensor([[5.0, 2.0], [25.0, 2.0], [-5.0, 2.0], [48.0, 20.0], [48.0, 80.0]])
+    assert torch.allclose(out, expected, atol=1e-4)
+
+
+def test_select_modes_suppresses_duplicates_then_fills():
+    loc = torch.zeros(1, 5, 3, 2)
+    loc[0, :, -1, 0] = torch.tensor([0.0, 1.0, 50.0, 100.0, 101.0])  # candidates 0/1 and 3/4 end together
+    logits = torch.tensor([[5.0, 4.0, 3.0, 2.0, 1.0]])
+    assert select_modes(loc, logits, 3, 10.0).tolist() == [[0, 2, 3]]
+    assert sorted(select_modes(loc, logits, 4, 10.0)[0].tolist()) == [0, 1, 2, 3]  # filled by confidence
+
+
+def test_real_batch_candidates_modes_and_loss(val_ds):
+    cfg = val_ds.cfg
+    torch.manual_seed(0)
+    net = build_model(cfg).eval()
+    batch = next(iter(DataLoader(val_ds, batch_size=6)))
+    assert batch[ROUTE].pts.shape == (6 * 7, 60, 2)
+    out = net(batch)
+    assert out["cand_loc"].shape == (6, 14, 50, 3) and out["loc"].shape == (6, 4, 50, 3)  # 7 routes x 2 speed slots
+    rows = torch.arange(6)[:, None]
+    assert torch.equal(out["loc"], out["cand_loc"][rows, out["mode_index"]])
+    assert all(len(set(r.tolist())) == 4 for r in out["mode_index"])
+    gt, mask = focal_targets(batch)
+    losses = compute_losses(out, gt, mask, cfg.loss)
+    losses["total"].backward()
+    assert bool(torch.isfinite(losses["total"])) and net.decoder.route_mlp[0].weight.grad.abs().sum() > 0
+
+
+def test_silent_heads_move_every_candidate_along_its_route_and_mirror_with_it(val_ds):
+    """With the speed and lateral heads silent, candidate c moves along route c at the current speed, so
+    mirroring the routes mirrors the candidates: the map's branches reach the output."""
+    torch.manual_seed(0)
+    net = build_model(val_ds.cfg).eval()
+    for head in (net.decoder.speed, net.decoder.lateral):
+        torch.nn.init.zeros_(head[-1].weight)
+        torch.nn.init.zeros_(head[-1].bias)
+    batch = next(iter(DataLoader(val_ds, batch_size=4)))
+    out = net(batch)
+    agent = batch[AGENT]
+    speed = torch.where(agent.hist_mask[agent.focal, -1], agent.hist[agent.focal, -1, 3], torch.zeros(4))
+    pts = batch[ROUTE].pts.view(4, 7, 60, 2).repeat_interleave(2, dim=1)  # each route's two speed slots
+    arc = speed.view(4, 1, 1) * torch.arange(1, 51).view(1, 1, 50)
+    expected = along_route(pts, arc.expand(4, 14, 50), torch.zeros(4, 14, 50), SPACING)
+    assert torch.allclose(out["cand_loc"][..., :2], expected, atol=1e-3)
+    batch[ROUTE].pts = batch[ROUTE].pts * torch.tensor([1.0, -1.0])
+    mirrored = net(batch)
+    assert torch.allclose(mirrored["cand_loc"][..., 1], -out["cand_loc"][..., 1], atol=1e-3)
+
+
+def test_overfit_on_turning_scenes_predicts_the_turns(sim_root_4days):
+    """A small route model trained on a few real turning scenes ends a mode on the side and at the lateral
+    offset of each turn (within max(25 m, 30 %) at the last valid step): turns reach the output."""
+    cfg = _config(sim_root_4days)
+    ds = AmeliaSceneDataset(cfg, "train")
+    turning = []
+    for i in range(len(ds)):
+        item = ds[i]
+        f = int(item[AGENT].focal.nonzero()[0])
+        m = item[AGENT].fut_mask[f]
+        if int(m.sum()) >= 40 and abs(float(item[AGENT].fut[f][m][-1, 1])) > 50.0:
+            turning.append(item)
+        if len(turning) == 8:
+            break
+    assert len(turning) >= 4, "the fixture should hold turning critical agents"
+    torch.manual_seed(0)
+    net = build_model(cfg)
+    opt = torch.optim.Adam(net.parameters(), lr=3e-3)
+    batch = next(iter(DataLoader(turning, batch_size=len(turning))))
+    gt, mask = focal_targets(batch)
+    for _ in range(120):
+        losses = compute_losses(net(batch), gt, mask, cfg.loss)
+        opt.zero_grad()
+        losses["total"].backward()
+        opt.step()
+    net.eval()
+    with torch.no_grad():
+        loc = net(batch)["loc"][..., :2]  # [B, k, F, 2]
+    last = mask.float().cumsum(-1).argmax(-1)  # [B] last valid step
+    rows = torch.arange(len(turning))
+    gt_y = gt[rows, last, 1]
+    pred_y = loc[rows, :, last, 1]  # [B, k]
+    hit = ((pred_y - gt_y[:, None]).abs() <= torch.clamp(0.3 * gt_y.abs(), min=25.0)[:, None]).any(-1)
+    assert hit.float().mean() >= 0.75, (gt_y, pred_y)
