@@ -7,7 +7,6 @@ A crafted KBOS file: agent 1 turns clockwise at 2 deg/s from 300 deg through nor
 
 from __future__ import annotations
 
-from pathlib import Path
 
 import numpy as np
 import pytest

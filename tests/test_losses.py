@@ -174,3 +174,24 @@ def test_sdf_best_mode_only():
     best_only = compute_losses(*args, dataclasses.replace(cfg, sdf_best_mode_only=True), sdf=[_runway_raster()])
     assert float(all_modes["sdf"]) == pytest.approx(50.0 * (K - 1) / K, rel=1e-4)
     assert float(best_only["sdf"]) == 0.0
+
+
+def test_route_winner_takes_the_candidate_on_the_ground_truths_route():
+    """Two routes (straight on, and a left turn after 20 m), two candidates each; the ground truth turns left.
+    The straight candidate ending nearest to the ground truth by displacement loses to the turning ones, and
+    the better of the two turning candidates wins."""
+    from descent_pyg.losses.route_assignment import route_distance, route_winner
+
+    s = torch.arange(0, 200, 10.0)
+    straight = torch.stack([s, torch.zeros_like(s)], -1)
+    left = torch.stack([s.clamp(max=20.0), (s - 20.0).clamp(min=0.0)], -1)
+    routes = torch.stack([straight, left])[None]  # [1, R=2, M, 2]
+    t = torch.arange(1, 51, dtype=torch.float32)
+    along = t * 2.0
+    gt = torch.stack([along.clamp(max=20.0), (along - 20.0).clamp(min=0.0), torch.zeros_like(t)], -1)[None]
+    mask = torch.ones(1, 50, dtype=torch.bool)
+    dist = route_distance(routes, gt, mask)
+    assert float(dist[0, 1]) < 1e-4 < float(dist[0, 0])
+    ade = torch.tensor([[10.0, 40.0, 30.0, 20.0]])  # candidates 0-1 on the straight route, 2-3 on the left one
+    assert int(route_winner(routes, ade, gt, mask, tol_m=2.0)[0]) == 3
+    assert int(best_mode(torch.zeros(1, 4, 50, 3), gt, mask)[0][0]) == 0  # by displacement alone: a tie, first

@@ -205,3 +205,17 @@ def test_segment_encoder_deduplication_is_exact_and_keeps_gradients():
     wanted = points.clone().requires_grad_(True)  # a gradient w.r.t. the points: no de-duplication
     enc(wanted).sum().backward()
     assert wanted.grad is not None and wanted.grad.shape == points.shape
+
+
+def test_step_displacements_carry_lateral_motion_and_skip_absent_steps():
+    """The motion encoder's extra inputs: per-step x/y displacement in 10 m units, 0 at the first step and next
+    to absent steps; a 3 m lateral drift over the history is 0.1 per step where its position input is 0.01."""
+    from descent_pyg.model.motion_encoder import step_displacements
+
+    hist = torch.zeros(1, 4, 6)
+    hist[0, :, 0] = torch.tensor([-30.0, -20.0, -10.0, 0.0])  # 10 m/s along x
+    hist[0, :, 1] = torch.tensor([-3.0, -2.0, -1.0, 0.0])     # drifting 1 m/s to the left
+    mask = torch.tensor([[True, True, False, True]])
+    step = step_displacements(hist, mask)
+    expected = torch.tensor([[[0.0, 0.0], [1.0, 0.1], [0.0, 0.0], [0.0, 0.0]]])
+    assert torch.allclose(step, expected)

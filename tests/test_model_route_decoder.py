@@ -3,7 +3,6 @@ real turning scenes (the modes must take the turns)."""
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 import torch
 from torch_geometric.loader import DataLoader

@@ -23,7 +23,6 @@ import numpy as np
 from descent_pyg.core.airports import AIRPORTS, get_airport
 from descent_pyg.core.errors import DescentInputError
 from descent_pyg.core.keys import SEQ_FIELDS
-from descent_pyg.core.limits import MAX_SPEED_KT  # noqa: F401  (re-exported for live/feed.py)
 from descent_pyg.core.limits import limits_path, plausible_ranges, read_limits
 
 log = logging.getLogger(__name__)

@@ -18,7 +18,8 @@ from typing import Any, Dict, Mapping, Optional, Sequence, Tuple
 import numpy as np
 
 from descent_pyg.core.airports import Airport
-from descent_pyg.data.amelia_csv import COLUMNS, INTERP_INT, INTERP_ORG, KNOWN_TYPES, MAX_SPEED_KT, parse_track_name
+from descent_pyg.core.limits import MAX_SPEED_KT
+from descent_pyg.data.amelia_csv import COLUMNS, INTERP_INT, INTERP_ORG, KNOWN_TYPES, parse_track_name
 from descent_pyg.core.errors import DescentInputError
 
 log = logging.getLogger(__name__)

@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import torch
 
+STEP_STRIDE = 5  # ground-truth steps used for the route distance (every 5th: 10 of 50)
+
 
 def route_distance(route_pts: torch.Tensor, target: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
     """Mean distance (m) of the valid ground-truth positions to each route's polyline.
@@ -41,6 +43,7 @@ def route_winner(route_pts: torch.Tensor, ade: torch.Tensor, target: torch.Tenso
     """
     with torch.no_grad():
         per_route = ade.shape[1] // route_pts.shape[1]
-        dist = route_distance(route_pts, target, mask).repeat_interleave(per_route, dim=1)  # [B, C]
+        every = slice(STEP_STRIDE - 1, None, STEP_STRIDE)  # the route a track follows shows at 5 s intervals
+        dist = route_distance(route_pts, target[:, every], mask[:, every]).repeat_interleave(per_route, dim=1)  # [B, C]
         on_route = dist <= dist.amin(-1, keepdim=True) + tol_m
         return torch.where(on_route, ade, torch.full_like(ade, float("inf"))).argmin(-1)
