@@ -249,3 +249,16 @@ def test_getitems_equals_getitem_and_loader_batches(prs_ds):
         assert [d.tag for d in prs_ds.__getitems__([3, 5])] == [1, 1]
     finally:
         prs_ds.transform = None
+
+
+def test_test_focal_agents_do_not_move_with_the_training_seed(prs_ds):
+    """Random focal agents of val/test depend on data.eval_seed only, those of train on train.seed (issue 15)."""
+    def focals(split, **data):
+        cfg = Config.from_dict({"data": {"data_root": str(prs_ds.data_root), "airports": ["KMDW"], "scene_stride": 40,
+                                         "focal": "random", **data.get("data", {})}, "train": data.get("train", {})})
+        return AmeliaSceneDataset(cfg, split).parts[0].focal
+
+    for split in ("val", "test"):
+        assert np.array_equal(focals(split, train={"seed": 1}), focals(split, train={"seed": 2}))
+    assert not np.array_equal(focals("test", data={"eval_seed": 1}), focals("test", data={"eval_seed": 2}))
+    assert not np.array_equal(focals("train", train={"seed": 1}), focals("train", train={"seed": 2}))

@@ -219,3 +219,16 @@ def test_step_displacements_carry_lateral_motion_and_skip_absent_steps():
     step = step_displacements(hist, mask)
     expected = torch.tensor([[[0.0, 0.0], [1.0, 0.1], [0.0, 0.0], [0.0, 0.0]]])
     assert torch.allclose(step, expected)
+
+
+def test_current_segment_index_is_offset_per_scene_in_a_batch():
+    """agent.cur_seg is per scene; current_segment_index points into the batch's segment nodes."""
+    from descent_pyg.model.tokens import current_segment_index
+
+    scenes = [random_scene(3, 10, seed=7), random_scene(4, 12, seed=8)]
+    batch = Batch.from_data_list(scenes)
+    got = current_segment_index(batch)
+    expected = torch.cat([scenes[0][AGENT].cur_seg, torch.where(scenes[1][AGENT].cur_seg >= 0,
+                                                                 scenes[1][AGENT].cur_seg + 10, scenes[1][AGENT].cur_seg)])
+    assert torch.equal(got, expected)
+    assert torch.equal(current_segment_index(scenes[1]), scenes[1][AGENT].cur_seg)

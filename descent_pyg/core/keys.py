@@ -12,7 +12,8 @@ Scene ``HeteroData`` schema (one scene = one focal agent at the last history ste
     - ``z``          float ``[A]``     normalised altitude at ``t``
     - ``cls``        long  ``[A]``     0 aircraft, 1 ground vehicle (Amelia Type 2 "unknown" -> 1)
     - ``focal``      bool  ``[A]``     exactly one True per scene
-    - ``cur_seg``    long  ``[A]``     index (into this scene's ``segment`` nodes) of the current segment, -1 if none
+    - ``cur_seg``    long  ``[A]``     index (into this scene's ``segment`` nodes) of the current segment, -1 if none;
+      per scene (batching does not offset it): in a batch use ``model.tokens.current_segment_index``
 ``data['segment']`` (``S`` sampled segments):
     - ``points``     float ``[S, P, 2]`` points in the segment's own frame (m)
     - ``pos``        float ``[S, 2]``    centre position (m)

@@ -65,3 +65,21 @@ def scene_tokens(
     order = torch.sort(batch, stable=True).indices
     dense, valid = to_dense_batch(torch.cat([x_agent, x_segment])[order], batch[order], batch_size=num_graphs(data))
     return dense, valid, order
+
+
+def current_segment_index(data: HeteroData) -> torch.Tensor:
+    """Index into ``data['segment']`` of every agent's current segment, valid in batches too (-1: none).
+
+    ``agent.cur_seg`` is stored per scene, and PyG's batching does not offset node-level attributes of one store
+    by the size of another, so in a batch of several scenes it points into the first scene's segments. This adds
+    each scene's segment offset.
+
+    Shapes:
+        -> ``[A]`` long.
+    """
+    cur = data[AGENT].cur_seg
+    seg = data[SEGMENT]
+    if "ptr" not in seg:
+        return cur
+    offset = seg.ptr[:-1][batch_vector(data, AGENT)]  # [A]
+    return torch.where(cur >= 0, cur + offset, cur)
