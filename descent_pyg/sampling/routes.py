@@ -87,7 +87,7 @@ class RouteTable:
         """The kept paths from segment ``seg`` (straightest first), cached per ``(seg, bucket)``.
 
         Returns:
-            ``(points [R, G, 2], kinds [R, G])``: each path sampled every ``spacing_m`` from the start of
+            ``(points [R, G, 2] float32 world m, kinds [R, G] int8)``: each path sampled every ``spacing_m`` from the start of
             ``seg``, ``G = num_points + 1 + ceil(length(seg) / spacing_m)`` (enough for any start on ``seg``).
         """
         key = (int(seg), int(bucket))
@@ -95,7 +95,8 @@ class RouteTable:
             lines = self._build(int(seg), float(self.cfg.branch_lengths_m[bucket]))
             extra = int(np.ceil(float(self.table.length[seg]) / self.cfg.spacing_m)) + 1
             arcs = np.arange(self.cfg.num_points + extra) * self.cfg.spacing_m
-            self._paths[key] = resample(lines, arcs)
+            pts, kinds = resample(lines, arcs)
+            self._paths[key] = (pts.astype(np.float32), kinds.astype(np.int8))  # ~27 kB an entry
         return self._paths[key]
 
     def _turn(self, path: List[int]) -> float:
