@@ -115,7 +115,8 @@ class ModelConfig:
     # learned mode queries.
     decoder: str = "route"
     # Route decoder: the k output modes are the most confident candidates whose end points lie at least this
-    # far apart (non-maximum suppression; 50 m beat 10 and 30 m on turning scenes in a CPU run, BENCHMARKS.md).
+    # far apart (non-maximum suppression; 50-60 m beat 10, 30, 100 and 150 m on turning scenes in CPU runs,
+    # BENCHMARKS.md).
     mode_nms_m: float = 50.0
     min_std: float = 0.1  # floor of the predicted std of x, y (m)
     min_std_z: float = 1e-3  # floor of the predicted std of z (normalised altitude)

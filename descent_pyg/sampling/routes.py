@@ -220,7 +220,7 @@ def resample(lines: List[Polyline], arcs: np.ndarray) -> Tuple[np.ndarray, np.nd
 def route_table(table: Any, cfg: RouteConfig) -> RouteTable:
     """The shared :class:`RouteTable` of ``table`` (one per segment table and route configuration)."""
     table_routes = per_table(_CACHE, table, lambda t: {})
-    key = (cfg.num_routes, cfg.spacing_m, cfg.num_points, cfg.blend_m, tuple(cfg.branch_lengths_m), cfg.max_paths)
+    key = repr(cfg)  # every field: candidate_routes reads the table's cfg (e.g. max_graph_distance_m)
     if key not in table_routes:
         table_routes[key] = RouteTable(table, cfg)
     return table_routes[key]

@@ -12,6 +12,7 @@ from typing import Any, Dict, List, Optional, Sequence
 import numpy as np
 
 from descent_pyg.core.geometry import to_world
+from descent_pyg.viz.figures import save_figure
 
 CONTEXT_M = 400.0  # map segments drawn within this distance of the focal agent (one PNG per sample)
 MARGIN_M = 60.0    # overview panels: map drawn this far around the history, ground truth and modes
@@ -101,10 +102,7 @@ def plot_predictions(collect: Any, data_root: Path, out_dir: Path, num: int = 6)
         fig, ax = plt.subplots(figsize=(6, 6))
         draw_prediction(ax, arr, i, af.segments, _sample_title(collect, i))
         path = out_dir / f"pred_{i:03d}_{icao}_{collect.meta['agent_id'][i]}.png"
-        fig.tight_layout()
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        paths.append(path)
+        paths.append(save_figure(fig, path, dpi=110))
     return paths
 
 
@@ -142,9 +140,4 @@ def plot_overview(collect: Any, data_root: Path, path: Path, rows: Sequence[int]
                         context_m=None, fontsize=6)
     for ax in list(axes.flat)[len(rows):]:
         ax.axis("off")
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=90)

@@ -11,6 +11,7 @@ from torch_geometric.data import HeteroData
 
 from descent_pyg.core import keys as K
 from descent_pyg.core.geometry import to_world
+from descent_pyg.viz.figures import save_figure
 
 TYPE_COLORS = {K.TAXIWAY: "tab:blue", K.RUNWAY: "tab:red", K.HOLD_LINE: "tab:orange"}
 CURRENT_COLOR = "lime"
@@ -122,9 +123,4 @@ def plot_scenes(panels: Sequence[Tuple[str, HeteroData]], segments: Any, path: P
     fig, axes = plt.subplots(1, len(panels), figsize=(6 * len(panels), 6), squeeze=False)
     for ax, (title, data) in zip(axes[0], panels):
         draw_scene(ax, data, segments, title)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=120)
