@@ -9,6 +9,7 @@ import pytest
 import torch
 
 from descent_pyg.core.config import LossConfig
+from descent_pyg.core.errors import DescentInputError
 from descent_pyg.losses import Raster, RasterSet, best_mode, compute_losses
 
 B, K, F = 3, 4, 6
@@ -195,3 +196,31 @@ def test_route_winner_takes_the_candidate_on_the_ground_truths_route():
     ade = torch.tensor([[10.0, 40.0, 30.0, 20.0]])  # candidates 0-1 on the straight route, 2-3 on the left one
     assert int(route_winner(routes, ade, gt, mask, tol_m=2.0)[0]) == 3
     assert int(best_mode(torch.zeros(1, 4, 50, 3), gt, mask)[0][0]) == 0  # by displacement alone: a tie, first
+
+
+def test_confidence_target_spreads_over_the_winners_slot_on_coinciding_routes():
+    """Three routes: straight, a left turn after 20 m, and a second left route that coincides with the first
+    for 200 m (they part beyond the ground truth). The winner is slot 1 of route 1; its equivalents are slot 1
+    of routes 1 and 2, and the cross-entropy is -log of their summed probability."""
+    from descent_pyg.losses.route_assignment import route_assignment
+
+    s = torch.arange(0, 200, 10.0)
+    straight = torch.stack([s, torch.zeros_like(s)], -1)
+    left = torch.stack([s.clamp(max=20.0), (s - 20.0).clamp(min=0.0)], -1)
+    routes = torch.stack([straight, left, left.clone()])[None]  # [1, R=3, M, 2]
+    along = torch.arange(1, 51, dtype=torch.float32) * 2.0
+    gt = torch.stack([along.clamp(max=20.0), (along - 20.0).clamp(min=0.0), torch.zeros_like(along)], -1)[None]
+    mask = torch.ones(1, 50, dtype=torch.bool)
+    ade = torch.tensor([[10.0, 40.0, 30.0, 20.0, 31.0, 25.0]])  # 2 slots per route
+    winner, equivalent = route_assignment(routes, ade, gt, mask, tol_m=2.0)
+    assert int(winner[0]) == 3 and equivalent[0].tolist() == [False, False, False, True, False, True]
+    out = {"loc": torch.zeros(1, 6, 50, 3), "var": torch.ones(1, 6, 50, 3), "logits": torch.tensor([[0.0, 1.0, 2.0, 0.5, -1.0, 0.3]]),
+           "route_pts": routes}
+    out["loc"][..., :2] = gt[:, None, :, :2] + ade[..., None, None]  # displacement equals ade
+    p = out["logits"].softmax(-1)[0]
+    both = compute_losses(out, gt, mask, LossConfig(cls_target="equivalents"))["cls"]
+    alone = compute_losses(out, gt, mask, LossConfig(cls_target="winner"))["cls"]
+    assert float(both) == pytest.approx(-math.log(float(p[3] + p[5])), rel=1e-5)
+    assert float(alone) == pytest.approx(-math.log(float(p[3])), rel=1e-5)
+    with pytest.raises(DescentInputError, match="loss.cls_target"):
+        compute_losses(out, gt, mask, LossConfig(cls_target="route"))

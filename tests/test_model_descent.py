@@ -111,7 +111,7 @@ def test_interp_flag_input_dim():
 def test_every_parameter_gets_a_gradient(scenes):
     """DDP without find_unused_parameters needs every parameter to reach the loss."""
     for name in sorted(SCENE_ENCODERS):
-        net = Descent(dataclasses.replace(SMALL, scene_encoder=name), 6, FUT, POINTS)
+        net = Descent(dataclasses.replace(SMALL, scene_encoder=name, flat_history=name == "transformer_conv"), 6, FUT, POINTS)
         batch = Batch.from_data_list(scenes)
         out = net(batch)
         idx = out["focal_index"]
@@ -155,11 +155,12 @@ def test_loss_falls_when_overfitting_one_batch():
     assert ade1 < 0.3 * ade0, history[::10]
 
 
-def test_agent_without_history_is_finite():
+@pytest.mark.parametrize("flat", [False, True])
+def test_agent_without_history_is_finite(flat):
     scene = random_scene(3, 10, seed=7)
     scene[AGENT].hist_mask[1] = False
     scene[AGENT].hist[1] = 0.0
-    net = Descent(SMALL, hist_dim=6, fut_len=FUT, num_points=POINTS).eval()
+    net = Descent(dataclasses.replace(SMALL, flat_history=flat), hist_dim=6, fut_len=FUT, num_points=POINTS).eval()
     tokens = net.motion(scene[AGENT].hist, scene[AGENT].hist_mask)
     assert bool(torch.isfinite(tokens).all()) and bool((tokens[1] == 0).all())
     assert bool(torch.isfinite(net(scene)["loc"]).all())

@@ -11,7 +11,8 @@ from descent_pyg.core.config import Config
 from descent_pyg.core.keys import AGENT, ROUTE
 from descent_pyg.data.dataset import AmeliaSceneDataset
 from descent_pyg.losses import compute_losses
-from descent_pyg.model.route_decoder import along_route, select_modes
+from descent_pyg.model.route_decoder import along_route, select_coverage, select_modes
+from descent_pyg.model.route_kinematics import anchor_arcs
 from descent_pyg.training.run import build_model
 from descent_pyg.training.step import focal_targets
 
@@ -52,6 +53,20 @@ def test_select_modes_suppresses_duplicates_then_fills():
     assert sorted(select_modes(loc, logits, 4, 10.0)[0].tolist()) == [0, 1, 2, 3]  # filled by confidence
 
 
+def test_select_coverage_takes_the_top_candidate_then_covers_the_other_branch():
+    loc = torch.zeros(1, 6, 3, 2)
+    # a straight branch (three nearly equal candidates, 60 % of the mass) and a turning one (two, 35 %) plus an
+    # unlikely far outlier: the second mode goes to the turning branch, not to the outlier or a straight duplicate
+    loc[0, :, -1] = torch.tensor([[300.0, 0.0], [305.0, 0.0], [295.0, 0.0], [200.0, 150.0], [205.0, 150.0], [0.0, -900.0]])
+    p = torch.tensor([[0.25, 0.2, 0.15, 0.2, 0.15, 0.05]])
+    index, mode_logits = select_coverage(loc, p.log(), 2)
+    assert index[0, 0] == 0 and int(index[0, 1]) in (3, 4)
+    assert torch.allclose(mode_logits.exp().sum(-1), torch.ones(1))  # every candidate's mass goes to a mode
+    assert torch.allclose(mode_logits.exp()[0], torch.tensor([0.65, 0.35]), atol=1e-5)  # the outlier joins mode 0
+    index, _ = select_coverage(loc, p.log(), 6)
+    assert sorted(index[0].tolist()) == list(range(6))
+
+
 def test_real_batch_candidates_modes_and_loss(val_ds):
     cfg = val_ds.cfg
     torch.manual_seed(0)
@@ -62,6 +77,7 @@ def test_real_batch_candidates_modes_and_loss(val_ds):
     assert out["cand_loc"].shape == (6, 14, 50, 3) and out["loc"].shape == (6, 4, 50, 3)  # 7 routes x 2 speed slots
     rows = torch.arange(6)[:, None]
     assert torch.equal(out["loc"], out["cand_loc"][rows, out["mode_index"]])
+    assert torch.allclose(out["logits"].exp().sum(-1), torch.ones(6), atol=1e-5)  # mode probabilities: candidate mass
     assert all(len(set(r.tolist())) == 4 for r in out["mode_index"])
     gt, mask = focal_targets(batch)
     losses = compute_losses(out, gt, mask, cfg.loss)
@@ -70,7 +86,8 @@ def test_real_batch_candidates_modes_and_loss(val_ds):
 
 
 def test_silent_heads_move_every_candidate_along_its_route_and_mirror_with_it(val_ds):
-    """With the speed and lateral heads silent, candidate c moves along route c at the current speed, so
+    """With the speed and lateral heads silent, candidate c moves along route c // 2 by its slot's kinematic
+    anchor (the current speed, or towards the slot's target speed, under the route's curvature limit), so
     mirroring the routes mirrors the candidates: the map's branches reach the output."""
     torch.manual_seed(0)
     net = build_model(val_ds.cfg).eval()
@@ -81,13 +98,40 @@ def test_silent_heads_move_every_candidate_along_its_route_and_mirror_with_it(va
     out = net(batch)
     agent = batch[AGENT]
     speed = torch.where(agent.hist_mask[agent.focal, -1], agent.hist[agent.focal, -1, 3], torch.zeros(4))
-    pts = batch[ROUTE].pts.view(4, 7, 60, 2).repeat_interleave(2, dim=1)  # each route's two speed slots
-    arc = speed.view(4, 1, 1) * torch.arange(1, 51).view(1, 1, 50)
-    expected = along_route(pts, arc.expand(4, 14, 50), torch.zeros(4, 14, 50), SPACING)
+    routes = batch[ROUTE].pts.view(4, 7, 60, 2)
+    arc = anchor_arcs(routes, speed, SPACING, 50, net.decoder.anchors).flatten(1, 2)  # [4, 14, 50]: 2 slots a route
+    expected = along_route(routes.repeat_interleave(2, dim=1), arc, torch.zeros(4, 14, 50), SPACING)
     assert torch.allclose(out["cand_loc"][..., :2], expected, atol=1e-3)
     batch[ROUTE].pts = batch[ROUTE].pts * torch.tensor([1.0, -1.0])
     mirrored = net(batch)
-    assert torch.allclose(mirrored["cand_loc"][..., 1], -out["cand_loc"][..., 1], atol=1e-3)
+    # float32 heading noise moves a curvature cap by ~1e-3 m/s: allow 1e-4 of the distance (0.2 m at 2 km)
+    assert torch.allclose(mirrored["cand_loc"][..., 1], -out["cand_loc"][..., 1], atol=1e-3, rtol=1e-4)
+
+
+def test_standing_agents_keep_speed_slots_hold_still(val_ds):
+    """A focal agent slower than STANDING_MPS: its keep-current-speed candidates (slot 0 of every route) stay at
+    the route's start for the whole horizon, whatever the (random, untrained) residual heads say; slot 1 moves."""
+    standing = []
+    for i in range(len(val_ds)):
+        item = val_ds[i]
+        a = item[AGENT]
+        f = int(a.focal.nonzero()[0])
+        if bool(a.hist_mask[f, -1]) and float(a.hist[f, -1, 3]) < 0.1:
+            standing.append(item)
+        if len(standing) == 3:
+            break
+    assert standing, "the fixture should hold standing critical agents"
+    torch.manual_seed(0)
+    net = build_model(val_ds.cfg).eval()
+    torch.nn.init.normal_(net.decoder.speed[-1].weight, std=0.1)  # make the residual heads loud
+    torch.nn.init.normal_(net.decoder.lateral[-1].weight, std=0.1)
+    batch = next(iter(DataLoader(standing, batch_size=len(standing))))
+    out = net(batch)
+    n = len(standing)
+    start = batch[ROUTE].pts.view(n, 7, 60, 2)[:, :, 0]  # [n, R, 2]
+    keep = out["cand_loc"][:, 0::2, :, :2]  # [n, R, F, 2]
+    assert torch.allclose(keep, start[:, :, None].expand_as(keep), atol=1e-4)
+    assert float((out["cand_loc"][:, 1::2, -1, :2] - start).norm(dim=-1).min()) > 50.0
 
 
 def test_overfit_on_turning_scenes_predicts_the_turns(sim_root_4days):

@@ -23,7 +23,9 @@ REPO = Path(__file__).resolve().parents[1]
 @pytest.fixture(scope="module")
 def trained(sim_root_4days, tmp_path_factory):
     out = tmp_path_factory.mktemp("run")
-    cfg = Config.from_dict(tiny_config_dict(sim_root_4days, out))
+    d = tiny_config_dict(sim_root_4days, out)
+    d["train"]["cache_scenes"] = 1000  # the second epoch reads the cached graphs
+    cfg = Config.from_dict(d)
     record = run_training(cfg)
     return cfg, out, record
 
@@ -105,6 +107,23 @@ def test_evaluate_cli_json_and_export(trained, sim_root_4days, tmp_path):
                             capture_output=True, text=True, timeout=300)
     assert capped.returncode == 0, capped.stderr[-2000:]
     assert json.loads(capped.stdout)["KMDW"]["random"]["count"] == 3
+
+
+def test_selection_probe_tool_on_a_trained_route_checkpoint(trained, sim_root_4days):
+    """tools/selection_probe.py in a subprocess: every class, every policy; no choice of k modes beats all
+    candidates."""
+    _, out, _ = trained
+    proc = subprocess.run([sys.executable, str(REPO / "tools" / "selection_probe.py"), "--checkpoint", str(out / "best.pt"),
+                           "--data-root", str(sim_root_4days), "--max-scenes", "40", "--json"],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    res = json.loads(proc.stdout)
+    assert res["all"]["coverage"]["count"] == sum(res[c]["coverage"]["count"] for c in res if c != "all") > 0
+    for row in res.values():
+        best = row["all_candidates"]
+        for policy in ("top_k", "nms", "coverage"):
+            assert best["min_fde"] <= row[policy]["min_fde"] + 1e-6
+            assert best["lateral_hit"] >= row[policy]["lateral_hit"] - 1e-9
 
 
 def test_torchrun_ddp_two_processes(sim_root_4days, tmp_path):

@@ -64,6 +64,15 @@ class RouteConfig:
     branch_lengths_m: List[float] = field(default_factory=lambda: [150.0, 300.0, 500.0, 800.0])
     max_paths: int = 48
     max_graph_distance_m: float = 50.0
+    # Kinematic speed anchors of the route decoder (model/route_kinematics.py): each candidate's arc length is a
+    # curvature-limited profile towards its slot's target speed plus a learned residual. One target per speed
+    # slot (``speed_modes`` of them): null keeps the current speed. ``kinematic_anchors: false`` integrates the
+    # current speed plus the residual instead (the decoder of the first route runs).
+    kinematic_anchors: bool = True
+    anchor_speeds_mps: List[Optional[float]] = field(default_factory=lambda: [None, 10.0])
+    anchor_lat_accel_mps2: float = 1.0
+    anchor_accel_mps2: float = 0.8
+    anchor_brake_mps2: float = 1.2
 
 
 @dataclass
@@ -118,11 +127,18 @@ class ModelConfig:
     # far apart (non-maximum suppression; 50-60 m beat 10, 30, 100 and 150 m on turning scenes in CPU runs,
     # BENCHMARKS.md).
     mode_nms_m: float = 50.0
+    # Route decoder: how the k modes are chosen from the candidates. "coverage": greedily the candidates that
+    # minimise the expected end-point distance to the candidate distribution (the most confident first; each
+    # mode's probability is the mass of the candidates nearest to it); "nms": the suppression above.
+    mode_selection: str = "coverage"
     min_std: float = 0.1  # floor of the predicted std of x, y (m)
     min_std_z: float = 1e-3  # floor of the predicted std of z (normalised altitude)
     # Not in the paper, off by default: predict the modes as deviations from constant velocity along the focal
     # heading. Better at 20 s, worse at 50 s in our CPU runs (BENCHMARKS.md, "Loss and velocity anchor").
     velocity_anchor: bool = False
+    # Not in the paper (README "Deviations from the paper"): an MLP over the flattened history added to each motion
+    # token, a direct path for the lateral drift (model/motion_encoder.py); false gives the paper's motion encoder.
+    flat_history: bool = True
 
 
 @dataclass
@@ -147,6 +163,9 @@ class LossConfig:
     # Route decoder: the winner is the best candidate among those within this many metres (mean distance) of
     # the route nearest to the ground truth (losses/route_assignment.py); None: the best by displacement.
     route_assign_tol_m: Optional[float] = 2.0
+    # Route decoder, confidence target: "winner" (cross-entropy toward the winner alone) or "equivalents" (toward
+    # the winner's speed slot on every route the ground truth follows: -log of their summed probability).
+    cls_target: str = "equivalents"
 
 
 @dataclass
@@ -163,6 +182,9 @@ class TrainConfig:
     grad_clip: float = 1.0
     seed: int = 42
     num_workers: int = 0
+    # Scenes per split kept in memory after their first build (0: none), so later epochs skip scene construction
+    # (data/scene_cache.py; ~60-140 kB a KMDW scene). Used with num_workers 0 only.
+    cache_scenes: int = 0
     max_nonfinite_steps: int = 20
     max_minutes: Optional[float] = None
     out_dir: str = "runs/default"

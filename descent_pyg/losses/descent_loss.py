@@ -9,7 +9,8 @@ import torch
 import torch.nn.functional as F
 
 from descent_pyg.core.config import LossConfig
-from descent_pyg.losses.route_assignment import route_winner
+from descent_pyg.core.errors import DescentInputError
+from descent_pyg.losses.route_assignment import route_assignment
 from descent_pyg.losses.sdf import SdfSource, as_lookup, sdf_penalty
 
 _LOG_2PI = math.log(2 * math.pi)
@@ -60,7 +61,10 @@ def compute_losses(
       summed over dims, averaged over valid steps;
     - ``reg``: smooth-L1 of the best mode's x, y error divided by ``cfg.reg_scale_m``, summed over x, y,
       averaged over valid steps (a variance-free gradient for the means; ``cfg.reg_weight = 0`` disables it);
-    - ``cls``: cross-entropy of ``logits`` toward the best mode;
+    - ``cls``: cross-entropy of ``logits`` toward the best mode; for route candidates with
+      ``cfg.cls_target == "equivalents"``, ``-log`` of the summed probability of the winner's equivalents
+      (its speed slot on every route the ground truth follows,
+      :func:`~descent_pyg.losses.route_assignment.route_assignment`);
     - ``sdf``: predictions (all modes, or the best only with ``cfg.sdf_best_mode_only``) moved to the world
       frame with ``focal_pos``/``focal_yaw`` (default: taken from ``out``), looked up in the airport's
       distance raster, ``relu(d - cfg.sdf_free_m)`` averaged over all ``F`` steps and the modes (metres).
@@ -93,8 +97,13 @@ def compute_losses(
     counted = (steps > 0).to(loc.dtype)  # [B]
     num_valid = counted.sum()
     best, ade = best_mode(loc, target, mask)
+    positive = None  # [B, k] bool: the candidates the confidence target spreads over (None: the winner alone)
     if "route_pts" in out and cfg.route_assign_tol_m is not None:
-        best = route_winner(out["route_pts"], ade, target, mask, cfg.route_assign_tol_m)
+        best, equivalent = route_assignment(out["route_pts"], ade, target, mask, cfg.route_assign_tol_m)
+        if cfg.cls_target == "equivalents":
+            positive = equivalent
+        elif cfg.cls_target != "winner":
+            raise DescentInputError(f"must be 'winner' or 'equivalents', got {cfg.cls_target!r}", field="loss.cls_target")
     rows = torch.arange(b, device=loc.device)
 
     floor = loc.new_tensor([cfg.min_std, cfg.min_std, cfg.min_std_z]).square()
@@ -105,7 +114,11 @@ def compute_losses(
     err = (loc_b[..., :2] - target[..., :2]) / cfg.reg_scale_m  # [B, F, 2]
     reg_steps = F.smooth_l1_loss(err, torch.zeros_like(err), reduction="none").sum(-1) * valid  # [B, F]
     reg = _sample_mean(reg_steps.sum(-1) / steps.clamp_min(1.0), counted, num_valid)
-    cls = _sample_mean(F.cross_entropy(logits, best, reduction="none"), counted, num_valid)
+    if positive is None:
+        cls_per = F.cross_entropy(logits, best, reduction="none")
+    else:
+        cls_per = logits.logsumexp(-1) - logits.masked_fill(~positive, float("-inf")).logsumexp(-1)
+    cls = _sample_mean(cls_per, counted, num_valid)
     min_ade = _sample_mean(ade.amin(-1), counted, num_valid)
 
     sdf_term = loc.new_zeros(())

@@ -11,6 +11,8 @@ rule teaches the confidence head the branch and the speed head the profile along
 
 from __future__ import annotations
 
+from typing import Tuple
+
 import torch
 
 STEP_STRIDE = 5  # ground-truth steps used for the route distance (every 5th: 10 of 50)
@@ -41,9 +43,26 @@ def route_winner(route_pts: torch.Tensor, ade: torch.Tensor, target: torch.Tenso
     Shapes:
         route_pts ``[B, R, M, 2]``, ade ``[B, C]``, target ``[B, F, >=2]``, mask ``[B, F]`` -> ``[B]`` long.
     """
+    return route_assignment(route_pts, ade, target, mask, tol_m)[0]
+
+
+def route_assignment(route_pts: torch.Tensor, ade: torch.Tensor, target: torch.Tensor, mask: torch.Tensor,
+                     tol_m: float) -> Tuple[torch.Tensor, torch.Tensor]:
+    """The winner (see :func:`route_winner`) and its *equivalents*: the candidates of the winner's speed slot on
+    every route the ground truth follows (routes that coincide over the ground truth's extent and part only
+    beyond it cannot be told apart by the data, so the confidence target is their slot, not one of them).
+
+    Shapes:
+        route_pts ``[B, R, M, 2]``, ade ``[B, C]``, target ``[B, F, >=2]``, mask ``[B, F]`` ->
+        ``(winner [B] long, equivalent [B, C] bool)`` (the winner is always among its equivalents).
+    """
     with torch.no_grad():
         per_route = ade.shape[1] // route_pts.shape[1]
         every = slice(STEP_STRIDE - 1, None, STEP_STRIDE)  # the route a track follows shows at 5 s intervals
         dist = route_distance(route_pts, target[:, every], mask[:, every]).repeat_interleave(per_route, dim=1)  # [B, C]
         on_route = dist <= dist.amin(-1, keepdim=True) + tol_m
-        return torch.where(on_route, ade, torch.full_like(ade, float("inf"))).argmin(-1)
+        winner = torch.where(on_route, ade, torch.full_like(ade, float("inf"))).argmin(-1)
+        slot = torch.arange(ade.shape[1], device=ade.device) % per_route  # [C]
+        equivalent = on_route & (slot[None] == (winner % per_route)[:, None])
+        equivalent[torch.arange(ade.shape[0], device=ade.device), winner] = True
+        return winner, equivalent

@@ -47,7 +47,7 @@ class Descent(nn.Module):
         self.cfg = cfg
         self.hist_dim, self.fut_len, self.num_points, self.hist_len = hist_dim, fut_len, num_points, hist_len
         d = cfg.hidden_dim
-        self.motion = MotionEncoder(hist_dim, hist_len, d, cfg.num_heads, cfg.motion_layers, cfg.dropout)
+        self.motion = MotionEncoder(hist_dim, hist_len, d, cfg.num_heads, cfg.motion_layers, cfg.dropout, cfg.flat_history)
         self.segments = SegmentEncoder(d)
         self.embed = TokenEmbedding(d)
         # The decoder reads agent and segment tokens, so both are outputs of the scene encoder.

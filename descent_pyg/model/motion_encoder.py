@@ -5,10 +5,11 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from descent_pyg.model.layers import POS_SCALE_M, SPEED_SCALE_MPS, AttentionBlock, FeedForward, guard_padding
+from descent_pyg.model.layers import POS_SCALE_M, SPEED_SCALE_MPS, AttentionBlock, FeedForward, guard_padding, mlp
 
 # Columns of ``agent.hist`` (see ``core.keys``): x, y, z, speed, cos dyaw, sin dyaw[, interp].
 _X, _Y, _SPEED = 0, 1, 3
+LATERAL_SCALE_M = 10.0  # the flat-history branch sees y in tens of metres (a few metres of drift -> tenths)
 
 
 class MotionEncoder(nn.Module):
@@ -22,6 +23,11 @@ class MotionEncoder(nn.Module):
     attended to the whole history). Agents with no valid history step get a zero token (their attention
     rows are guarded).
 
+    With ``flat_history`` an MLP over the whole flattened history (features, displacements, lateral position
+    in tens of metres and the validity mask) is added to the token: a direct path for the lateral drift that
+    a plain MLP on these features reads well (issue 13: correlation 0.69 with the lateral offset at 10 s)
+    and that the attention-and-pooling path passes on only weakly.
+
     Args:
         hist_dim: ``D_hist`` (6, or 7 with the interp flag).
         hist_len: ``H`` history steps.
@@ -29,13 +35,16 @@ class MotionEncoder(nn.Module):
         heads: Attention heads.
         layers: Number of time self-attention blocks.
         dropout: Dropout probability.
+        flat_history: Add the flat-history MLP branch.
 
     Shapes:
         hist ``[A, H, D_hist]``, hist_mask ``[A, H]`` bool (True = valid) -> ``[A, D]``.
     """
 
-    def __init__(self, hist_dim: int, hist_len: int, dim: int, heads: int, layers: int, dropout: float) -> None:
+    def __init__(self, hist_dim: int, hist_len: int, dim: int, heads: int, layers: int, dropout: float,
+                 flat_history: bool = False) -> None:
         super().__init__()
+        self.flat = mlp(hist_len * (hist_dim + 4), [2 * dim], dim) if flat_history else None
         scale = torch.ones(hist_dim)
         scale[[_X, _Y]] = POS_SCALE_M
         scale[_SPEED] = SPEED_SCALE_MPS
@@ -53,16 +62,27 @@ class MotionEncoder(nn.Module):
         for block in (*self.attn, *self.ffn):
             block.reset_parameters()
         self.norm.reset_parameters()
+        if self.flat is not None:
+            for layer in self.flat:
+                if hasattr(layer, "reset_parameters"):
+                    layer.reset_parameters()
 
     def forward(self, hist: torch.Tensor, hist_mask: torch.Tensor) -> torch.Tensor:
-        x = self.proj(torch.cat([hist / self.scale, step_displacements(hist, hist_mask)], -1)) + self.time_emb
+        steps = step_displacements(hist, hist_mask)
+        feats = torch.cat([hist / self.scale, steps], -1)  # [A, H, D_hist + 2]
+        x = self.proj(feats) + self.time_emb
         pad = guard_padding(~hist_mask)  # x: [A, H, D]
         for attn, ffn in zip(self.attn, self.ffn):
             x = ffn(attn(x, key_padding_mask=pad))
         x = self.norm(x)
         w = hist_mask.unsqueeze(-1).to(x.dtype)  # [A, H, 1]
         mean = (x * w).sum(1) / w.sum(1).clamp_min(1.0)
-        return mean + x[:, -1] * w[:, -1]  # [A, D]; zero for agents without history
+        token = mean + x[:, -1] * w[:, -1]  # [A, D]; zero for agents without history
+        if self.flat is not None:
+            lateral = hist[..., _Y:_Y + 1] / LATERAL_SCALE_M
+            flat = torch.cat([feats, lateral, hist_mask.unsqueeze(-1).to(feats.dtype)], -1) * w  # [A, H, D_hist + 4]
+            token = token + self.flat(flat.flatten(1)) * w.amax(1)  # still zero without history
+        return token
 
 
 def step_displacements(hist: torch.Tensor, hist_mask: torch.Tensor) -> torch.Tensor:

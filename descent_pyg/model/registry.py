@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Dict, Sequence, Type
+from typing import Dict, Optional, Sequence, Type
 
 from torch import nn
 
@@ -11,6 +11,7 @@ from descent_pyg.core.errors import DescentInputError
 from descent_pyg.model.dense_scene_encoder import DenseSceneEncoder
 from descent_pyg.model.query_decoder import QueryDecoder
 from descent_pyg.model.route_decoder import RouteDecoder
+from descent_pyg.model.route_kinematics import SpeedAnchors
 from descent_pyg.model.scene_encoder import SceneEncoder
 
 SCENE_ENCODERS: Dict[str, Type[nn.Module]] = {
@@ -37,6 +38,14 @@ def build_scene_encoder(cfg: ModelConfig, output_types: Sequence[str]) -> nn.Mod
 DECODERS = ("query", "route")
 
 
+def speed_anchors(routes: RouteConfig) -> Optional[SpeedAnchors]:
+    """The route decoder's kinematic speed anchors from ``routes`` (``None`` when switched off)."""
+    if not routes.kinematic_anchors:
+        return None
+    return SpeedAnchors(tuple(routes.anchor_speeds_mps), routes.anchor_lat_accel_mps2, routes.anchor_accel_mps2,
+                        routes.anchor_brake_mps2)
+
+
 def build_decoder(cfg: ModelConfig, routes: RouteConfig, fut_len: int) -> nn.Module:
     """The mode decoder named by ``cfg.decoder``: ``query`` (the paper's learned queries) or ``route``
     (candidates anchored on the directed graph's routes, which need ``routes.num_routes > 0``).
@@ -54,5 +63,5 @@ def build_decoder(cfg: ModelConfig, routes: RouteConfig, fut_len: int) -> nn.Mod
                                     field="routes.num_routes")
         return RouteDecoder(d, cfg.num_heads, cfg.decoder_depth, routes.num_routes + 1, routes.speed_modes, routes.num_points,
                             routes.spacing_m, fut_len, cfg.num_modes, cfg.min_std, cfg.min_std_z, cfg.dropout,
-                            cfg.mode_nms_m)
+                            cfg.mode_nms_m, speed_anchors(routes), cfg.mode_selection)
     raise DescentInputError(f"unknown decoder {cfg.decoder!r}; choose one of {list(DECODERS)}", field="model.decoder")

@@ -17,7 +17,7 @@ here taken from the airfield's directed graph.
 
 from __future__ import annotations
 
-from typing import Dict, Tuple
+from typing import Dict, Optional, Tuple
 
 import torch
 import torch.nn.functional as F
@@ -25,14 +25,18 @@ from torch import nn
 from torch_geometric.data import HeteroData
 from torch_geometric.utils import to_dense_batch
 
+from descent_pyg.core.errors import DescentInputError
 from descent_pyg.core.keys import ROUTE
 from descent_pyg.model.decoder import ModeDecoder
 from descent_pyg.model.heads import OUT_DIMS
 from descent_pyg.model.layers import POS_SCALE_M, SPEED_SCALE_MPS, mlp, reset_module
+from descent_pyg.model.route_kinematics import SpeedAnchors, anchor_arcs
 from descent_pyg.model.tokens import batch_vector, num_graphs
 
 ROUTE_KINDS = 4  # taxiway, runway, hold line, off graph (sampling.routes.NUM_KINDS)
 LATERAL_SCALE_M = 10.0  # metres per network unit of the lateral offset
+SELECTIONS = ("coverage", "nms")
+STANDING_MPS = 0.5  # below this (~1 kt) an agent counts as standing: its keep-speed candidates hold still
 
 
 def routes_dense(data: HeteroData) -> Tuple[torch.Tensor, torch.Tensor]:
@@ -95,6 +99,40 @@ def select_modes(loc: torch.Tensor, logits: torch.Tensor, k: int, min_gap_m: flo
     return score.topk(min(k, c), dim=-1).indices
 
 
+def select_coverage(loc: torch.Tensor, logits: torch.Tensor, k: int) -> Tuple[torch.Tensor, torch.Tensor]:
+    """Greedy coverage selection: the most confident candidate, then one at a time the candidate that most
+    lowers the expected distance from a candidate's end point (weighted by its probability) to the
+    nearest chosen one, i.e. a greedy k-medoids of the predicted end-point distribution. This targets
+    minFDE directly where suppression only keeps modes apart (mixture reduction of the kind used for
+    trajectory ensembles, e.g. MultiPath++'s aggregation). Each mode's log-probability is that of the
+    candidates nearest to it.
+
+    Shapes:
+        loc ``[B, C, F, >=2]``, logits ``[B, C]`` -> ``(index [B, k] long, mode logits [B, k])``.
+    """
+    b, c = logits.shape
+    k = min(k, c)
+    end = loc[:, :, -1, :2]
+    dist = torch.cdist(end, end)  # [B, C, C]
+    p = logits.softmax(-1)
+    rows = torch.arange(b, device=logits.device)
+    first = logits.argmax(-1)
+    chosen = [first]
+    nearest = dist[rows, first]  # [B, C]: each candidate's distance to the closest chosen mode
+    taken = torch.zeros(b, c, dtype=torch.bool, device=logits.device)
+    taken[rows, first] = True
+    for _ in range(k - 1):
+        cost = (p[:, None, :] * torch.minimum(nearest[:, None, :], dist)).sum(-1)  # [B, C]: add candidate j
+        pick = cost.masked_fill(taken, float("inf")).argmin(-1)
+        chosen.append(pick)
+        taken[rows, pick] = True
+        nearest = torch.minimum(nearest, dist[rows, pick])
+    index = torch.stack(chosen, -1)  # [B, k]
+    owner = dist.gather(1, index[:, :, None].expand(b, k, c)).argmin(1)  # [B, C]: the chosen mode nearest to each
+    mass = torch.zeros(b, k, dtype=p.dtype, device=p.device).scatter_add_(1, owner, p)
+    return index, mass.clamp_min(1e-12).log()
+
+
 class RouteDecoder(nn.Module):
     """Candidates from routes -> ``k`` modes (see the module docstring).
 
@@ -112,6 +150,11 @@ class RouteDecoder(nn.Module):
         min_std, min_std_z: Standard-deviation floors (m; normalised altitude).
         dropout: Dropout probability.
         min_gap_m: End-point distance of the mode selection's suppression.
+        selection: ``"coverage"`` (:func:`select_coverage`) or ``"nms"`` (:func:`select_modes`).
+        anchors: Kinematic speed anchors (one target per slot, ``len(anchors.targets_mps) == S``): a
+            candidate's arc length is its slot's anchor profile plus the learned residual; for an agent
+            standing still (< ``STANDING_MPS``) the keep-speed slots hold still, residuals off, so "stays where
+            it is" is always among the candidates. ``None``: the current speed plus the residual, integrated.
 
     Shapes:
         ``forward(focal [B, D], scene [B, N, D], scene_valid [B, N], data, speed [B])`` ->
@@ -121,8 +164,16 @@ class RouteDecoder(nn.Module):
 
     def __init__(self, dim: int, heads: int, depth: int, num_routes: int, speed_modes: int, route_points: int,
                  spacing_m: float, fut_len: int, num_modes: int, min_std: float, min_std_z: float, dropout: float,
-                 min_gap_m: float = 10.0) -> None:
+                 min_gap_m: float = 10.0, anchors: Optional[SpeedAnchors] = None, selection: str = "nms") -> None:
         super().__init__()
+        if selection not in SELECTIONS:
+            raise DescentInputError(f"unknown mode selection {selection!r}; choose one of {list(SELECTIONS)}",
+                                    field="model.mode_selection")
+        self.selection = selection
+        if anchors is not None and len(anchors.targets_mps) != speed_modes:
+            raise DescentInputError(f"{len(anchors.targets_mps)} anchor speeds for {speed_modes} speed modes: give one "
+                                    "per slot", field="routes.anchor_speeds_mps")
+        self.anchors = anchors
         self.num_routes, self.speed_modes, self.route_points, self.spacing_m = num_routes, speed_modes, route_points, spacing_m
         self.fut_len, self.num_modes, self.min_gap_m = fut_len, num_modes, min_gap_m
         self.route_mlp = mlp(route_points * (2 + ROUTE_KINDS), [2 * dim], dim)
@@ -138,6 +189,15 @@ class RouteDecoder(nn.Module):
 
     def reset_parameters(self) -> None:
         reset_module(self)
+        if self.anchors is not None:  # start from the anchor profiles: the residual begins at zero
+            nn.init.zeros_(self.speed[-1].weight)
+            nn.init.zeros_(self.speed[-1].bias)
+
+    def holds(self, speed: torch.Tensor) -> torch.Tensor:
+        """Candidates that stay exactly where the agent is: the keep-current-speed slots (target ``None``) of an
+        agent slower than ``STANDING_MPS``, whose residuals are switched off. ``speed [B]`` -> ``[B, C]`` bool."""
+        keep = torch.tensor([t is None for t in self.anchors.targets_mps], device=speed.device)
+        return (speed < STANDING_MPS)[:, None] & keep.repeat(self.num_routes)[None]
 
     def embed_routes(self, pts: torch.Tensor, kind: torch.Tensor) -> torch.Tensor:
         """``pts [B, C, M, 2]``, ``kind [B, C, M]`` -> route tokens ``[B, C, D]``."""
@@ -154,14 +214,26 @@ class RouteDecoder(nn.Module):
         q = self.decoder(focal, scene, scene_valid, extra=route_tok)  # [B, C, D]
         b, c, _ = q.shape
         cand_pts = pts.repeat_interleave(self.speed_modes, dim=1)  # [B, C, M, 2]
-        step = self.speed(q) * SPEED_SCALE_MPS + speed.view(b, 1, 1)  # [B, C, F] metres per step
-        arc = step.cumsum(dim=-1)
-        xy = along_route(cand_pts, arc, self.lateral(q) * LATERAL_SCALE_M, self.spacing_m)  # [B, C, F, 2]
+        residual = self.speed(q) * SPEED_SCALE_MPS  # [B, C, F] metres per step
+        lateral = self.lateral(q) * LATERAL_SCALE_M  # [B, C, F] metres
+        if self.anchors is None:
+            arc = (residual + speed.view(b, 1, 1)).cumsum(dim=-1)
+        else:
+            base = anchor_arcs(pts, speed, self.spacing_m, self.fut_len, self.anchors)  # [B, R, S, F]
+            hold = self.holds(speed).unsqueeze(-1)  # [B, C, 1]: a standing agent's keep-speed slots stay put
+            residual = residual.masked_fill(hold, 0.0)
+            lateral = lateral.masked_fill(hold, 0.0)
+            arc = base.flatten(1, 2) + residual.cumsum(dim=-1)
+        xy = along_route(cand_pts, arc, lateral, self.spacing_m)  # [B, C, F, 2]
         loc = torch.cat([xy, self.z(q).unsqueeze(-1)], dim=-1)  # [B, C, F, 3]
         std = F.softplus(self.std(q).view(b, c, self.fut_len, OUT_DIMS)) * self.std_scale + self.std_floor
         logits = self.conf(q).squeeze(-1)  # [B, C]
         var = std.square()
-        pick = select_modes(loc.detach(), logits.detach(), self.num_modes, self.min_gap_m)  # [B, k]
         rows = torch.arange(b, device=q.device)[:, None]
+        if self.selection == "coverage":
+            pick, mode_logits = select_coverage(loc.detach(), logits.detach(), self.num_modes)  # [B, k] each
+        else:
+            pick = select_modes(loc.detach(), logits.detach(), self.num_modes, self.min_gap_m)
+            mode_logits = logits[rows, pick]
         return {"cand_loc": loc, "cand_var": var, "cand_logits": logits, "mode_index": pick, "route_pts": pts,
-                "loc": loc[rows, pick], "var": var[rows, pick], "logits": logits[rows, pick]}
+                "loc": loc[rows, pick], "var": var[rows, pick], "logits": mode_logits}

@@ -11,7 +11,9 @@ import numpy as np
 import torch
 
 from descent_pyg.core.config import Config
+from descent_pyg.core.errors import DescentInputError
 from descent_pyg.data.dataset import AmeliaSceneDataset
+from descent_pyg.data.scene_cache import CachedScenes
 from descent_pyg.losses import RasterSet
 from descent_pyg.maps.airfield import Airfield
 from descent_pyg.model.descent import Descent
@@ -46,6 +48,20 @@ def raster_set(airfields: Mapping[str, Airfield], airports: Sequence[str]) -> Ra
     return RasterSet(rasters)
 
 
+def cached(ds: AmeliaSceneDataset, cfg: Config):
+    """``ds`` behind a :class:`~descent_pyg.data.scene_cache.CachedScenes` of ``train.cache_scenes`` scenes, or
+    ``ds`` itself when that is 0 or the loader uses worker processes."""
+    n = cfg.train.cache_scenes
+    if n < 0:
+        raise DescentInputError(f"must be >= 0, got {n}", field="train.cache_scenes")
+    if n == 0:
+        return ds
+    if cfg.train.num_workers > 0:
+        log.warning("train.cache_scenes is ignored with train.num_workers > 0 (each worker would drop its cache)")
+        return ds
+    return CachedScenes(ds, n)
+
+
 def run_training(cfg: Config, out_dir: Optional[Path] = None, resume: bool = False) -> Dict[str, float]:
     """Train ``cfg`` (single process, or DDP under ``torchrun``); returns the last epoch record."""
     ctx = init_distributed()
@@ -57,6 +73,7 @@ def run_training(cfg: Config, out_dir: Optional[Path] = None, resume: bool = Fal
         if len(train_ds) == 0 or len(val_ds) == 0:
             raise ValueError(f"empty split (train {len(train_ds)}, val {len(val_ds)} scenes): simulate more days or "
                              "use data.split_type: random")
+        train_ds, val_ds = cached(train_ds, cfg), cached(val_ds, cfg)
         model = build_model(cfg)
         log.info("model: %d parameters; train %d / val %d scenes", model.num_parameters(), len(train_ds), len(val_ds))
         airfields = train_ds.airfields()
