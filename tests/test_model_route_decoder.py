@@ -108,9 +108,10 @@ def test_silent_heads_move_every_candidate_along_its_route_and_mirror_with_it(va
     assert torch.allclose(mirrored["cand_loc"][..., 1], -out["cand_loc"][..., 1], atol=1e-3, rtol=1e-4)
 
 
-def test_standing_agents_keep_speed_slots_hold_still(val_ds):
-    """A focal agent slower than STANDING_MPS: its keep-current-speed candidates (slot 0 of every route) stay at
-    the route's start for the whole horizon, whatever the (random, untrained) residual heads say; slot 1 moves."""
+def test_a_standing_agent_has_a_candidate_that_holds_still(val_ds):
+    """A focal agent slower than STANDING_MPS: the heading line's keep-current-speed candidate (candidate 0) stays
+    at the agent's position for the whole horizon, whatever the (random, untrained) residual heads say; the other
+    candidates follow their heads, and the 10 m/s slots set off."""
     standing = []
     for i in range(len(val_ds)):
         item = val_ds[i]
@@ -129,8 +130,10 @@ def test_standing_agents_keep_speed_slots_hold_still(val_ds):
     out = net(batch)
     n = len(standing)
     start = batch[ROUTE].pts.view(n, 7, 60, 2)[:, :, 0]  # [n, R, 2]
-    keep = out["cand_loc"][:, 0::2, :, :2]  # [n, R, F, 2]
-    assert torch.allclose(keep, start[:, :, None].expand_as(keep), atol=1e-4)
+    stay = out["cand_loc"][:, 0, :, :2]  # [n, F, 2]
+    assert torch.allclose(stay, start[:, :1].expand_as(stay), atol=1e-4) and float(start[:, 0].norm(dim=-1).max()) < 1.0
+    others = out["cand_loc"][:, 2::2, :, :2]  # keep slots of the graph routes: moved by their residuals
+    assert float((others - start[:, 1:, None]).norm(dim=-1).amax()) > 1.0
     assert float((out["cand_loc"][:, 1::2, -1, :2] - start).norm(dim=-1).min()) > 50.0
 
 

@@ -153,8 +153,9 @@ class RouteDecoder(nn.Module):
         selection: ``"coverage"`` (:func:`select_coverage`) or ``"nms"`` (:func:`select_modes`).
         anchors: Kinematic speed anchors (one target per slot, ``len(anchors.targets_mps) == S``): a
             candidate's arc length is its slot's anchor profile plus the learned residual; for an agent
-            standing still (< ``STANDING_MPS``) the keep-speed slots hold still, residuals off, so "stays where
-            it is" is always among the candidates. ``None``: the current speed plus the residual, integrated.
+            standing still (< ``STANDING_MPS``) the heading line's keep-speed slot holds still, residuals off, so
+            "stays where it is" is always among the candidates. ``None``: the current speed plus the residual,
+            integrated.
 
     Shapes:
         ``forward(focal [B, D], scene [B, N, D], scene_valid [B, N], data, speed [B])`` ->
@@ -194,10 +195,13 @@ class RouteDecoder(nn.Module):
             nn.init.zeros_(self.speed[-1].bias)
 
     def holds(self, speed: torch.Tensor) -> torch.Tensor:
-        """Candidates that stay exactly where the agent is: the keep-current-speed slots (target ``None``) of an
-        agent slower than ``STANDING_MPS``, whose residuals are switched off. ``speed [B]`` -> ``[B, C]`` bool."""
+        """The candidate that stays exactly where the agent is: for an agent slower than ``STANDING_MPS``, the
+        keep-current-speed slot (target ``None``) of route 0 (the heading line), residuals switched off. The
+        keep slots of the other routes stay free to learn a slow start. ``speed [B]`` -> ``[B, C]`` bool."""
         keep = torch.tensor([t is None for t in self.anchors.targets_mps], device=speed.device)
-        return (speed < STANDING_MPS)[:, None] & keep.repeat(self.num_routes)[None]
+        first = torch.zeros(self.num_routes, dtype=torch.bool, device=speed.device)
+        first[0] = True
+        return (speed < STANDING_MPS)[:, None] & (first[:, None] & keep[None]).flatten()[None]
 
     def embed_routes(self, pts: torch.Tensor, kind: torch.Tensor) -> torch.Tensor:
         """``pts [B, C, M, 2]``, ``kind [B, C, M]`` -> route tokens ``[B, C, D]``."""
@@ -220,7 +224,7 @@ class RouteDecoder(nn.Module):
             arc = (residual + speed.view(b, 1, 1)).cumsum(dim=-1)
         else:
             base = anchor_arcs(pts, speed, self.spacing_m, self.fut_len, self.anchors)  # [B, R, S, F]
-            hold = self.holds(speed).unsqueeze(-1)  # [B, C, 1]: a standing agent's keep-speed slots stay put
+            hold = self.holds(speed).unsqueeze(-1)  # [B, C, 1]: a standing agent's stay candidate
             residual = residual.masked_fill(hold, 0.0)
             lateral = lateral.masked_fill(hold, 0.0)
             arc = base.flatten(1, 2) + residual.cumsum(dim=-1)
