@@ -3,6 +3,8 @@ real turning scenes (the modes must take the turns)."""
 
 from __future__ import annotations
 
+import copy
+
 import pytest
 import torch
 from torch_geometric.loader import DataLoader
@@ -123,11 +125,14 @@ def test_a_standing_agent_has_a_candidate_that_holds_still(val_ds):
             break
     assert standing, "the fixture should hold standing critical agents"
     torch.manual_seed(0)
-    net = build_model(val_ds.cfg).eval()
+    cfg = copy.deepcopy(val_ds.cfg)
+    cfg.routes.stay_candidate = True
+    net = build_model(cfg).eval()
     torch.nn.init.normal_(net.decoder.speed[-1].weight, std=0.1)  # make the residual heads loud
     torch.nn.init.normal_(net.decoder.lateral[-1].weight, std=0.1)
     batch = next(iter(DataLoader(standing, batch_size=len(standing))))
-    out = net(batch)
+    with torch.no_grad():
+        out = net(batch)
     n = len(standing)
     start = batch[ROUTE].pts.view(n, 7, 60, 2)[:, :, 0]  # [n, R, 2]
     stay = out["cand_loc"][:, 0, :, :2]  # [n, F, 2]
@@ -135,6 +140,12 @@ def test_a_standing_agent_has_a_candidate_that_holds_still(val_ds):
     others = out["cand_loc"][:, 2::2, :, :2]  # keep slots of the graph routes: moved by their residuals
     assert float((others - start[:, 1:, None]).norm(dim=-1).amax()) > 1.0
     assert float((out["cand_loc"][:, 1::2, -1, :2] - start).norm(dim=-1).min()) > 50.0
+    cfg.routes.stay_candidate = False  # off (the default): candidate 0 follows its residual like the others
+    free = build_model(cfg).eval()
+    free.load_state_dict(net.state_dict())
+    with torch.no_grad():
+        moved = free(batch)["cand_loc"][:, 0, :, :2]
+    assert float((moved - start[:, :1]).norm(dim=-1).amax()) > 1.0
 
 
 def test_overfit_on_turning_scenes_predicts_the_turns(sim_root_4days):

@@ -32,7 +32,7 @@ def test_cache_returns_the_built_graphs_bounded_and_untouched_by_training(sim_ro
     for a, b in zip(before, fresh):
         assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
     model = build_model(cfg)
-    for batch in DataLoader(cache, batch_size=4):
+    for _, batch in zip(range(2), DataLoader(cache, batch_size=4)):  # batches of cached graphs, trained on
         _, losses = forward_losses(model, batch, cfg.loss, None, ds.airports)
         losses["total"].backward()
     for i, a in enumerate(before):

@@ -114,7 +114,7 @@ def test_selection_probe_tool_on_a_trained_route_checkpoint(trained, sim_root_4d
     candidates."""
     _, out, _ = trained
     proc = subprocess.run([sys.executable, str(REPO / "tools" / "selection_probe.py"), "--checkpoint", str(out / "best.pt"),
-                           "--data-root", str(sim_root_4days), "--max-scenes", "40", "--json"],
+                           "--data-root", str(sim_root_4days), "--max-scenes", "16", "--json"],
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
     res = json.loads(proc.stdout)

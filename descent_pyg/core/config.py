@@ -73,6 +73,10 @@ class RouteConfig:
     anchor_lat_accel_mps2: float = 1.0
     anchor_accel_mps2: float = 0.8
     anchor_brake_mps2: float = 1.2
+    # With the anchors: for an agent slower than 0.5 m/s the heading line's keep-speed slot holds still (a "stays
+    # where it is" candidate). Off by default: in single quickstarts it fixed standing aircraft but not the rest
+    # (BENCHMARKS.md, "Round 2").
+    stay_candidate: bool = False
 
 
 @dataclass

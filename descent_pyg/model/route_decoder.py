@@ -152,10 +152,10 @@ class RouteDecoder(nn.Module):
         min_gap_m: End-point distance of the mode selection's suppression.
         selection: ``"coverage"`` (:func:`select_coverage`) or ``"nms"`` (:func:`select_modes`).
         anchors: Kinematic speed anchors (one target per slot, ``len(anchors.targets_mps) == S``): a
-            candidate's arc length is its slot's anchor profile plus the learned residual; for an agent
-            standing still (< ``STANDING_MPS``) the heading line's keep-speed slot holds still, residuals off, so
-            "stays where it is" is always among the candidates. ``None``: the current speed plus the residual,
-            integrated.
+            candidate's arc length is its slot's anchor profile plus the learned residual. ``None``: the current
+            speed plus the residual, integrated.
+        stay_candidate: With anchors, for an agent standing still (< ``STANDING_MPS``) the heading line's
+            keep-speed slot holds still, residuals off, so "stays where it is" is always among the candidates.
 
     Shapes:
         ``forward(focal [B, D], scene [B, N, D], scene_valid [B, N], data, speed [B])`` ->
@@ -165,8 +165,10 @@ class RouteDecoder(nn.Module):
 
     def __init__(self, dim: int, heads: int, depth: int, num_routes: int, speed_modes: int, route_points: int,
                  spacing_m: float, fut_len: int, num_modes: int, min_std: float, min_std_z: float, dropout: float,
-                 min_gap_m: float = 10.0, anchors: Optional[SpeedAnchors] = None, selection: str = "nms") -> None:
+                 min_gap_m: float = 10.0, anchors: Optional[SpeedAnchors] = None, selection: str = "nms",
+                 stay_candidate: bool = False) -> None:
         super().__init__()
+        self.stay_candidate = stay_candidate and anchors is not None
         if selection not in SELECTIONS:
             raise DescentInputError(f"unknown mode selection {selection!r}; choose one of {list(SELECTIONS)}",
                                     field="model.mode_selection")
@@ -224,9 +226,10 @@ class RouteDecoder(nn.Module):
             arc = (residual + speed.view(b, 1, 1)).cumsum(dim=-1)
         else:
             base = anchor_arcs(pts, speed, self.spacing_m, self.fut_len, self.anchors)  # [B, R, S, F]
-            hold = self.holds(speed).unsqueeze(-1)  # [B, C, 1]: a standing agent's stay candidate
-            residual = residual.masked_fill(hold, 0.0)
-            lateral = lateral.masked_fill(hold, 0.0)
+            if self.stay_candidate:
+                hold = self.holds(speed).unsqueeze(-1)  # [B, C, 1]: a standing agent's stay candidate
+                residual = residual.masked_fill(hold, 0.0)
+                lateral = lateral.masked_fill(hold, 0.0)
             arc = base.flatten(1, 2) + residual.cumsum(dim=-1)
         xy = along_route(cand_pts, arc, lateral, self.spacing_m)  # [B, C, F, 2]
         loc = torch.cat([xy, self.z(q).unsqueeze(-1)], dim=-1)  # [B, C, F, 3]
