@@ -1,15 +1,18 @@
-"""Route-anchored decoder: one mode candidate per route of the directed graph, moved along it.
+"""Route-anchored decoder: mode candidates on the routes of the directed graph, moved along them.
 
 Each candidate route (``data['route']``, :mod:`descent_pyg.sampling.routes`) becomes a query: an MLP
 embedding of its points and point kinds, plus a learned slot embedding and the focal token. The queries
 go through the same factorized attention layers as the learned-query decoder (focal token, scene
-tokens, the other candidates). Per candidate the heads predict a speed profile along the route (the
-focal agent's current speed plus a learned deviation, integrated into arc length), a lateral offset
-from the route's centreline, altitude, standard deviations and a confidence. So a candidate's mean
-follows its route's branches by construction, and what the network learns is which route, how fast,
-and how far off the centreline. Each route has ``speed_modes`` candidates (query slots of their own), so
-one route can carry a slow and a fast profile (an aircraft at a stop may leave now or later). The ``k`` output modes are the most confident candidates after a
-non-maximum suppression on their end points (MTR's selection), so they cover different branches.
+tokens, the other candidates). Per candidate the heads predict a speed profile along the route, a
+lateral offset from the route's centreline, altitude, standard deviations and a confidence. The arc
+length is the slot's kinematic anchor (:mod:`descent_pyg.model.route_kinematics`: a curvature-limited
+profile towards the slot's target speed) plus a learned residual, or, without anchors, the current
+speed plus the residual, integrated. So a candidate's mean follows its route's branches by
+construction, and what the network learns is which route, how fast, and how far off the centreline.
+Each route has ``speed_modes`` candidates (query slots of their own), so one route can carry a slow and
+a fast profile (an aircraft at a stop may leave now or later). The ``k`` output modes are chosen by
+coverage (:func:`select_coverage`, default) or by non-maximum suppression on their end points
+(:func:`select_modes`, MTR's selection), so they cover different branches.
 
 The anchors play the role of MTR's intention points and of the lane/goal candidates of TNT/DenseTNT,
 here taken from the airfield's directed graph.
