@@ -136,3 +136,28 @@ def test_determinism(sim_root: Path, reference_run: Path, tmp_path: Path) -> Non
         model, cfg = model_from_checkpoint(run / "last.pt")
         metrics.append(evaluate_predictor(model, cfg, other, ["KMDW"], ["random"], "val"))
     assert json.dumps(metrics[0], sort_keys=True, default=str) == json.dumps(metrics[1], sort_keys=True, default=str)
+
+
+@pytest.mark.parametrize("lr", [float("nan"), float("inf"), -1.0, 0.0, -0.0, 1e308])
+def test_out_of_range_lr_is_refused_naming_the_key(sim_root: Path, lr: float) -> None:
+    d = _cfg_dict(sim_root)
+    d["train"]["lr"] = lr
+    with pytest.raises(DescentInputError, match="train.lr"):
+        Config.from_dict(d, source="exp.yaml")
+
+
+def test_checkpoint_with_nonfinite_weights_or_lr_is_refused(reference_run: Path, tmp_path: Path) -> None:
+    from descent_pyg.training.evaluate import model_from_checkpoint
+
+    state = torch.load(reference_run / "best.pt", map_location="cpu", weights_only=True)
+    key = next(k for k, v in state["model"].items() if v.is_floating_point())
+    state["model"][key] = torch.full_like(state["model"][key], float("nan"))
+    torch.save(state, tmp_path / "nan.pt")
+    with pytest.raises(DescentInputError, match=f"nan.pt.*model.{key}|model.{key}.*nan.pt"):
+        model_from_checkpoint(tmp_path / "nan.pt")
+    state = torch.load(reference_run / "best.pt", map_location="cpu", weights_only=True)
+    state["config"]["train"]["lr"] = float("nan")
+    torch.save(state, tmp_path / "nan_lr.pt")
+    with pytest.raises(DescentInputError, match="train.lr"):
+        model_from_checkpoint(tmp_path / "nan_lr.pt")
+    model_from_checkpoint(reference_run / "best.pt")  # the untouched one still loads

@@ -8,6 +8,7 @@ defaults below (the paper's settings). Unknown keys and wrongly typed values rai
 from __future__ import annotations
 
 import dataclasses
+import math
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -215,7 +216,23 @@ class Config:
     def from_dict(cls, raw: Dict[str, Any], source: str = "<dict>") -> "Config":
         cfg = _build(cls, raw, source, "")
         _check_airports(cfg.data.airports, source)
+        _check_training_ranges(cfg.train, source)
         return cfg
+
+
+def _check_training_ranges(train: "TrainConfig", source: str) -> None:
+    """Optimiser settings must be finite and in range (YAML ``.nan``/``.inf`` or a negative lr would train silently
+    to NaN or not at all)."""
+    checks = [("lr", train.lr, lambda v: 0.0 < v <= 10.0, "in (0, 10]"),
+              ("min_lr", train.min_lr, lambda v: 0.0 <= v <= 10.0, "in [0, 10]"),
+              ("weight_decay", train.weight_decay, lambda v: 0.0 <= v <= 10.0, "in [0, 10]"),
+              ("grad_clip", train.grad_clip, lambda v: v > 0.0, "> 0"),
+              ("batch_size", train.batch_size, lambda v: v >= 1, ">= 1")]
+    if train.max_minutes is not None:
+        checks.append(("max_minutes", train.max_minutes, lambda v: v >= 0.0, ">= 0 (0: no limit)"))
+    for name, value, ok, want in checks:
+        if not math.isfinite(value) or not ok(value):
+            raise DescentInputError(f"must be finite and {want}, got {value!r}", file=source, field=f"train.{name}")
 
 
 def _check_airports(codes: List[str], source: str) -> None:

@@ -225,15 +225,18 @@ YAML_NUMBERS = ("1.0e-3", "1e-3", ".inf", "-.inf", ".nan", "-0.0", "1.0e+308", "
 
 
 def yaml_numbers(data: bytes, rng: np.random.Generator) -> Mutation:
-    """train.lr written in a YAML number spelling: a YAML float/int comes back exactly, a string is refused."""
+    """train.lr written in a YAML number spelling: a YAML float/int in (0, 10] comes back exactly; a string, NaN,
+    an infinity or an out-of-range number is refused (core.config checks the optimiser settings' ranges)."""
     obj = yaml.safe_load(data)
     text = str(_pick(rng, YAML_NUMBERS))
     obj["train"]["lr"] = "@@"
     parsed = yaml.safe_load(f"v: {text}")["v"]
     if isinstance(parsed, bool) or not isinstance(parsed, (int, float)):
         expect: Dict = {"error": True}
-    else:  # NaN never compares equal: only "loads or refuses" is checked
-        expect = {"values": [("train.lr", float(parsed))]} if not math.isnan(parsed) else {}
+    elif not (math.isfinite(parsed) and 0.0 < parsed <= 10.0):
+        expect = {"error": True}
+    else:
+        expect = {"values": [("train.lr", float(parsed))]}
     return Mutation(yaml.safe_dump(obj).replace("'@@'", text).encode(), expect)
 
 

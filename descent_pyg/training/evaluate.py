@@ -113,6 +113,11 @@ def model_from_checkpoint(path: Path) -> tuple:
     """``(model in eval mode, Config)`` from a checkpoint alone (no config file needed)."""
     ckpt = load_checkpoint(path)
     cfg = Config.from_dict(ckpt["config"], source=str(path))
+    weights = ckpt["model"]
+    if isinstance(weights, dict):
+        for key, value in weights.items():
+            if torch.is_tensor(value) and value.is_floating_point() and not bool(torch.isfinite(value).all()):
+                raise DescentInputError("weights hold NaN or inf", file=path, field=f"model.{key}")
     model = build_model(cfg)
     try:
         model.load_state_dict(ckpt["model"])
