@@ -26,6 +26,6 @@ train:
   lr_patience: 1
   min_lr: 1.0e-6
   max_minutes: 8.0
-  # keep the built scenes in memory after the first epoch (~0.3 GB here): ~25 % more steps in the budget
+  # keep the built scenes in memory after the first epoch (~0.3 GB estimated here): 1.04 -> 1.23 steps/s measured
   cache_scenes: 8000
   out_dir: runs/quickstart

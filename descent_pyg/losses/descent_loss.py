@@ -97,7 +97,7 @@ def compute_losses(
     counted = (steps > 0).to(loc.dtype)  # [B]
     num_valid = counted.sum()
     best, ade = best_mode(loc, target, mask)
-    positive = None  # [B, k] bool: the candidates the confidence target spreads over (None: the winner alone)
+    positive = None  # [B, C] bool: the candidates the confidence target spreads over (None: the winner alone)
     if "route_pts" in out and cfg.route_assign_tol_m is not None:
         best, equivalent = route_assignment(out["route_pts"], ade, target, mask, cfg.route_assign_tol_m)
         if cfg.cls_target == "equivalents":

@@ -5,7 +5,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from descent_pyg.model.layers import POS_SCALE_M, SPEED_SCALE_MPS, AttentionBlock, FeedForward, guard_padding, mlp
+from descent_pyg.model.layers import (POS_SCALE_M, SPEED_SCALE_MPS, AttentionBlock, FeedForward, guard_padding, mlp,
+                                      reset_module)
 
 # Columns of ``agent.hist`` (see ``core.keys``): x, y, z, speed, cos dyaw, sin dyaw[, interp].
 _X, _Y, _SPEED = 0, 1, 3
@@ -63,9 +64,7 @@ class MotionEncoder(nn.Module):
             block.reset_parameters()
         self.norm.reset_parameters()
         if self.flat is not None:
-            for layer in self.flat:
-                if hasattr(layer, "reset_parameters"):
-                    layer.reset_parameters()
+            reset_module(self.flat)
 
     def forward(self, hist: torch.Tensor, hist_mask: torch.Tensor) -> torch.Tensor:
         steps = step_displacements(hist, hist_mask)

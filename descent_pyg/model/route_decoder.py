@@ -39,7 +39,7 @@ from descent_pyg.model.tokens import batch_vector, num_graphs
 ROUTE_KINDS = 4  # taxiway, runway, hold line, off graph (sampling.routes.NUM_KINDS)
 LATERAL_SCALE_M = 10.0  # metres per network unit of the lateral offset
 SELECTIONS = ("coverage", "nms")
-STANDING_MPS = 0.5  # below this (~1 kt) an agent counts as standing: its keep-speed candidates hold still
+STANDING_MPS = 0.5  # below this (~1 kt) an agent counts as standing (the stay candidate holds still)
 
 
 def routes_dense(data: HeteroData) -> Tuple[torch.Tensor, torch.Tensor]:
