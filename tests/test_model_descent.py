@@ -208,6 +208,29 @@ def test_segment_encoder_deduplication_is_exact_and_keeps_gradients():
     assert wanted.grad is not None and wanted.grad.shape == points.shape
 
 
+def test_motion_encoder_encodes_each_distinct_history_once_in_evaluation():
+    """A live tick repeats every agent's history once per focal scene: in evaluation the encoder runs on the
+    distinct histories and the tokens equal the per-row encoder's; training keeps the per-row path."""
+    from descent_pyg.model.motion_encoder import MotionEncoder
+
+    torch.manual_seed(0)
+    enc = MotionEncoder(6, 10, 16, 2, 1, 0.0, flat_history=True)
+    base, mask = torch.randn(4, 10, 6), torch.rand(4, 10) > 0.3
+    mask[3] = False  # an agent without history stays a zero token
+    rows = torch.tensor([0, 1, 0, 2, 3, 1, 0, 3])
+    calls = []
+    enc.encode = (lambda f: (lambda h, m: calls.append(h.shape[0]) or f(h, m)))(enc.encode)
+    enc.eval()
+    with torch.no_grad():
+        out = enc(base[rows], mask[rows])
+        ref = MotionEncoder.encode(enc, base[rows], mask[rows])
+    assert calls == [4]
+    assert torch.allclose(out, ref, atol=1e-6) and bool((out[4] == 0).all())
+    enc.train()
+    enc(base[rows], mask[rows])
+    assert calls == [4, 8]
+
+
 def test_step_displacements_carry_lateral_motion_and_skip_absent_steps():
     """The motion encoder's extra inputs: per-step x/y displacement in 10 m units, 0 at the first step and next
     to absent steps; a 3 m lateral drift over the history is 0.1 per step where its position input is 0.01."""
@@ -233,3 +256,27 @@ def test_current_segment_index_is_offset_per_scene_in_a_batch():
                                                                  scenes[1][AGENT].cur_seg + 10, scenes[1][AGENT].cur_seg)])
     assert torch.equal(got, expected)
     assert torch.equal(current_segment_index(scenes[1]), scenes[1][AGENT].cur_seg)
+
+
+@pytest.mark.parametrize("cross", [False, True])
+def test_attention_block_equals_multihead_attention_module(cross):
+    """The block applies its ``nn.MultiheadAttention``'s weights through scaled-dot-product attention: the same
+    output as the module itself, with and without a key padding mask, and the same gradients."""
+    from descent_pyg.model.layers import AttentionBlock
+
+    torch.manual_seed(0)
+    block = AttentionBlock(16, 4, 0.0, cross=cross)
+    q = torch.randn(3, 5, 16, requires_grad=True)
+    kv = torch.randn(3, 7, 16) if cross else None
+    pad = torch.zeros(3, 7 if cross else 5, dtype=torch.bool)
+    pad[0, -2:] = True
+    pad[2, 1:] = True  # one valid key only
+    for mask in (None, pad):
+        out = block(q, kv, key_padding_mask=mask)
+        qn = block.norm_q(q)
+        kvn = qn if kv is None else block.norm_kv(kv)
+        ref = q + block.attn(qn, kvn, kvn, key_padding_mask=mask, need_weights=False)[0]
+        assert torch.allclose(out, ref, atol=1e-5)
+        g_out = torch.autograd.grad(out.square().sum(), block.attn.in_proj_weight)[0]
+        g_ref = torch.autograd.grad(ref.square().sum(), block.attn.in_proj_weight)[0]
+        assert torch.allclose(g_out, g_ref, atol=1e-4)

@@ -40,6 +40,8 @@ def register_live(bsub: argparse._SubParsersAction) -> None:
     lv.add_argument("--airport", default="KSFO")
     lv.add_argument("--repeats", type=int, default=10)
     lv.add_argument("--window-s", type=int, default=3600, help="seconds of the first CSV the tick windows come from")
+    lv.add_argument("--context-agents", type=int, nargs="+", default=[16],
+                    help="most agents in each agent's scene, the nearest (0: every agent); one row per value")
     lv.add_argument("--threads", type=int, default=1)
     lv.add_argument("--json", action="store_true")
     lv.set_defaults(func=run_live_bench)
@@ -57,14 +59,16 @@ def run_live_bench(args: argparse.Namespace) -> int:
     if args.checkpoint:
         models[Path(args.checkpoint).name] = model_from_checkpoint(Path(args.checkpoint))
     res = bench_live(args.agents, models, Path(args.data_root) if args.data_root else None, args.airport.upper(),
-                     args.repeats, args.window_s)
+                     args.repeats, args.window_s, args.context_agents)
     if args.json:
         print(json.dumps(res, sort_keys=True))
         return 0
     print(f"{res['airport']}: busiest recorded second {res['busiest_second_agents']} agents, {args.threads} thread(s)")
-    print("| model | agents | seconds pooled | tick median | tick p95 | p95 / 1 s tick |\n|---|---|---|---|---|---|")
+    print("| model | agents | seconds pooled | context agents | tick median | tick p95 | p95 / 1 s tick |\n"
+          "|---|---|---|---|---|---|---|")
     for r in res["rows"]:
-        print(f"| {r['model']} | {r['agents']} | {r['seconds_pooled']} | {r['tick_median_s']:.3f} s | "
+        print(f"| {r['model']} | {r['agents']} | {r['seconds_pooled']} | {r['context_agents'] or 'all'} | "
+              f"{r['tick_median_s']:.3f} s | "
               f"{r['tick_p95_s']:.3f} s | {r['ratio_to_tick_p95']:.2f} |")
     return 0
 

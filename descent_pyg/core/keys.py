@@ -21,6 +21,8 @@ Scene ``HeteroData`` schema (one scene = one focal agent at the last history ste
     - ``seg_type``   long  ``[S]``       0 taxiway, 1 runway, 2 hold line
     - ``length``     float ``[S]``       metres
     - ``global_id``  long  ``[S]``       index into the airfield's full segment table
+    - ``token``      float ``[S, D]``    optional: the segment encoder's tokens, precomputed for a static map
+      (:class:`~descent_pyg.live.predict.StaticMapModel`); the network then skips its segment encoder
 ``data['route']`` (``C`` candidate routes of the focal agent, only with ``routes.num_routes > 0``; see
 :mod:`descent_pyg.sampling.routes`):
     - ``pts``        float ``[C, M, 2]`` route points every ``routes.spacing_m`` of arc length, focal frame (m);

@@ -24,7 +24,7 @@ from descent_pyg.live.alert_eval import head_csv
 from descent_pyg.live.alerts import AlertEngine, AlertTracker
 from descent_pyg.live.config import LiveConfig
 from descent_pyg.live.loop import LiveLoop
-from descent_pyg.live.predict import TickRunner
+from descent_pyg.live.predict import StaticMapModel, TickRunner
 from descent_pyg.live.scenes import LiveScenes
 from descent_pyg.live.source import LineSource
 from descent_pyg.live.tracks import TrackStore, Window
@@ -91,7 +91,8 @@ def tick_latency(runner: TickRunner, engine: AlertEngine, win: Window, repeats: 
 
 
 def bench_live(agents: Sequence[int], models: Dict[str, tuple], data_root: Optional[Path], airport: str,
-               repeats: int = 10, window_s: int = 3600) -> Dict[str, object]:
+               repeats: int = 10, window_s: int = 3600,
+               context_agents: Sequence[int] = (LiveConfig.context_agents,)) -> Dict[str, object]:
     """Per-tick latency per model and agent count.
 
     Args:
@@ -101,6 +102,8 @@ def bench_live(agents: Sequence[int], models: Dict[str, tuple], data_root: Optio
         airport: ICAO code.
         repeats: timed ticks per cell.
         window_s: seconds of the first CSV the windows are drawn from.
+        context_agents: most agents per scene, one row per value (0: every agent; see
+            :class:`~descent_pyg.live.scenes.LiveScenes`).
     """
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(data_root) if data_root is not None else Path(tmp)
@@ -110,18 +113,20 @@ def bench_live(agents: Sequence[int], models: Dict[str, tuple], data_root: Optio
         for label, (model, cfg) in models.items():
             model.eval()
             af = load_airfield(airport, data_root=root, cfg=cfg.maps)
-            runner = TickRunner(LiveScenes(airport, af, cfg), {label: model},
-                                altitude_bounds(airport_limits(root, airport), airport))
+            served = StaticMapModel(model, af)  # as a live session serves it (map tokens encoded once)
+            z_bounds = altitude_bounds(airport_limits(root, airport), airport)
             wins = recorded_windows(root, airport, cfg.scenes.hist_len, window_s)
             for n in agents:
                 win, pooled = pooled_window(wins, n, cfg.scenes.min_valid_points)
-                engine = AlertEngine(RunwayZones.from_airfield(af), AlertTracker(get_airport(airport).frame, LiveConfig()),
-                                     LiveConfig())
-                res = tick_latency(runner, engine, win, repeats)
-                rows.append({"model": label, "agents": int(win.num_agents), "requested": int(n), "seconds_pooled": pooled,
-                             "parameters": sum(p.numel() for p in model.parameters()), **res,
-                             "ratio_to_tick_p95": res["tick_p95_s"] / TICK_S})
-                log.info("bench live %s: %s", label, rows[-1])
+                for ctx in context_agents:
+                    runner = TickRunner(LiveScenes(airport, af, cfg, ctx), {label: served}, z_bounds)
+                    engine = AlertEngine(RunwayZones.from_airfield(af), AlertTracker(get_airport(airport).frame, LiveConfig()),
+                                         LiveConfig())
+                    res = tick_latency(runner, engine, win, repeats)
+                    rows.append({"model": label, "agents": int(win.num_agents), "requested": int(n), "seconds_pooled": pooled,
+                                 "context_agents": int(ctx), "parameters": sum(p.numel() for p in model.parameters()), **res,
+                                 "ratio_to_tick_p95": res["tick_p95_s"] / TICK_S})
+                    log.info("bench live %s: %s", label, rows[-1])
         busiest = max(len(w.agent_ids) for w in wins)
     return {"airport": airport, "busiest_second_agents": busiest, "repeats": repeats, "rows": rows}
 

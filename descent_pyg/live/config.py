@@ -10,6 +10,9 @@ A runway is *occupied* by an agent inside its paved strip (``runway_half_width_m
 between the paved ends; 30 m is half of a 60 m runway and the simulator's own rule), or on short final:
 within ``final_zone_m`` (900 m, about 13 s at approach speed) of a paved end on the extended
 centreline, moving towards the runway faster than ``final_min_speed_mps``.
+
+Each agent's scene holds at most ``context_agents`` agents, the nearest (16: the simulated training scenes
+hold 5 agents at the median and 17 at the 99th percentile; see :class:`~descent_pyg.live.scenes.LiveScenes`).
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ class LiveConfig:
     """Live-session and alert settings (metres, seconds, probabilities)."""
 
     silence_s: float = DEFAULT_SILENCE_S
+    context_agents: int = 16
     sep_aircraft_m: float = 45.0
     sep_mixed_m: float = 30.0
     sep_vehicle_m: float = 10.0

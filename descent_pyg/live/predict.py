@@ -18,6 +18,8 @@ from descent_pyg.core import keys as K
 from descent_pyg.core.geometry import to_world
 from descent_pyg.live.scenes import LiveScenes
 from descent_pyg.live.tracks import Window
+from descent_pyg.maps.airfield import Airfield
+from descent_pyg.sampling.segment_arrays import segment_arrays
 
 Predictor = Callable[[object], Dict[str, torch.Tensor]]
 
@@ -66,6 +68,32 @@ def to_prediction(out: Mapping[str, torch.Tensor], win: Window, rows: np.ndarray
     prev = np.where(np.isfinite(prev_km), prev_km * 1000.0, pos)
     return TickPrediction(win.t, win.agent_ids[rows], win.type_codes[rows], pos, world, probs, alt,
                           last[:, K.SEQ_SPEED] * K.KNOTS_TO_MPS, prev)
+
+
+class StaticMapModel(torch.nn.Module):
+    """A DESCENT model whose segment tokens are encoded once for the whole airfield.
+
+    A segment's token depends only on its points in its own frame and the weights, both fixed during a
+    live session, so every segment of the map is encoded at start-up and each tick's batch carries its
+    segments' rows (``data['segment'].token``), which the network reads instead of running its segment
+    encoder on every scene's context again (the same tokens).
+
+    Args:
+        model: a DESCENT network in evaluation mode.
+        airfield: the session's airfield (its segment table is the one ``global_id`` indexes).
+    """
+
+    def __init__(self, model: torch.nn.Module, airfield: Airfield) -> None:
+        super().__init__()
+        self.model = model
+        points = torch.from_numpy(segment_arrays(airfield.segments).points)  # [S_all, P, 2]
+        with torch.no_grad():
+            self.register_buffer("tokens", model.segments(points), persistent=False)  # [S_all, D]
+
+    def forward(self, data: object) -> Dict[str, torch.Tensor]:
+        seg = data[K.SEGMENT]
+        seg.token = self.tokens[seg.global_id]
+        return self.model(data)
 
 
 class TickRunner:

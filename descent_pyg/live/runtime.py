@@ -14,7 +14,7 @@ from descent_pyg.core.airports import Airport, get_airport, normalize_icao
 from descent_pyg.core.config import Config
 from descent_pyg.data.amelia_csv import airport_limits, altitude_bounds
 from descent_pyg.live.config import LiveConfig
-from descent_pyg.live.predict import Predictor, TickRunner
+from descent_pyg.live.predict import Predictor, StaticMapModel, TickRunner
 from descent_pyg.live.scenes import LiveScenes
 from descent_pyg.live.tracks import TrackStore
 from descent_pyg.maps.airfield import Airfield, load_airfield
@@ -28,7 +28,8 @@ MODEL_NAME = "descent"
 
 @dataclass
 class Runtime:
-    """A loaded checkpoint with its airport's map, scene builder and altitude normalisation."""
+    """A loaded checkpoint with its airport's map, scene builder and altitude normalisation (``model``: the
+    network serving the ticks, its map tokens encoded once, :class:`~descent_pyg.live.predict.StaticMapModel`)."""
 
     icao: str
     airport: Airport
@@ -67,10 +68,12 @@ def load_runtime(checkpoint: Path, airport: str, data_root: Optional[Path] = Non
     """
     if threads is not None:
         torch.set_num_threads(int(threads))
+    live = live or LiveConfig()
     icao = normalize_icao(airport)
     model, cfg = model_from_checkpoint(Path(checkpoint))
     af = load_airfield(icao, data_root=data_root, cfg=cfg.maps)
+    model = StaticMapModel(model.eval(), af)
     limits = airport_limits(data_root, icao) if data_root is not None else None
     z = altitude_bounds(limits, icao)
     log.info("live %s: checkpoint %s, map %s, z bounds %s", icao, checkpoint, af.source, z)
-    return Runtime(icao, get_airport(icao), af, cfg, model, LiveScenes(icao, af, cfg), z, live or LiveConfig())
+    return Runtime(icao, get_airport(icao), af, cfg, model, LiveScenes(icao, af, cfg, live.context_agents), z, live)

@@ -1,7 +1,7 @@
 """Live windows -> scene heterographs through the training code path (:func:`~descent_pyg.data.dataset.build_items`).
 
-A live tick is presented to :func:`build_items` as a one-scene index (:class:`LiveIndex`): the scene's
-future half is absent (NaN, mask False), everything else (agent tensors, current-segment association,
+A live tick is presented to :func:`build_items` as an index of its scenes (:class:`LiveIndex`; one scene
+shared by every focal agent, or one per focal agent holding its nearest agents): a scene's future half is absent (NaN, mask False), everything else (agent tensors, current-segment association,
 the configured context sampler / PRS, the heterograph) is the training and evaluation code itself, so
 any field added there appears here too.
 """
@@ -16,6 +16,7 @@ from typing import List, Sequence
 import numpy as np
 from torch_geometric.data import HeteroData
 
+from descent_pyg.core import keys as K
 from descent_pyg.core.config import Config
 from descent_pyg.data.dataset import AirportScenes, build_items
 from descent_pyg.data.scene_index import Scene
@@ -25,20 +26,20 @@ from descent_pyg.sampling.samplers import build_sampler
 
 
 class LiveIndex:
-    """A :class:`~descent_pyg.data.scene_index.SceneIndex` stand-in holding one scene (id 0).
+    """A :class:`~descent_pyg.data.scene_index.SceneIndex` stand-in holding a tick's scenes (ids ``0..n-1``).
 
     Args:
-        scene: the tick's scene (``seq [N, H+F, 9]``, future NaN).
+        scenes: the tick's scenes (each ``seq [N, H+F, 9]``, future NaN).
         frames: ``[H+F]`` the seconds of the window (the tick at position ``H-1``).
     """
 
-    def __init__(self, scene: Scene, frames: np.ndarray) -> None:
-        self._scene = scene
+    def __init__(self, scenes: Sequence[Scene], frames: np.ndarray) -> None:
+        self._scenes = list(scenes)
         self._track = SimpleNamespace(frames=frames)
-        self.scene_file = np.zeros(1, dtype=np.int64)
+        self.scene_file = np.zeros(len(self._scenes), dtype=np.int64)
 
     def scene(self, i: int) -> Scene:
-        return self._scene
+        return self._scenes[i]
 
     def track(self, file_idx: int) -> SimpleNamespace:
         return self._track
@@ -59,17 +60,37 @@ def window_scene(win: Window, icao: str, fut_len: int) -> Scene:
                  unix_epoch=int(win.t - h + 1))
 
 
+def nearest_context(pos_m: np.ndarray, focal: int, max_agents: int) -> np.ndarray:
+    """Rows of the ``max_agents`` agents nearest to agent ``focal`` (itself included), in row order; every row
+    when ``max_agents`` is 0 or covers them all. ``pos_m [N, 2]`` -> ``[min(N, max_agents)]``."""
+    n = len(pos_m)
+    if max_agents <= 0 or n <= max_agents:
+        return np.arange(n)
+    d = np.linalg.norm(pos_m - pos_m[focal], axis=-1)
+    d[focal] = -1.0  # the focal agent first, whatever its neighbours' ties
+    return np.sort(np.argsort(d, kind="stable")[:max_agents])
+
+
 class LiveScenes:
     """Builds every focal agent's heterograph of a live tick.
+
+    Each focal agent's scene holds the agents present at the tick, at most ``context_agents`` of them (the
+    nearest, the focal agent included; 0: all). Training scenes are recorded windows of a few agents
+    (simulated KMDW: median 5, 99th percentile 17), while a busy live second holds 40 or more; the bound
+    keeps a live scene in the range the model was trained on and the tick's cost linear in the number of
+    agents instead of quadratic (each of ``N`` scenes would otherwise hold all ``N`` agents and their pairs).
 
     Args:
         icao: the airport.
         airfield: its airfield (the one the checkpoint's config loads).
         cfg: the checkpoint's configuration (``scenes``, ``sampler``).
+        context_agents: most agents per scene (0: every present agent).
     """
 
-    def __init__(self, icao: str, airfield: Airfield, cfg: Config) -> None:
-        self.cfg = cfg
+    def __init__(self, icao: str, airfield: Airfield, cfg: Config, context_agents: int = 0) -> None:
+        if context_agents < 0:
+            raise ValueError(f"context_agents must be >= 0, got {context_agents}")
+        self.cfg, self.context_agents = cfg, int(context_agents)
         self.part = AirportScenes(icao, airfield, build_sampler(airfield, cfg.sampler), None,
                                   np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64))
 
@@ -81,12 +102,25 @@ class LiveScenes:
         return np.flatnonzero(ok)
 
     def items(self, win: Window, focals: Sequence[int]) -> List[HeteroData]:
-        """One heterograph per focal row of ``win`` (all present agents are context)."""
+        """One heterograph per focal row of ``win`` (its context: the present agents, see the class docstring)."""
         keep = np.flatnonzero(win.present[:, -1])
-        sub = Window(win.t, win.agent_ids[keep], win.type_codes[keep], win.seq[keep], win.org[keep], win.present[keep])
         rows = np.searchsorted(keep, np.asarray(focals, dtype=np.int64))
         h, f = self.cfg.scenes.hist_len, self.cfg.scenes.fut_len
-        scene = window_scene(sub, self.part.icao, f)
+        sub = self._subwindow(win, keep)
+        if self.context_agents <= 0 or len(keep) <= self.context_agents:
+            scenes, sids, focal_rows = [window_scene(sub, self.part.icao, f)], [0] * len(rows), rows.tolist()
+        else:
+            pos = sub.seq[:, -1][:, [K.SEQ_X, K.SEQ_Y]].astype(np.float64)  # km; only the order matters
+            scenes, focal_rows = [], []
+            for r in rows:
+                ctx = nearest_context(pos, int(r), self.context_agents)
+                scenes.append(window_scene(self._subwindow(sub, ctx), self.part.icao, f))
+                focal_rows.append(int(np.searchsorted(ctx, r)))
+            sids = list(range(len(rows)))
         frames = np.arange(win.t - h + 1, win.t + f + 1)
-        part = dataclasses.replace(self.part, index=LiveIndex(scene, frames))
-        return build_items(part, [0] * len(rows), rows.tolist(), self.cfg)
+        part = dataclasses.replace(self.part, index=LiveIndex(scenes, frames))
+        return build_items(part, sids, focal_rows, self.cfg)
+
+    @staticmethod
+    def _subwindow(win: Window, rows: np.ndarray) -> Window:
+        return Window(win.t, win.agent_ids[rows], win.type_codes[rows], win.seq[rows], win.org[rows], win.present[rows])

@@ -65,7 +65,8 @@ class Descent(nn.Module):
     def forward(self, data: HeteroData) -> Dict[str, torch.Tensor]:
         agent, seg = data[AGENT], data[SEGMENT]
         focal = focal_index(data)  # [B]
-        x = {AGENT: self.motion(agent.hist, agent.hist_mask), SEGMENT: self.segments(seg.points)}
+        seg_tokens = seg.token if "token" in seg else self.segments(seg.points)  # token: precomputed map (live)
+        x = {AGENT: self.motion(agent.hist, agent.hist_mask), SEGMENT: seg_tokens}
         x = self.scene(self.embed(x, data, focal), data)
         dense, valid, _ = scene_tokens(x[AGENT], x[SEGMENT], data)  # [B, N, D], [B, N]
         speed = focal_speed(agent.hist, agent.hist_mask, focal)  # [B] m/s

@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Optional, Sequence
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 # Metres per network unit for every position fed to or predicted by the network (x, y).
@@ -73,6 +74,10 @@ class AttentionBlock(nn.Module):
     norm so that no parameter goes unused). ``key_padding_mask`` is True at keys to ignore; callers
     guarantee at least one valid key per query row (see :func:`guard_padding`).
 
+    The weights are those of an ``nn.MultiheadAttention`` (its state-dict keys), applied through
+    ``F.scaled_dot_product_attention``: the same attention, and on CPU about twice as fast as the module's
+    own cross-attention path (which the decoder's scene and focal cross-attention take).
+
     Args:
         dim: Token width ``D``.
         heads: Attention heads (must divide ``D``).
@@ -103,8 +108,27 @@ class AttentionBlock(nn.Module):
         if (kv is None) == (self.norm_kv is not None):
             raise ValueError("AttentionBlock: pass kv exactly when built with cross=True")
         kvn = qn if kv is None else self.norm_kv(kv)
-        out, _ = self.attn(qn, kvn, kvn, key_padding_mask=key_padding_mask, need_weights=False)
-        return q + self.drop(out)
+        return q + self.drop(self._attend(qn, kvn, key_padding_mask))
+
+    def _attend(self, q: torch.Tensor, kv: torch.Tensor, key_padding_mask: Optional[torch.Tensor]) -> torch.Tensor:
+        """Multi-head attention with ``self.attn``'s projections. ``[B, Q, D]``, ``[B, K, D]`` -> ``[B, Q, D]``."""
+        mha = self.attn
+        d, h = mha.embed_dim, mha.num_heads
+        w, b = mha.in_proj_weight, mha.in_proj_bias
+        bsz, lq, lk = q.shape[0], q.shape[1], kv.shape[1]
+        if kv is q:
+            query, key, value = F.linear(q, w, b).chunk(3, dim=-1)
+        else:
+            query = F.linear(q, w[:d], b[:d])
+            key, value = F.linear(kv, w[d:], b[d:]).chunk(2, dim=-1)
+
+        def heads(x: torch.Tensor, length: int) -> torch.Tensor:
+            return x.reshape(bsz, length, h, d // h).transpose(1, 2)  # [B, h, L, D/h]
+
+        mask = None if key_padding_mask is None else ~key_padding_mask[:, None, None, :]  # True = attend
+        out = F.scaled_dot_product_attention(heads(query, lq), heads(key, lk), heads(value, lk), attn_mask=mask,
+                                             dropout_p=mha.dropout if self.training else 0.0)
+        return mha.out_proj(out.transpose(1, 2).reshape(bsz, lq, d))
 
 
 def guard_padding(key_padding_mask: torch.Tensor) -> torch.Tensor:

@@ -29,6 +29,9 @@ class MotionEncoder(nn.Module):
     a plain MLP on these features reads well (issue 13: correlation 0.69 with the lateral offset at 10 s)
     and that the attention-and-pooling path passes on only weakly.
 
+    In evaluation each distinct history is encoded once (as the segment encoder does with point sets): a
+    live tick holds every agent once per focal agent's scene.
+
     Args:
         hist_dim: ``D_hist`` (6, or 7 with the interp flag).
         hist_len: ``H`` history steps.
@@ -67,6 +70,20 @@ class MotionEncoder(nn.Module):
             reset_module(self.flat)
 
     def forward(self, hist: torch.Tensor, hist_mask: torch.Tensor) -> torch.Tensor:
+        if self.training or hist.shape[0] < 2 or hist.requires_grad:
+            return self.encode(hist, hist_mask)
+        # Evaluation: an agent's token depends only on its own history, and a batch of one second's scenes
+        # (a live tick: one scene per focal agent, all with the same agents) repeats every history, so each
+        # distinct history is encoded once and gathered back (the same tokens).
+        packed = torch.cat([hist, hist_mask.unsqueeze(-1).to(hist.dtype)], -1).flatten(1)  # [A, H * (D_hist + 1)]
+        distinct, inverse = torch.unique(packed, dim=0, return_inverse=True)  # [U, ...], [A]
+        if distinct.shape[0] == hist.shape[0]:
+            return self.encode(hist, hist_mask)
+        distinct = distinct.view(-1, *hist.shape[1:-1], hist.shape[-1] + 1)
+        return self.encode(distinct[..., :-1], distinct[..., -1] > 0.5)[inverse]
+
+    def encode(self, hist: torch.Tensor, hist_mask: torch.Tensor) -> torch.Tensor:
+        """The encoder on every row (no de-duplication); shapes as :meth:`forward`."""
         steps = step_displacements(hist, hist_mask)
         feats = torch.cat([hist / self.scale, steps], -1)  # [A, H, D_hist + 2]
         x = self.proj(feats) + self.time_emb
