@@ -11,7 +11,9 @@ Each agent's modes are independent draws with their probabilities; a pair's conf
   agent not on it now (else the later one).
 
 The conflict time and place are those of the most probable conflicting mode pair (the entrant's
-position for an incursion). An episode is updated when its probability moves by ``update_probability``
+position for an incursion). An episode opens once a conflict has been predicted at ``confirm_ticks`` consecutive ticks with its
+conflict at most ``max_lead_s`` ahead; an incursion waits until its entrant moves (``entrant_moving_mps``).
+An episode is updated when its probability moves by ``update_probability``
 or its conflict time by ``update_time_s``, and closed after ``clear_ticks`` ticks without a candidate.
 """
 
@@ -129,6 +131,8 @@ def incursion_candidates(pred: TickPrediction, zones: RunwayZones, cfg: LiveConf
                 continue
             entrant = j if on_now[i] and not on_now[j] else i if on_now[j] and not on_now[i] else \
                 (i if _first_on(occ[i, :, r]) >= _first_on(occ[j, :, r]) else j)
+            if pred.speed_mps[entrant] < cfg.entrant_moving_mps:
+                continue  # a holding entrant: not yet (see LiveConfig.entrant_moving_mps)
             s = int(step[p])
             xy = path[entrant, int(np.argmax(pred.probs[entrant])), s + 1]
             out.append(Candidate(INCURSION, key[1], key[2], float(prob[p]), s, xy))
@@ -174,6 +178,7 @@ class AlertTracker:
         self.frame, self.cfg, self.emit = frame, cfg, emit
         self.open: Dict[Key, Alert] = {}
         self.closed: List[Alert] = []
+        self._streak: Dict[Key, int] = {}  # consecutive ticks each conflict has been predicted
         self._next = 1
 
     def all(self) -> List[Alert]:
@@ -189,12 +194,19 @@ class AlertTracker:
                    "x_m": round(float(a.xy[0]), 1), "y_m": round(float(a.xy[1]), 1), "first_t": int(a.first_t)})
 
     def update(self, t: int, candidates: List[Candidate]) -> None:
-        """Fold one tick's candidates in (open, update, close)."""
+        """Fold one tick's candidates in (open, update, close). A conflict opens an episode once it has been
+        predicted at ``confirm_ticks`` consecutive ticks, and only while its conflict lies at most
+        ``max_lead_s`` ahead."""
         seen = set()
+        candidates = [c for c in candidates if c.step <= self.cfg.max_lead_s or c.key in self.open]
+        streak = {c.key: self._streak.get(c.key, 0) + 1 for c in candidates}
+        self._streak = streak
         for c in candidates:
             seen.add(c.key)
             a = self.open.get(c.key)
             tc = t + c.step
+            if a is None and streak[c.key] < self.cfg.confirm_ticks:
+                continue
             if a is None:
                 a = self.open[c.key] = Alert(self._next, c.kind, c.agents, c.runway, t, t, c.prob, tc, c.xy, tc, c.prob)
                 self._next += 1

@@ -11,6 +11,15 @@ between the paved ends; 30 m is half of a 60 m runway and the simulator's own ru
 within ``final_zone_m`` (900 m, about 13 s at approach speed) of a paved end on the extended
 centreline, moving towards the runway faster than ``final_min_speed_mps``.
 
+Alert gating (measured on a simulated KMDW replay with injected errors, BENCHMARKS.md "Live alerts"): an
+incursion waits until its entrant moves (``entrant_moving_mps``, the ``moving_mps`` of separation): aircraft
+holding short at a hold line made 70 % of the false incursion alerts, and their true incursions start
+moving 10-20 s before they enter. Conflicts open an alert only within ``max_lead_s`` (35 s) of the
+conflict: further ahead the false alerts outnumbered the true ones by far (median first lead of false
+incursion alerts 32 s, of true ones 22 s). Together they cut DESCENT's false incursion alerts from 313 to
+145 per hour at the same recall at 10 and 20 s. ``confirm_ticks`` > 1 (an alert needs that many consecutive
+predicting ticks) cut false alerts further but cost recall (DESCENT's alerts flicker), so it is off.
+
 Each agent's scene holds at most ``context_agents`` agents, the nearest (16: the simulated training scenes
 hold 5 agents at the median and 17 at the 99th percentile; see :class:`~descent_pyg.live.scenes.LiveScenes`).
 """
@@ -37,6 +46,9 @@ class LiveConfig:
     final_half_width_m: float = 60.0
     final_min_speed_mps: float = 20.0
     min_probability: float = 0.3
+    confirm_ticks: int = 1
+    max_lead_s: float = 35.0
+    entrant_moving_mps: float = 1.0
     clear_ticks: int = 3
     update_probability: float = 0.1
     update_time_s: float = 3.0

@@ -1,0 +1,72 @@
+"""Alert logic edge cases on a synthetic one-runway field: confirmation, lead-time cap, holding entrants."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from descent_pyg.core.airports import get_airport
+from descent_pyg.live.alerts import INCURSION, AlertEngine, AlertTracker, incursion_candidates
+from descent_pyg.live.config import LiveConfig
+from descent_pyg.live.predict import TickPrediction
+from descent_pyg.live.zones import RunwayZones
+
+F = 50
+ZONES = RunwayZones(["09/27"], np.array([[0.0, 0.0]]), np.array([[1.0, 0.0]]), np.array([[500.0, 2500.0]]))
+
+
+def _tick(t: int, entrant_speed: float, start_s: float = 0.0) -> TickPrediction:
+    """A landing roll along the runway and an aircraft 100 m to its side that drives onto it at 5 m/s
+    after ``start_s`` seconds (standing ``entrant_speed`` now; one mode each)."""
+    steps = np.arange(1, F + 1, dtype=float)
+    roll = np.stack([1000.0 + 50.0 * steps, np.zeros(F)], -1)
+    drive = np.stack([np.full(F, 1500.0), -100.0 + 5.0 * np.clip(steps - start_s, 0.0, None)], -1)
+    return TickPrediction(t, np.array([1, 2]), np.array([0, 0]), np.array([[1000.0, 0.0], [1500.0, -100.0]]),
+                          np.stack([roll, drive])[:, None], np.ones((2, 1)), np.zeros(2), np.array([50.0, entrant_speed]),
+                          np.array([[950.0, 0.0], [1500.0, -100.0]]))
+
+
+def _engine(**changes) -> AlertEngine:
+    cfg = dataclasses.replace(LiveConfig(), **changes)
+    return AlertEngine(ZONES, AlertTracker(get_airport("KMDW").frame, cfg), cfg)
+
+
+def test_incursion_is_predicted_and_waits_for_a_holding_entrant() -> None:
+    cands = incursion_candidates(_tick(0, 5.0), ZONES, LiveConfig(), set())
+    assert [(c.kind, c.agents) for c in cands] == [(INCURSION, (1, 2))]
+    assert 10 <= cands[0].step <= 20  # the entrant reaches the strip edge (30 m) after 14 s
+    held = dataclasses.replace(LiveConfig(), entrant_moving_mps=1.0)
+    assert incursion_candidates(_tick(0, 0.0), ZONES, held, set()) == []
+    assert len(incursion_candidates(_tick(0, 2.0), ZONES, held, set())) == 1
+
+
+def test_confirmation_opens_after_consecutive_ticks_only() -> None:
+    eng = _engine(confirm_ticks=3)
+    for t in range(2):
+        eng(_tick(t, 5.0))
+    assert not eng.tracker.open
+    eng(_tick(2, 5.0))
+    (alert,) = eng.tracker.open.values()
+    assert alert.first_t == 2
+    eng = _engine(confirm_ticks=3)  # a broken streak starts again
+    for t, speed in enumerate([5.0, 5.0, 5.0]):
+        if t == 1:
+            eng(TickPrediction(t, *[x[:1] for x in dataclasses.astuple(_tick(t, speed))[1:]]))  # the entrant unseen
+        else:
+            eng(_tick(t, speed))
+    assert not eng.tracker.open
+
+
+def test_lead_cap_defers_distant_conflicts_and_keeps_open_ones() -> None:
+    eng = _engine(max_lead_s=10.0)
+    eng(_tick(0, 5.0, start_s=8.0))  # conflict ~22 s ahead: not yet
+    assert not eng.tracker.open
+    eng(_tick(1, 5.0))  # ~14 s ahead: still beyond 10 s
+    assert not eng.tracker.open
+    eng = _engine(max_lead_s=15.0)
+    eng(_tick(0, 5.0))
+    assert len(eng.tracker.open) == 1
+    eng(_tick(1, 5.0, start_s=8.0))  # an open episode follows its conflict beyond the cap
+    (alert,) = eng.tracker.open.values()
+    assert alert.t == 1 and alert.t_conflict > 1 + 15
