@@ -43,6 +43,21 @@ def test_nan_and_out_of_range(tmp_path):
             read_osm(path)
 
 
+def test_number_spellings_python_would_read_are_refused(tmp_path):
+    """``float()`` reads ``1_80.0`` as 180 and Arabic-Indic digits as 12: the reader refuses them, naming the
+    node row and field; plain spellings (exponent, blanks, sign) still load."""
+    for lat in ("4_2.0", "\u0664\u0662.0", "\uff14\uff12.0"):
+        path = tmp_path / "spelling.osm"
+        nodes = NODE.format(id=1, lat="42.0") + NODE.format(id=2, lat=lat)
+        path.write_text(f'<osm>{nodes}<way id="1"><nd ref="1" /><nd ref="2" /></way></osm>', encoding="utf-8")
+        with pytest.raises(DescentInputError, match="spelling.osm, row 2, field 'lat'.*not a plain decimal"):
+            read_osm(path)
+    path = tmp_path / "plain.osm"
+    nodes = NODE.format(id=1, lat="4.2e+01") + NODE.format(id=2, lat=" +42.001")
+    path.write_text(f'<osm>{nodes}<way id="1"><nd ref="1" /><nd ref="2" /></way></osm>')
+    read_osm(path)
+
+
 def test_unknown_node_ref(tmp_path):
     path = tmp_path / "ref.osm"
     path.write_text(f'<osm>{NODE.format(id=1, lat="42.0")}<way id="1"><nd ref="1" /><nd ref="7" /></way></osm>')

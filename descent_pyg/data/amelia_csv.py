@@ -24,6 +24,7 @@ from descent_pyg.core.airports import AIRPORTS, get_airport
 from descent_pyg.core.errors import DescentInputError
 from descent_pyg.core.keys import SEQ_FIELDS
 from descent_pyg.core.limits import limits_path, plausible_ranges, read_limits
+from descent_pyg.core.number_text import NUMBER_TEXT
 
 log = logging.getLogger(__name__)
 
@@ -43,8 +44,6 @@ RANGE_REASONS = {"Frame": "frame_range", "ID": "id_range", "Altitude": "altitude
 # Reasons a row can be dropped, in the order they are checked.
 DROP_REASONS = ("field_count", "non_numeric", "non_finite", *RANGE_REASONS.values(), "bad_type", "bad_interp",
                 "duplicate", "non_monotonic")
-# A plain decimal number (ASCII digits, optional sign, point and exponent, surrounding blanks) or inf/nan.
-NUMBER_TEXT = re.compile(r"\s*[+-]?(?:(?:\d+\.?\d*|\.\d+)(?:e[+-]?\d+)?|inf(?:inity)?|nan)\s*", re.I | re.A)
 
 
 @dataclass

@@ -17,6 +17,7 @@ import numpy as np
 
 from descent_pyg.core.airports import assets_dir, normalize_icao
 from descent_pyg.core.errors import DescentInputError
+from descent_pyg.core.number_text import INTEGER_TEXT, NUMBER_TEXT
 from descent_pyg.maps.raw import RawGraph, build_raw_graph
 
 
@@ -65,6 +66,9 @@ def read_osm(path: Union[str, Path]) -> RawGraph:
         for field, value in (("id", node.get("id")), ("lat", node.get("lat")), ("lon", node.get("lon")), ("node_type", ntype)):
             if value is None:
                 raise DescentInputError("node lacks this attribute", file=path, row=row, field=field)
+            spelling = NUMBER_TEXT if field in ("lat", "lon") else INTEGER_TEXT
+            if not spelling.fullmatch(value):  # e.g. 1_80.0 or non-ASCII digits, which float() would read
+                raise DescentInputError(f"not a plain decimal number: {value!r}", file=path, row=row, field=field)
         ids.append(node.get("id"))
         lats.append(node.get("lat"))
         lons.append(node.get("lon"))

@@ -174,18 +174,7 @@ def osm_values(data: bytes, rng: np.random.Generator) -> Mutation:
     text, refuse = number_text(-bound, bound, rng)
     node.set(attr, text)
     expect = {"error": True} if refuse else {"values": [(attr, int(node.get("id")), float(text))]}
-    if refuse and _python_reads(text, -bound, bound):  # open finding (RELIABILITY.md): read_osm takes 1_80.0
-        expect = {}
     return Mutation(ET.tostring(root), expect)
-
-
-def _python_reads(text: str, lo: float, hi: float) -> bool:
-    """Python's ``float`` turns ``text`` (e.g. a ``1_80.0`` or non-ASCII-digit spelling) into a value in range."""
-    try:
-        value = float(text)
-    except ValueError:
-        return False
-    return math.isfinite(value) and lo <= value <= hi
 
 
 def limits_numbers(data: bytes, rng: np.random.Generator) -> Mutation:
