@@ -18,8 +18,21 @@ from descent_pyg.live.source import LineSource
 from test_live_fixtures import live_ckpt, live_root  # noqa: F401
 
 
-def test_live_item_equals_training_item(live_root: Path, live_ckpt: Path) -> None:  # noqa: F811
+@pytest.fixture(scope="module")
+def replay(live_root: Path, live_ckpt: Path):  # noqa: F811
+    """The runtime and every window of the fixture root's first CSV replayed through the live loop (by second)."""
+    from descent_pyg.data.amelia_csv import list_track_files
+
     rt = load_runtime(live_ckpt, "KMDW", live_root)
+    path = list_track_files(live_root, "KMDW")[0]
+    windows = {}
+    LiveLoop(rt.airport, rt.store(smooth=False), None, lambda w, p: windows.setdefault(w.t, w),
+             source_path=str(path)).run(LineSource(str(path)))
+    return rt, windows
+
+
+def test_live_item_equals_training_item(live_root: Path, replay) -> None:  # noqa: F811
+    rt, windows = replay
     cfg = rt.cfg
     index = build_airport_index(live_root, "KMDW", cfg.scenes, rt.airfield.hold_line_xy / 1000.0)
     sid = len(index) // 3
@@ -28,10 +41,7 @@ def test_live_item_equals_training_item(live_root: Path, live_ckpt: Path) -> Non
     offline = build_item(AirportScenes("KMDW", rt.airfield, rt.scenes.part.sampler, index, np.array([sid]),
                                        np.array([focal])), sid, focal, cfg)
     tick = scene.unix_epoch + cfg.scenes.hist_len - 1
-    windows = {}
-    loop = LiveLoop(rt.airport, rt.store(smooth=False), None, lambda w, p: windows.setdefault(w.t, w),
-                    source_path=str(index.paths[0]))
-    loop.run(LineSource(str(index.paths[0])))
+    assert int(index.scene_file[sid]) == 0  # the scene lies in the replayed (first) file
     win = windows[tick]
     row = int(np.flatnonzero(win.agent_ids == scene.agent_ids[focal])[0])
     live = rt.scenes.items(win, [row])[0]
@@ -45,20 +55,10 @@ def test_live_item_equals_training_item(live_root: Path, live_ckpt: Path) -> Non
 
 
 @pytest.fixture(scope="module")
-def busy(live_root: Path, live_ckpt: Path):  # noqa: F811
+def busy(replay):
     """The runtime and the window of the fixture hour's busiest second (most focal-ready agents)."""
-    from descent_pyg.data.amelia_csv import list_track_files
-
-    rt = load_runtime(live_ckpt, "KMDW", live_root)
-    best = []
-    path = list_track_files(live_root, "KMDW")[0]
-
-    def keep(w, preds) -> None:
-        if not best or len(rt.scenes.focal_rows(w)) > len(rt.scenes.focal_rows(best[0])):
-            best[:] = [w]
-
-    LiveLoop(rt.airport, rt.store(smooth=False), None, keep, source_path=str(path)).run(LineSource(str(path)))
-    return rt, best[0]
+    rt, windows = replay
+    return rt, max(windows.values(), key=lambda w: len(rt.scenes.focal_rows(w)))
 
 
 def test_context_agents_bound_each_scene_to_the_nearest_agents(busy) -> None:
