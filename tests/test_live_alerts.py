@@ -70,3 +70,17 @@ def test_lead_cap_defers_distant_conflicts_and_keeps_open_ones() -> None:
     eng(_tick(1, 5.0, start_s=8.0))  # an open episode follows its conflict beyond the cap
     (alert,) = eng.tracker.open.values()
     assert alert.t == 1 and alert.t_conflict > 1 + 15
+
+
+def test_context_agents_option_is_checked() -> None:
+    import argparse
+
+    import pytest
+
+    from descent_pyg.cli.live_cmd import live_config
+    from descent_pyg.core.errors import DescentInputError
+
+    args = argparse.Namespace(silence_s=None, min_probability=None, context_agents=8)
+    assert live_config(args).context_agents == 8
+    with pytest.raises(DescentInputError, match="context-agents"):
+        live_config(argparse.Namespace(silence_s=None, min_probability=None, context_agents=-1))
