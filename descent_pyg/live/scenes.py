@@ -1,7 +1,8 @@
 """Live windows -> scene heterographs through the training code path (:func:`~descent_pyg.data.dataset.build_items`).
 
 A live tick is presented to :func:`build_items` as an index of its scenes (:class:`LiveIndex`; one scene
-shared by every focal agent, or one per focal agent holding its nearest agents): a scene's future half is absent (NaN, mask False), everything else (agent tensors, current-segment association,
+shared by every focal agent, or one per focal agent holding its nearest agents): a scene's future half is
+absent (NaN, mask False), everything else (agent tensors, current-segment association,
 the configured context sampler / PRS, the heterograph) is the training and evaluation code itself, so
 any field added there appears here too.
 """
@@ -60,13 +61,13 @@ def window_scene(win: Window, icao: str, fut_len: int) -> Scene:
                  unix_epoch=int(win.t - h + 1))
 
 
-def nearest_context(pos_m: np.ndarray, focal: int, max_agents: int) -> np.ndarray:
+def nearest_context(pos: np.ndarray, focal: int, max_agents: int) -> np.ndarray:
     """Rows of the ``max_agents`` agents nearest to agent ``focal`` (itself included), in row order; every row
-    when ``max_agents`` is 0 or covers them all. ``pos_m [N, 2]`` -> ``[min(N, max_agents)]``."""
-    n = len(pos_m)
+    when ``max_agents`` is 0 or covers them all. ``pos [N, 2]`` (any length unit) -> ``[min(N, max_agents)]``."""
+    n = len(pos)
     if max_agents <= 0 or n <= max_agents:
         return np.arange(n)
-    d = np.linalg.norm(pos_m - pos_m[focal], axis=-1)
+    d = np.linalg.norm(pos - pos[focal], axis=-1)
     d[focal] = -1.0  # the focal agent first, whatever its neighbours' ties
     return np.sort(np.argsort(d, kind="stable")[:max_agents])
 
