@@ -82,7 +82,8 @@ def test_context_agents_bound_each_scene_to_the_nearest_agents(busy) -> None:
         me = int(np.searchsorted(present, r))
         dist = np.linalg.norm(pos - pos[me], axis=-1)
         # the scene's agents are the cap nearest (by position at the tick)
-        got = np.sort(np.linalg.norm(near[K.AGENT].pos.double().numpy() - full[K.AGENT].pos.double().numpy()[f_full], axis=-1))
+        here = full[K.AGENT].pos.double().numpy()[f_full]
+        got = np.sort(np.linalg.norm(near[K.AGENT].pos.double().numpy() - here, axis=-1))
         assert np.allclose(got, np.sort(dist)[:cap], atol=1.0)
 
 

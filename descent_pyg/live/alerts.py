@@ -11,10 +11,10 @@ Each agent's modes are independent draws with their probabilities; a pair's conf
   agent not on it now (else the later one).
 
 The conflict time and place are those of the most probable conflicting mode pair (the entrant's
-position for an incursion). An episode opens once a conflict has been predicted at ``confirm_ticks`` consecutive ticks with its
-conflict at most ``max_lead_s`` ahead; an incursion waits until its entrant moves (``entrant_moving_mps``).
-An episode is updated when its probability moves by ``update_probability``
-or its conflict time by ``update_time_s``, and closed after ``clear_ticks`` ticks without a candidate.
+position for an incursion). An episode opens once a conflict has been predicted at ``confirm_ticks``
+consecutive ticks with its conflict at most ``max_lead_s`` ahead; an incursion waits until its entrant moves
+(``entrant_moving_mps``). An episode is updated when its probability moves by ``update_probability`` or its
+conflict time by ``update_time_s``, and closed after ``clear_ticks`` ticks without a candidate.
 """
 
 from __future__ import annotations

@@ -115,16 +115,16 @@ def bench_live(agents: Sequence[int], models: Dict[str, tuple], data_root: Optio
             af = load_airfield(airport, data_root=root, cfg=cfg.maps)
             served = StaticMapModel(model, af)  # as a live session serves it (map tokens encoded once)
             z_bounds = altitude_bounds(airport_limits(root, airport), airport)
+            zones, frame, n_params = RunwayZones.from_airfield(af), get_airport(airport).frame, model.num_parameters()
             wins = recorded_windows(root, airport, cfg.scenes.hist_len, window_s)
             for n in agents:
                 win, pooled = pooled_window(wins, n, cfg.scenes.min_valid_points)
                 for ctx in context_agents:
                     runner = TickRunner(LiveScenes(airport, af, cfg, ctx), {label: served}, z_bounds)
-                    engine = AlertEngine(RunwayZones.from_airfield(af), AlertTracker(get_airport(airport).frame, LiveConfig()),
-                                         LiveConfig())
+                    engine = AlertEngine(zones, AlertTracker(frame, LiveConfig()), LiveConfig())  # fresh episodes per cell
                     res = tick_latency(runner, engine, win, repeats)
-                    rows.append({"model": label, "agents": int(win.num_agents), "requested": int(n), "seconds_pooled": pooled,
-                                 "context_agents": int(ctx), "parameters": sum(p.numel() for p in model.parameters()), **res,
+                    rows.append({"model": label, "agents": int(win.num_agents), "requested": int(n),
+                                 "seconds_pooled": pooled, "context_agents": int(ctx), "parameters": n_params, **res,
                                  "ratio_to_tick_p95": res["tick_p95_s"] / TICK_S})
                     log.info("bench live %s: %s", label, rows[-1])
         busiest = max(len(w.agent_ids) for w in wins)
