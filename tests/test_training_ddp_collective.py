@@ -1,5 +1,6 @@
-"""Two DDP ranks that would part ways: one rank's clock passes the ``max_minutes`` deadline first, or one
-rank alone meets a non-finite loss, or one rank alone resumes from a checkpoint.
+"""Two DDP ranks that would part ways: one rank's clock passes the ``max_minutes`` deadline first (or runs
+ahead under the time-budgeted cosine lr), or one rank alone meets a non-finite loss, or one rank alone
+resumes from a checkpoint.
 
 Each scenario forks two processes (gloo, the ``init_distributed``/``cleanup_distributed`` helpers) that
 train a tiny model on synthetic scenes. Both ranks must take the same decision at the same step, end with
@@ -53,6 +54,7 @@ class Scenario:
     resume: Tuple[bool, bool] = (False, False)
     max_epochs: int = 1
     max_nonfinite_steps: int = 20
+    lr_schedule: str = "plateau"
 
 
 class ScriptedScenes(Dataset):
@@ -79,7 +81,8 @@ def _config(out_dir: Path, scenario: Scenario) -> Config:
                   "decoder_depth": 1},
         "loss": {"sdf_weight": 0.0},
         "train": {"batch_size": BATCH, "lr": 1e-3, "max_epochs": scenario.max_epochs, "max_minutes": MAX_MINUTES,
-                  "max_nonfinite_steps": scenario.max_nonfinite_steps, "out_dir": str(out_dir)},
+                  "max_nonfinite_steps": scenario.max_nonfinite_steps, "lr_schedule": scenario.lr_schedule,
+                  "out_dir": str(out_dir)},
     })
 
 
@@ -110,6 +113,7 @@ def _rank_main(rank: int, port: int, scenario: Scenario, scenes: Dict[str, List[
         except Exception as exc:  # the scenarios that must stop every rank with the same error
             outcome = type(exc).__name__
         result = {"outcome": outcome, "steps": _optimiser_steps(trainer), "epoch": trainer.state.epoch,
+                  "lr": trainer.opt.param_groups[0]["lr"],
                   "nonfinite": trainer.state.nonfinite_steps, "params": dict(trainer.model.state_dict())}
     finally:
         cleanup_distributed(ctx)
@@ -163,6 +167,15 @@ def test_deadline_reached_on_one_rank_first_stops_both_mid_epoch(scenes, tmp_pat
     _assert_ranks_agree(results)
     assert results[0]["outcome"] == "finished" and results[0]["epoch"] == 1
     assert 0 < results[0]["steps"] < STEPS_PER_EPOCH
+
+
+def test_cosine_lr_follows_the_rank_whose_clock_runs_ahead(scenes, tmp_path: Path) -> None:
+    # Rank 0's clock gains 0.5 s per read (8 reads per epoch: 4 s of the 6 s budget), rank 1's stands still.
+    # Each step's lr comes from the larger budget share, so both ranks step with the same lr and stay equal.
+    results = _run_two_ranks(Scenario(seconds_per_read=(0.5, 0.0), max_epochs=4, lr_schedule="cosine"), scenes,
+                             tmp_path)
+    _assert_ranks_agree(results)
+    assert results[0]["lr"] == results[1]["lr"] < 0.5e-3  # past the middle of the budget: the time share ruled
 
 
 @pytest.mark.parametrize("limit, outcome, steps", [(5, "finished", STEPS_PER_EPOCH - 1), (0, "TrainingDiverged", 1)])

@@ -19,6 +19,8 @@ import yaml
 from descent_pyg.core.airports import normalize_icao
 from descent_pyg.core.errors import DescentInputError
 
+LR_SCHEDULES = ("plateau", "cosine")  # train.lr_schedule (training/lr_schedule.py)
+
 
 @dataclass
 class MapConfig:
@@ -181,6 +183,9 @@ class TrainConfig:
     weight_decay: float = 0.01
     batch_size: int = 128
     max_epochs: int = 100
+    # "plateau": ReduceLROnPlateau on the validation loss (lr_factor, lr_patience); "cosine": cosine annealing to
+    # min_lr over max_epochs or max_minutes, whichever ends first (training/lr_schedule.py)
+    lr_schedule: str = "plateau"
     lr_factor: float = 0.1
     lr_patience: int = 2
     min_lr: float = 1e-8
@@ -233,6 +238,9 @@ def _check_training_ranges(train: "TrainConfig", source: str) -> None:
     for name, value, ok, want in checks:
         if not math.isfinite(value) or not ok(value):
             raise DescentInputError(f"must be finite and {want}, got {value!r}", file=source, field=f"train.{name}")
+    if train.lr_schedule not in LR_SCHEDULES:
+        raise DescentInputError(f"must be one of {list(LR_SCHEDULES)}, got {train.lr_schedule!r}", file=source,
+                                field="train.lr_schedule")
 
 
 def _check_airports(codes: List[str], source: str) -> None:

@@ -65,6 +65,15 @@ def any_rank(flags: Sequence[bool], ctx: DistContext) -> List[bool]:
     return [bool(v) for v in votes.tolist()]
 
 
+def max_over_ranks(value: float, ctx: DistContext) -> float:
+    """The largest ``value`` over the ranks (one ``all_reduce`` MAX; the value itself in a single process)."""
+    if not ctx.enabled:
+        return float(value)
+    out = torch.tensor([float(value)], dtype=torch.float64, device=ctx.device)
+    dist.all_reduce(out, op=dist.ReduceOp.MAX)
+    return float(out.item())
+
+
 def same_on_all_ranks(values: Sequence[float], ctx: DistContext) -> bool:
     """Whether every rank holds the same ``values`` (one ``all_reduce`` MAX of ``[v, -v]``; True alone)."""
     if not ctx.enabled:

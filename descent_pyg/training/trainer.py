@@ -1,4 +1,4 @@
-"""The training loop: AdamW, ReduceLROnPlateau, gradient clipping, a non-finite-loss guard, atomic
+"""The training loop: AdamW, ReduceLROnPlateau or a budgeted cosine schedule, gradient clipping, a non-finite-loss guard, atomic
 best/last checkpoints, resume, a JSONL log and optional DistributedDataParallel.
 
 Determinism: every epoch re-seeds torch with ``(seed, epoch)`` and shuffles with a generator seeded the
@@ -30,7 +30,8 @@ from descent_pyg.core.config import Config
 from descent_pyg.core.errors import DescentInputError
 from descent_pyg.losses import RasterSet
 from descent_pyg.training.checkpoints import load_checkpoint, save_checkpoint
-from descent_pyg.training.distributed import DistContext, all_reduce_mean, any_rank, same_on_all_ranks
+from descent_pyg.training.distributed import DistContext, all_reduce_mean, any_rank, max_over_ranks, same_on_all_ranks
+from descent_pyg.training.lr_schedule import budget_fraction, cosine_lr
 from descent_pyg.training.step import forward_losses, loss_scalars
 
 log = logging.getLogger(__name__)
@@ -92,6 +93,7 @@ class Trainer:
         self.opt = torch.optim.AdamW(self.model.parameters(), lr=t.lr, weight_decay=t.weight_decay)
         self.sched = torch.optim.lr_scheduler.ReduceLROnPlateau(self.opt, mode="min", factor=t.lr_factor, patience=t.lr_patience)
         self.state = TrainState()
+        self._fit_start: Optional[float] = None  # clock at the start of fit (the cosine schedule's time share)
 
     # ----------------------------------------------------------------------------------------- I/O
     def checkpoint_state(self, metrics: Dict[str, float]) -> dict:
@@ -124,7 +126,9 @@ class Trainer:
         sums: Dict[str, float] = {}
         count = 0
         bar = _progress(loader, f"epoch {epoch} {'train' if train else 'val'}", self.ctx.is_main)
-        for batch in bar:
+        for step, batch in enumerate(bar):
+            if train and self.cfg.train.lr_schedule == "cosine":
+                self._set_cosine_lr(epoch, step, len(loader))
             batch = batch.to(self.ctx.device)
             with torch.set_grad_enabled(train):
                 _, losses = forward_losses(self.net, batch, self.cfg.loss, self.rasters, self.airports)
@@ -140,6 +144,15 @@ class Trainer:
         stats = all_reduce_mean(stats, self.ctx)
         n = max(float(stats[-1]), 1.0)
         return {("loss" if k == "total" else k): float(v) / n for k, v in zip(_LOSS_KEYS, stats[:-1])}
+
+    def _set_cosine_lr(self, epoch: int, step: int, steps_per_epoch: int) -> None:
+        """Set the lr of this step from the share of the budget spent (the largest over ranks, so all agree)."""
+        t = self.cfg.train
+        elapsed = self.clock() - self._fit_start if self._fit_start is not None else 0.0
+        budget = 60.0 * t.max_minutes if t.max_minutes else None
+        frac = max_over_ranks(budget_fraction(epoch, step, steps_per_epoch, t.max_epochs, elapsed, budget), self.ctx)
+        for group in self.opt.param_groups:
+            group["lr"] = cosine_lr(t.lr, t.min_lr, frac)
 
     def _train_step(self, total: torch.Tensor, deadline: Optional[float]) -> Tuple[bool, bool]:
         """One optimiser step on ``total``, or a skipped (and counted) one; returns ``(skipped, stop)``.
@@ -172,7 +185,8 @@ class Trainer:
         """Train until the lr falls to ``min_lr``, ``max_epochs`` or ``max_minutes``; returns the last record."""
         t = self.cfg.train
         self.out_dir.mkdir(parents=True, exist_ok=True)
-        deadline = self.clock() + 60.0 * t.max_minutes if t.max_minutes else None
+        self._fit_start = self.clock()
+        deadline = self._fit_start + 60.0 * t.max_minutes if t.max_minutes else None
         record: Dict[str, float] = dict(self.state.history[-1]) if self.state.history else {}
         self._check_ranks_agree()
         if self._at_lr_floor():  # a resumed run that had already converged stays where it stopped
@@ -184,7 +198,8 @@ class Trainer:
             tr = self._run_epoch(train_ds, True, epoch, deadline)
             with torch.no_grad():
                 va = self._run_epoch(val_ds, False, epoch, None)
-            self.sched.step(va["loss"])
+            if t.lr_schedule == "plateau":
+                self.sched.step(va["loss"])
             lr = self.opt.param_groups[0]["lr"]
             self.state.epoch = epoch + 1
             record = {"epoch": epoch + 1, "lr": lr, "seconds": self.clock() - t0, "nonfinite_steps": self.state.nonfinite_steps,
