@@ -29,9 +29,17 @@ def test_cosine_runs_from_the_peak_to_the_floor_monotonically():
     assert cosine_lr(1e-3, 1e-6, 1.5) == pytest.approx(1e-6)
 
 
+def test_late_decay_holds_the_peak_then_follows_the_cosine():
+    assert cosine_lr(1e-3, 1e-6, 0.5, decay_from=0.75) == 1e-3
+    assert cosine_lr(1e-3, 1e-6, 0.875, decay_from=0.75) == pytest.approx(cosine_lr(1e-3, 1e-6, 0.5))
+    assert cosine_lr(1e-3, 1e-6, 1.0, decay_from=0.75) == pytest.approx(1e-6)
+
+
 def test_unknown_schedule_names_the_field(tmp_path):
     with pytest.raises(DescentInputError, match="train.lr_schedule"):
         Config.from_dict({"train": {"lr_schedule": "step"}})
+    with pytest.raises(DescentInputError, match="train.lr_decay_from"):
+        Config.from_dict({"train": {"lr_schedule": "cosine", "lr_decay_from": 1.0}})
 
 
 def test_cosine_training_run_anneals_to_the_floor(sim_root_4days, tmp_path):

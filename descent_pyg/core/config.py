@@ -183,9 +183,11 @@ class TrainConfig:
     weight_decay: float = 0.01
     batch_size: int = 128
     max_epochs: int = 100
-    # "plateau": ReduceLROnPlateau on the validation loss (lr_factor, lr_patience); "cosine": cosine annealing to
-    # min_lr over max_epochs or max_minutes, whichever ends first (training/lr_schedule.py)
+    # "plateau": ReduceLROnPlateau on the validation loss (lr_factor, lr_patience); "cosine": lr held until the
+    # lr_decay_from share of max_epochs or max_minutes (whichever ends first), then a cosine to min_lr
+    # (training/lr_schedule.py)
     lr_schedule: str = "plateau"
+    lr_decay_from: float = 0.0
     lr_factor: float = 0.1
     lr_patience: int = 2
     min_lr: float = 1e-8
@@ -232,7 +234,8 @@ def _check_training_ranges(train: "TrainConfig", source: str) -> None:
               ("min_lr", train.min_lr, lambda v: 0.0 <= v <= 10.0, "in [0, 10]"),
               ("weight_decay", train.weight_decay, lambda v: 0.0 <= v <= 10.0, "in [0, 10]"),
               ("grad_clip", train.grad_clip, lambda v: v > 0.0, "> 0"),
-              ("batch_size", train.batch_size, lambda v: v >= 1, ">= 1")]
+              ("batch_size", train.batch_size, lambda v: v >= 1, ">= 1"),
+              ("lr_decay_from", train.lr_decay_from, lambda v: 0.0 <= v < 1.0, "in [0, 1)")]
     if train.max_minutes is not None:
         checks.append(("max_minutes", train.max_minutes, lambda v: v >= 0.0, ">= 0 (0: no limit)"))
     for name, value, ok, want in checks:

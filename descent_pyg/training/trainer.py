@@ -152,7 +152,7 @@ class Trainer:
         budget = 60.0 * t.max_minutes if t.max_minutes else None
         frac = max_over_ranks(budget_fraction(epoch, step, steps_per_epoch, t.max_epochs, elapsed, budget), self.ctx)
         for group in self.opt.param_groups:
-            group["lr"] = cosine_lr(t.lr, t.min_lr, frac)
+            group["lr"] = cosine_lr(t.lr, t.min_lr, frac, t.lr_decay_from)
 
     def _train_step(self, total: torch.Tensor, deadline: Optional[float]) -> Tuple[bool, bool]:
         """One optimiser step on ``total``, or a skipped (and counted) one; returns ``(skipped, stop)``.
