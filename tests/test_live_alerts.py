@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 
 import numpy as np
+import pytest
 
+from descent_pyg.cli.live_cmd import live_config
 from descent_pyg.core.airports import get_airport
+from descent_pyg.core.errors import DescentInputError
 from descent_pyg.live.alerts import INCURSION, AlertEngine, AlertTracker, incursion_candidates
 from descent_pyg.live.config import LiveConfig
 from descent_pyg.live.predict import TickPrediction
@@ -74,13 +78,6 @@ def test_lead_cap_defers_distant_conflicts_and_keeps_open_ones() -> None:
 
 
 def test_context_agents_option_is_checked() -> None:
-    import argparse
-
-    import pytest
-
-    from descent_pyg.cli.live_cmd import live_config
-    from descent_pyg.core.errors import DescentInputError
-
     args = argparse.Namespace(silence_s=None, min_probability=None, context_agents=8)
     assert live_config(args).context_agents == 8
     with pytest.raises(DescentInputError, match="context-agents"):

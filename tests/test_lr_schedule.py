@@ -35,7 +35,7 @@ def test_late_decay_holds_the_peak_then_follows_the_cosine():
     assert cosine_lr(1e-3, 1e-6, 1.0, decay_from=0.75) == pytest.approx(1e-6)
 
 
-def test_unknown_schedule_names_the_field(tmp_path):
+def test_unknown_schedule_names_the_field():
     with pytest.raises(DescentInputError, match="train.lr_schedule"):
         Config.from_dict({"train": {"lr_schedule": "step"}})
     with pytest.raises(DescentInputError, match="train.lr_decay_from"):

@@ -14,8 +14,8 @@ centreline, moving towards the runway faster than ``final_min_speed_mps``.
 Alert gating (measured on a simulated KMDW replay with injected errors, BENCHMARKS.md "Live alerts"): an
 incursion waits until its entrant moves (``entrant_moving_mps``, the ``moving_mps`` of separation): aircraft
 standing still (< 1 m/s) took part in 70 % of the false incursion alerts (329 of 470), and the injected
-incursions' entrants are already moving off their hold line 10 s before they enter. Conflicts open an alert only within ``max_lead_s`` (35 s) of the
-conflict: further ahead the false alerts outnumbered the true ones by far (median first lead of false
+incursions' entrants are already moving off their hold line 10 s before they enter. Conflicts open an
+alert only within ``max_lead_s`` (35 s) of the conflict: further ahead the false alerts outnumbered the true ones by far (median first lead of false
 incursion alerts 32 s, of true ones 22 s). Together they cut DESCENT's false incursion alerts from 313 to
 145 per hour at the same recall at 10 and 20 s. ``confirm_ticks`` > 1 (an alert needs that many consecutive
 predicting ticks) cut false alerts further but cost recall (DESCENT's alerts flicker), so it is off.

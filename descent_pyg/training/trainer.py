@@ -1,5 +1,6 @@
-"""The training loop: AdamW, ReduceLROnPlateau or a budgeted cosine schedule, gradient clipping, a non-finite-loss guard, atomic
-best/last checkpoints, resume, a JSONL log and optional DistributedDataParallel.
+"""The training loop: AdamW, ReduceLROnPlateau or a budgeted cosine schedule, gradient clipping, a
+non-finite-loss guard, atomic best/last checkpoints, resume, a JSONL log and optional
+DistributedDataParallel.
 
 Determinism: every epoch re-seeds torch with ``(seed, epoch)`` and shuffles with a generator seeded the
 same way, so a run resumed from the last epoch checkpoint replays exactly what an uninterrupted run does.
