@@ -14,7 +14,7 @@ import pytest
 from descent_pyg.core import keys as K
 from descent_pyg.core.config import Config
 from descent_pyg.data.amelia_csv import airport_limits, list_track_files, read_track_file
-from descent_pyg.live.alert_eval import Replay, metrics, warning_time
+from descent_pyg.live.alert_eval import Replay, incursion_causes, metrics, warning_time
 from descent_pyg.live.alerts import INCURSION, SEPARATION, Alert
 from descent_pyg.live.config import LiveConfig
 from descent_pyg.live.events import TrueEvent, merge_side_file, track_events
@@ -71,6 +71,22 @@ def test_matching_recall_precision_and_false_alerts() -> None:
     assert inc["recall_at_10s"] == inc["recall_at_20s"] == 0.5 and inc["recall_at_30s"] == 0.0
     assert inc["precision"] == 0.5 and inc["false_alerts_per_hour"] == 0.5 and inc["median_warning_s"] == 25
     assert metrics([rep], 50)["m"][SEPARATION]["false_alerts_per_hour"] == 0.5
+
+
+def test_incursion_recall_split_by_side_file_cause() -> None:
+    side = [{"kind": INCURSION, "agents": [2, 1], "t": 1003, "cause": "missed_hold"},
+            {"kind": INCURSION, "agents": [3, 4], "t": 2000, "cause": "held_then_entered"}]
+    tracks = [TrueEvent(INCURSION, (1, 2), "r", 1000, np.zeros(2)), TrueEvent(INCURSION, (5, 6), "r", 3000, np.zeros(2))]
+    events = merge_side_file(tracks, side, (0, 5000))
+    assert [(e.agents, e.source, e.cause) for e in events] == [((1, 2), "both", "missed_hold"),
+                                                              ((3, 4), "side_file", "held_then_entered"), ((5, 6), "tracks", "")]
+    alerts = [_alert(1, INCURSION, (1, 2), range(975, 1001)), _alert(2, INCURSION, (5, 6), range(2990, 3001))]
+    by_cause = incursion_causes([Replay(Path("x"), None, events, {"m": alerts}, {"m": {}}, 3600)], 50)["m"]
+    assert set(by_cause) == {"missed_hold", "held_then_entered", "none"}
+    assert by_cause["missed_hold"]["recall_at_20s"] == 1.0 and by_cause["missed_hold"]["median_warning_s"] == 25
+    assert by_cause["held_then_entered"]["caught"] == 0 and by_cause["none"]["recall_at_10s"] == 1.0
+    plain = [TrueEvent(INCURSION, (1, 2), "r", 1000, np.zeros(2))]  # no side file: no split
+    assert incursion_causes([Replay(Path("x"), None, plain, {"m": alerts}, {"m": {}}, 3600)], 50) == {}
 
 
 def test_alerts_eval_cli(tmp_path: Path, live_root: Path, live_ckpt: Path) -> None:  # noqa: F811

@@ -1,4 +1,4 @@
-"""``descent simulate --inject-errors``: default output byte-identical, events in a side file."""
+"""``descent simulate --inject-errors``: default output byte-identical, events in a side file, the missed hold-short kind."""
 
 from __future__ import annotations
 
@@ -7,14 +7,23 @@ import json
 import subprocess
 import sys
 from pathlib import Path
+from typing import Sequence
 
+import pytest
+
+from descent_pyg.core.errors import DescentInputError
 from descent_pyg.data.amelia_csv import read_track_file
-from descent_pyg.sim.errors import ErrorParams, read_events
+from descent_pyg.sim.errors import HELD_THEN_ENTERED, INCURSION_CAUSES, MISSED_HOLD, ErrorParams, read_events
 from descent_pyg.sim.simulate import simulate
 
 # sha256 of KMDW_1_1672574400.csv from `simulate(["KMDW"], 1, 1, "2023-01-01", 3, root)` written by the simulator
 # before the error option existed (git 8ca2ec4): with the option off, the output must not change.
 DEFAULT_SHA256 = "92e9e4977aa20f8490b6cf7bafaae91f6eff9fb94e84330f1e57c217fe5bc574"
+# sha256 of the CSV and of the side file of `simulate(["KMDW"], 1, 1, "2023-01-01", 3, root, errors=ErrorParams(0.3, 0.3))`
+# written before the missed hold-short kind existed (git cd40bf5); the side file then had no "cause" field.
+INJECTED_SHA256 = "f6d29bc302ac06c973ac3e12fc0aa2e955aab306871a3fb5a277999a001f17ae"
+INJECTED_EVENTS_SHA256 = "598c946cc0a34ae1b887bb551d50e84e725d8c4b1a7f270ecb70aa2c9e9b5a51"
+DAY_UNIX = 1672574400  # 2023-01-01 12:00 UTC, the default start hour
 
 
 def _sha(path: Path) -> str:
@@ -38,6 +47,8 @@ def test_injected_errors_cli_writes_events(tmp_path: Path) -> None:
     events = read_events(root, "KMDW")
     kinds = {e["kind"] for e in events}
     assert kinds == {"runway_incursion", "separation"} and counts["injected_incursions"] > 0
+    assert {e["cause"] for e in events if e["kind"] == "runway_incursion"} <= set(INCURSION_CAUSES)
+    assert counts["injected_missed_holds"] >= sum(e.get("cause") == MISSED_HOLD for e in events) > 0  # counts: warm-up too
     csv = sorted((root / "raw_trajectories" / "kmdw").glob("*.csv"))[0]
     tf = read_track_file(csv)
     start = tf.unix_start
@@ -46,3 +57,48 @@ def test_injected_errors_cli_writes_events(tmp_path: Path) -> None:
     bad = subprocess.run([sys.executable, "-m", "descent_pyg.cli.main", "simulate", "--airport", "KMDW", "--out",
                           str(tmp_path / "x"), "--inject-errors", "2"], capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "--inject-errors" in bad.stderr
+
+
+def test_zero_missed_hold_rate_changes_nothing(tmp_path: Path) -> None:
+    """``missed_hold_p=0`` draws nothing: the older kinds' tracks and events are those written before it existed."""
+    res = simulate(["KMDW"], 1, 1, "2023-01-01", 3, tmp_path / "r", errors=ErrorParams(0.3, 0.3, missed_hold_p=0.0))
+    assert _sha(res.files["KMDW"][0]) == INJECTED_SHA256
+    events = read_events(tmp_path / "r", "KMDW")
+    incursions = [e for e in events if e["kind"] == "runway_incursion"]
+    assert incursions and all(e["cause"] == HELD_THEN_ENTERED for e in incursions)
+    old = "".join(json.dumps({k: v for k, v in e.items() if k != "cause"}, sort_keys=True) + "\n" for e in events)
+    assert hashlib.sha256(old.encode()).hexdigest() == INJECTED_EVENTS_SHA256
+    assert res.counts["KMDW"]["injected_missed_holds"] == 0
+
+
+def _owns(lock_events: Sequence[tuple], groups: set, t: int) -> bool:
+    """Whether a track's lock events (``(t, "acquire" | "release", role, groups)``) hold one of ``groups`` at ``t``."""
+    for g in groups:
+        acq = [e[0] for e in lock_events if e[1] == "acquire" and g in e[3] and e[0] <= t]
+        rel = [e[0] for e in lock_events if e[1] == "release" and g in e[3] and e[0] < t]
+        if acq and (not rel or max(acq) > max(rel)):
+            return True
+    return False
+
+
+def test_missed_hold_drives_on_onto_an_owned_runway(tmp_path: Path) -> None:
+    res = simulate(["KMDW"], 1, 1, "2023-01-01", 3, tmp_path / "r", keep_truth=True, errors=ErrorParams(missed_hold_p=1.0))
+    events = [e for e in read_events(tmp_path / "r", "KMDW") if e["kind"] == "runway_incursion"]
+    assert events and all(e["cause"] == MISSED_HOLD for e in events)  # (a); incursion_p = 0: no held entries
+    truths = {tr.track_id: tr for tr in res.truth["KMDW"][0]}
+    lock = {rw.name: rw.index for rw in res.worlds["KMDW"].runways}
+    for ev in events:
+        t = ev["t"] - DAY_UNIX
+        me, other = truths[ev["agents"][0]], truths[ev["agents"][1]]
+        before = me.speed[(me.t >= t - 10) & (me.t <= t)]
+        assert len(before) == 11 and before.min() > 2.0, (ev, before)  # (b) it never stopped for the hold line
+        groups = {lock[name] for name in ev["runway"].split(",")}
+        assert _owns(other.events, groups, t) and other.t[0] <= t <= other.t[-1], ev  # (c) the other owns the runway
+        assert not _owns(me.events, groups, t), ev  # ... and the errant agent never took it
+
+
+@pytest.mark.parametrize("name", ["incursion_p", "close_follow_p", "missed_hold_p"])
+def test_error_rates_must_be_probabilities(name: str) -> None:
+    with pytest.raises(DescentInputError) as err:
+        ErrorParams(**{name: 1.5})
+    assert err.value.field == name

@@ -36,9 +36,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--calibrate", action="store_true", help="also compute calibration statistics and PNGs")
     p.add_argument("--png-dir", default=None, help="where --calibrate writes sim_<icao>.png (default ROOT/calibration)")
     p.add_argument("--inject-errors", type=float, default=None, metavar="P",
-                   help="inject operational errors: each held runway crossing proceeds onto the occupied runway, and "
-                        "each departure / arrival closes on the one ahead, with probability P; true events go to "
-                        "ROOT/injected_events/<icao>.jsonl")
+                   help="inject operational errors, each with probability P: a runway crossing taxiing towards its "
+                        "hold line while the runway is owned misses the hold-short and drives on (cause missed_hold); "
+                        "one held at its line proceeds onto the occupied runway (cause held_then_entered); each "
+                        "departure / arrival closes on the one ahead. True events go to "
+                        "ROOT/injected_events/<icao>.jsonl (see descent_pyg.sim.errors)")
     p.set_defaults(func=run)
 
 
@@ -65,7 +67,8 @@ def run(args: argparse.Namespace) -> int:
     from descent_pyg.sim.errors import ErrorParams
 
     airports = parse_airports(args.airport)
-    errors = None if args.inject_errors is None else ErrorParams(args.inject_errors, args.inject_errors)
+    rate = args.inject_errors
+    errors = None if rate is None else ErrorParams(rate, rate, missed_hold_p=rate)  # all kinds at the one rate
     report = simulate(airports, args.hours, args.days, args.start, args.seed, Path(args.out), start_hour=args.start_hour,
                       keep_truth=args.calibrate, write_graph=not args.no_graph, errors=errors)
     out = {

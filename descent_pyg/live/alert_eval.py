@@ -10,7 +10,9 @@ in ``[t_event - F, t_event + late_s]`` (F: the prediction horizon). The event's 
 ``t_event`` minus the first such tick (at most F; negative when the first alert came after the onset).
 Recall at lead L: the share of warnable events with a warning >= L; the median warning is over the
 events warned before their onset. Precision: the share of alert
-episodes matching an event; the others are false alerts, counted per replayed hour.
+episodes matching an event; the others are false alerts, counted per replayed hour. Where the side
+file names the cause of injected incursions, their recall and warning are also split by cause
+(:func:`incursion_causes`).
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ from typing import Dict, List, Optional, Sequence
 import numpy as np
 
 from descent_pyg.data.amelia_csv import TrackFile, airport_limits, list_track_files, read_track_file
-from descent_pyg.live.alerts import KINDS, Alert, AlertEngine, AlertTracker
+from descent_pyg.live.alerts import INCURSION, KINDS, Alert, AlertEngine, AlertTracker
 from descent_pyg.live.events import TrueEvent, root_events
 from descent_pyg.live.loop import LiveLoop
 from descent_pyg.live.predict import TickPrediction
@@ -161,6 +163,20 @@ def match(replay: Replay, horizon: int) -> Dict[str, object]:
     return {"matches": matches, "matched_alerts": matched}
 
 
+def _recall_row(ms: Sequence[Match], name: str, leads: Sequence[int]) -> Dict[str, object]:
+    """Events, caught, recall at each lead and the median warning of one predictor over the matches ``ms``."""
+    warn = [m.warning[name] for m in ms if (m.warning[name] or 0) > 0]
+    row: Dict[str, object] = {"events": len(ms), "caught": sum(m.warning[name] is not None for m in ms)}
+    for lead in leads:
+        row[f"recall_at_{lead}s"] = (sum((m.warning[name] or -1) >= lead for m in ms) / len(ms)) if ms else None
+    row["median_warning_s"] = float(np.median(warn)) if warn else None
+    return row
+
+
+def _warnable(scored: Sequence[Dict[str, object]], kind: str) -> List[Match]:
+    return [m for s in scored for m in s["matches"] if m.event.kind == kind and m.event.warnable]
+
+
 def metrics(replays: Sequence[Replay], horizon: int, leads: Sequence[int] = LEADS_S) -> Dict[str, Dict[str, Dict]]:
     """``{predictor: {kind: {events, alerts, recall_at_<L>s, precision, median_warning_s, false_alerts_per_hour}}}``."""
     hours = sum(r.seconds for r in replays) / 3600.0
@@ -169,15 +185,25 @@ def metrics(replays: Sequence[Replay], horizon: int, leads: Sequence[int] = LEAD
     for name in (replays[0].alerts if replays else {}):
         out[name] = {}
         for kind in KINDS:
-            ms = [m for s in scored for m in s["matches"] if m.event.kind == kind and m.event.warnable]
+            ms = _warnable(scored, kind)
             alerts = [(i, a) for i, r in enumerate(replays) for a in r.alerts[name] if a.kind == kind]
             good = sum(a.id in scored[i]["matched_alerts"][name] for i, a in alerts)
-            warn = [m.warning[name] for m in ms if (m.warning[name] or 0) > 0]
-            row = {"events": len(ms), "alerts": len(alerts), "caught": sum(m.warning[name] is not None for m in ms)}
-            for lead in leads:
-                row[f"recall_at_{lead}s"] = (sum((m.warning[name] or -1) >= lead for m in ms) / len(ms)) if ms else None
+            row = {**_recall_row(ms, name, leads), "alerts": len(alerts)}
             row["precision"] = good / len(alerts) if alerts else None
-            row["median_warning_s"] = float(np.median(warn)) if warn else None
             row["false_alerts_per_hour"] = (len(alerts) - good) / hours if hours > 0 else None
             out[name][kind] = row
     return out
+
+
+def incursion_causes(replays: Sequence[Replay], horizon: int, leads: Sequence[int] = LEADS_S) -> Dict[str, Dict[str, Dict]]:
+    """``{predictor: {cause: {events, caught, recall_at_<L>s, median_warning_s}}}`` of the warnable incursions
+    by the side file's ``cause``; ``{}`` when no event has one. Incursions found only in the tracks are
+    ``"none"``. Alerts carry no cause, so precision and false alerts stay per kind (:func:`metrics`).
+    """
+    scored = [match(r, horizon) for r in replays]
+    ms = _warnable(scored, INCURSION)
+    causes = sorted({m.event.cause for m in ms if m.event.cause})
+    if not causes:
+        return {}
+    return {name: {c or "none": _recall_row([m for m in ms if m.event.cause == c], name, leads) for c in causes + [""]}
+            for name in replays[0].alerts}

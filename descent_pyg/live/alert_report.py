@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Dict, Mapping, Sequence
+from typing import Dict, List, Mapping, Optional, Sequence
 
 import numpy as np
 
-from descent_pyg.live.alert_eval import LEADS_S, Replay, metrics
+from descent_pyg.live.alert_eval import LEADS_S, Replay, incursion_causes, metrics
 from descent_pyg.live.alert_plots import all_pngs
 from descent_pyg.live.alerts import KINDS
 from descent_pyg.live.runtime import MODEL_NAME, Runtime
@@ -18,18 +18,41 @@ def _cell(v: object, fmt: str) -> str:
     return "–" if v is None else format(v, fmt)
 
 
-def markdown(table: Mapping[str, Mapping[str, Mapping]], info: Mapping[str, object]) -> str:
-    """The alert table, one row per kind and predictor."""
-    leads = " | ".join(f"recall @{lead} s" for lead in LEADS_S)
+def _leads_header() -> str:
+    return " | ".join(f"recall @{lead} s" for lead in LEADS_S)
+
+
+def _recall_cells(row: Mapping[str, object]) -> str:
+    return " | ".join(_cell(row[f"recall_at_{lead}s"], ".2f") for lead in LEADS_S)
+
+
+def _cause_lines(causes: Mapping[str, Mapping[str, Mapping]]) -> List[str]:
+    """The incursion recall table by the side file's cause (no lines when there is none)."""
+    if not causes:
+        return []
+    lines = ["", "Runway incursions by cause (side file; \"none\": found in the tracks only):", "",
+             f"| cause | predictor | events | caught | {_leads_header()} | median warning |",
+             "|---|---|---|---|" + "---|" * len(LEADS_S) + "---|"]
+    for cause in next(iter(causes.values())):
+        for name, per_cause in causes.items():
+            r = per_cause[cause]
+            lines.append(f"| {cause} | {name} | {r['events']} | {r['caught']} | {_recall_cells(r)} | "
+                         f"{_cell(r['median_warning_s'], '.0f')} s |")
+    return lines
+
+
+def markdown(table: Mapping[str, Mapping[str, Mapping]], info: Mapping[str, object],
+             causes: Optional[Mapping[str, Mapping[str, Mapping]]] = None) -> str:
+    """The alert table, one row per kind and predictor (then the incursions by cause, where given)."""
     lines = [f"# alerts-eval {info['airport']}: {info['hours']:.2f} h replayed, {info['files']} file(s)", "",
-             f"| kind | predictor | events | alerts | {leads} | precision | median warning | false alerts / h |",
+             f"| kind | predictor | events | alerts | {_leads_header()} | precision | median warning | false alerts / h |",
              "|---|---|---|---|" + "---|" * len(LEADS_S) + "---|---|---|"]
     for kind in KINDS:
         for name, per_kind in table.items():
             r = per_kind[kind]
-            rec = " | ".join(_cell(r[f"recall_at_{lead}s"], ".2f") for lead in LEADS_S)
-            lines.append(f"| {kind} | {name} | {r['events']} | {r['alerts']} | {rec} | {_cell(r['precision'], '.2f')} | "
+            lines.append(f"| {kind} | {name} | {r['events']} | {r['alerts']} | {_recall_cells(r)} | {_cell(r['precision'], '.2f')} | "
                          f"{_cell(r['median_warning_s'], '.0f')} s | {_cell(r['false_alerts_per_hour'], '.1f')} |")
+    lines += _cause_lines(causes or {})
     lines += ["", f"Tick latency (both predictors, one scene build): median {info['tick_median_s']:.3f} s, "
               f"p95 {info['tick_p95_s']:.3f} s. Events without {info['min_history_s']} s of both tracks before "
               f"them (not scored): {info['unwarnable_events']}."]
@@ -41,6 +64,7 @@ def write_report(rt: Runtime, replays: Sequence[Replay], out_dir: Path, figures:
     out_dir.mkdir(parents=True, exist_ok=True)
     horizon = rt.cfg.scenes.fut_len
     table = metrics(replays, horizon)
+    causes = incursion_causes(replays, horizon)
     ticks = np.array([s for r in replays for s in r.tick_s]) if replays else np.zeros(1)
     info = {"airport": rt.icao, "files": len(replays), "hours": sum(r.seconds for r in replays) / 3600.0,
             "horizon_s": horizon, "min_history_s": rt.cfg.scenes.min_valid_points,
@@ -48,10 +72,10 @@ def write_report(rt: Runtime, replays: Sequence[Replay], out_dir: Path, figures:
             "tick_median_s": float(np.median(ticks)), "tick_p95_s": float(np.quantile(ticks, 0.95)),
             "event_sources": {s: sum(e.source == s for r in replays for e in r.events)
                               for s in ("tracks", "both", "side_file")}}
-    report = {"info": info, "metrics": table,
+    report = {"info": info, "metrics": table, "incursions_by_cause": causes,
               "events": [e.record() for r in replays for e in r.events]}
     if figures and replays:
         report["figures"] = all_pngs(replays, rt.airfield, out_dir, MODEL_NAME, horizon)
     (out_dir / "alerts_eval.json").write_text(json.dumps(report, indent=1, sort_keys=True))
-    (out_dir / "alerts_eval.md").write_text(markdown(table, info))
+    (out_dir / "alerts_eval.md").write_text(markdown(table, info, causes))
     return report

@@ -12,7 +12,8 @@ An event is a run of such seconds (gaps shorter than ``clear_ticks`` closed, as 
 stays open), dated by its first second. An event whose two agents were not both tracked for
 ``min_history_s`` seconds before it is kept aside (``unwarnable``): no predictor had a track to project.
 A side-file event of the same kind and pair within ``match_s`` of a track event marks it ``both``;
-otherwise it is added (``side_file``).
+otherwise it is added (``side_file``). Either way the event takes the side file's ``cause`` (an injected
+incursion's ``missed_hold`` / ``held_then_entered``, :mod:`descent_pyg.sim.errors`) where it gives one.
 """
 
 from __future__ import annotations
@@ -35,7 +36,10 @@ MATCH_S = 10
 
 @dataclass
 class TrueEvent:
-    """One true conflict (``t``: unix s of its first second; ``xy``: place, m north / east)."""
+    """One true conflict (``t``: unix s of its first second; ``xy``: place, m north / east).
+
+    ``cause``: the side file's cause of an injected incursion, or ``""``.
+    """
 
     kind: str
     agents: Tuple[int, int]
@@ -44,11 +48,12 @@ class TrueEvent:
     xy: np.ndarray
     source: str = "tracks"
     warnable: bool = True
+    cause: str = ""
 
     def record(self) -> Dict[str, object]:
         return {"kind": self.kind, "agents": list(self.agents), "runway": self.runway or None, "t": int(self.t),
                 "x_m": round(float(self.xy[0]), 1), "y_m": round(float(self.xy[1]), 1), "source": self.source,
-                "warnable": self.warnable}
+                "warnable": self.warnable, "cause": self.cause or None}
 
 
 def _onsets(active: np.ndarray, gap: int) -> np.ndarray:
@@ -114,12 +119,15 @@ def merge_side_file(events: List[TrueEvent], side: Optional[Sequence[Dict]], t_r
             continue
         pair = tuple(sorted(int(a) for a in ev["agents"]))
         near = [e for e in out if e.kind == ev["kind"] and e.agents == pair and abs(e.t - ev["t"]) <= match_s]
+        cause = str(ev.get("cause") or "")
         if near:
             for e in near:
                 e.source = "both" if e.source == "tracks" else e.source
+                e.cause = e.cause or cause
         else:
             out.append(TrueEvent(ev["kind"], pair, ev.get("runway") or "", int(ev["t"]),
-                                 np.array([ev.get("x_m", np.nan), ev.get("y_m", np.nan)], dtype=float), "side_file"))
+                                 np.array([ev.get("x_m", np.nan), ev.get("y_m", np.nan)], dtype=float), "side_file",
+                                 cause=cause))
     return sorted(out, key=lambda e: (e.t, e.kind, e.agents))
 
 

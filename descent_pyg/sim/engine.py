@@ -194,7 +194,7 @@ class Engine:
                 self.injector.assign(a)
             result = a.step(t, self.p.dt, lim, self.locks)
             if self.injector is not None:
-                self.injector.after_step(a, t)
+                self.injector.after_step(a, t, self.locks)
             self._blocked(a, t, lim)
             if result == "go_around":
                 self._go_around(a)

@@ -1,17 +1,38 @@
 """Injected operational errors (``descent simulate --inject-errors P``) and the side file of the true events.
 
 Without the option the simulator never creates an :class:`ErrorInjector`, draws nothing from its
-stream and writes byte-identical output. With it:
+stream and writes byte-identical output. With it (``--inject-errors P`` sets all three rates to ``P``:
+``ErrorParams(P, P, missed_hold_p=P)``):
 
-- *runway incursion*: an aircraft or vehicle that has stopped at a crossing's hold line while the
-  runway's lock is owned by another agent proceeds anyway with probability ``incursion_p`` (it never
-  takes the lock); the event is the second it enters the runway stretch, against the lock owner;
+- *runway incursion, held then entered* (``cause: "held_then_entered"``): an aircraft or vehicle that
+  has stopped at a crossing's hold line while the runway's lock is owned by another agent proceeds
+  anyway with probability ``incursion_p`` (it never takes the lock); the event is the second it enters
+  the runway stretch, against the lock owner at its hold line. Such an entrant stands at the hold line
+  before the event like traffic waiting for its clearance, so its track gives no early warning;
+- *runway incursion, missed hold-short* (``cause: "missed_hold"``): an aircraft or vehicle taxiing
+  towards a crossing's hold line never brakes for it, with probability ``missed_hold_p``. The draw is
+  made once per gate, at the second the hold line would first limit the agent's speed (it would start
+  braking for it), and only if another agent owns a runway of the gate at that second (a free runway
+  at that second is no opportunity, and nothing is drawn). The agent keeps its taxi speed profile
+  (path and curvature caps, following the agent ahead) through the hold line onto the runway and
+  never takes the lock, so the owner keeps going as well. The event is the second it enters the
+  runway stretch, against the agent owning the runway then; if the owner has left by then, no event
+  is written (counted as ``injected_missed_holds_no_owner``). If the draw says no, the agent brakes,
+  stops and may still become a held-then-entered incursion (a separate draw). Only gates with role
+  ``"crossing"`` (runway crossings of taxiing departures, taxiing-in arrivals and vehicles) are
+  eligible: a ``"takeoff"`` gate's line-up and roll would need a lock-less take-off model, and a
+  ``"landing"`` gate is reached airborne (no hold line);
 - *closing on the one ahead*: each departure and arrival keeps only ``close_gap_m`` behind the agent it
   follows with probability ``close_follow_p``; each first approach within ``AIRCRAFT_SEPARATION_M`` of
   another ground agent is an event.
 
+Every decision draws from the errors' own random stream (``STREAM_ERRORS``) only. A zero rate draws
+nothing: ``missed_hold_p=0`` gives the tracks and events of the two older kinds exactly as before it
+existed (the events then gained only their ``cause``).
+
 Events go to ``ROOT/injected_events/<icao>.jsonl``: ``kind``, ``t`` (unix s), ``agents`` [errant, other],
-``runway`` (incursions), ``x_m`` / ``y_m`` (metres north / east of the reference point).
+``runway`` (incursions), ``cause`` (incursions, see above), ``x_m`` / ``y_m`` (metres north / east of the
+reference point).
 """
 
 from __future__ import annotations
@@ -24,10 +45,14 @@ from typing import Dict, List, Optional, Sequence
 
 import numpy as np
 
+from descent_pyg.core.errors import DescentInputError
+
 # ICAO Annex 14 minimum distance between parallel taxiway centrelines for code C aircraft (44 m), rounded.
 AIRCRAFT_SEPARATION_M = 45.0
 EVENTS_DIR = "injected_events"
 STREAM_ERRORS = 5
+HELD_THEN_ENTERED, MISSED_HOLD = "held_then_entered", "missed_hold"
+INCURSION_CAUSES = (HELD_THEN_ENTERED, MISSED_HOLD)
 
 
 @dataclass(frozen=True)
@@ -37,6 +62,28 @@ class ErrorParams:
     incursion_p: float = 0.0
     close_follow_p: float = 0.0
     close_gap_m: float = 12.0
+    missed_hold_p: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("incursion_p", "close_follow_p", "missed_hold_p"):
+            value = getattr(self, name)
+            if not 0.0 <= value <= 1.0:
+                raise DescentInputError(f"{name} must be a probability in [0, 1], got {value}", field=name)
+
+
+@dataclass
+class _Entry:
+    """An errant agent on its way onto a runway: its gate, the cause, the other owners when it decided
+    (a held-then-entered event names these; a missed hold-short names the owners at its entry)."""
+
+    gate: object
+    cause: str
+    owners: List[int]
+
+
+def _other_owners(gate: object, agent: object, locks: object) -> List[int]:
+    """Ids of the agents other than ``agent`` owning a runway of ``gate``, sorted."""
+    return sorted({locks.owner[g] for g in gate.groups if locks.owner[g] not in (None, agent.id)})
 
 
 class ErrorInjector:
@@ -51,8 +98,9 @@ class ErrorInjector:
     def __init__(self, params: ErrorParams, rng: np.random.Generator, runway_names: Sequence[str]) -> None:
         self.p, self.rng, self.names = params, rng, list(runway_names)
         self.events: List[Dict] = []
-        self.pending: Dict[int, tuple] = {}  # agent id -> (gate, owner ids)
+        self.pending: Dict[int, _Entry] = {}  # agent id -> its runway entry to record
         self.errant: List[int] = []
+        self.missed_no_owner = 0  # missed hold-shorts whose runway had no other owner at entry
 
     def assign(self, agent: object) -> None:
         """At spawn: maybe make a departure / arrival close on the one ahead."""
@@ -67,20 +115,38 @@ class ErrorInjector:
         gate.error_drawn = True  # one draw per held crossing, not one per second of waiting
         if self.rng.random() >= self.p.incursion_p:
             return False
-        owners = sorted({locks.owner[g] for g in gate.groups if locks.owner[g] not in (None, agent.id)})
-        self.pending[agent.id] = (gate, owners)
+        self.pending[agent.id] = _Entry(gate, HELD_THEN_ENTERED, _other_owners(gate, agent, locks))
         return True
 
-    def after_step(self, agent: object, t: int) -> None:
-        """Record an intruder's runway entry."""
+    def missed_hold(self, agent: object, gate: object, t: int, locks: object) -> bool:
+        """The crossing's hold line would start slowing the agent now: miss it while the runway is owned?
+
+        Called at every second the hold line limits the agent's speed; only the first call per gate
+        counts (later seconds of the same approach are braking already), and it draws only when another
+        agent owns a runway of the gate.
+        """
+        if self.p.missed_hold_p <= 0.0 or gate.role != "crossing" or gate.miss_drawn:
+            return False
+        gate.miss_drawn = True
+        if locks.is_free(gate.groups, agent.id) or self.rng.random() >= self.p.missed_hold_p:
+            return False
+        self.pending[agent.id] = _Entry(gate, MISSED_HOLD, _other_owners(gate, agent, locks))
+        return True
+
+    def after_step(self, agent: object, t: int, locks: object) -> None:
+        """Record an intruder's runway entry (a missed hold-short against the owner at entry, if any)."""
         entry = self.pending.get(agent.id)
-        if entry is None or agent.s < entry[0].s_in:
+        if entry is None or agent.s < entry.gate.s_in:
             return
-        gate, owners = self.pending.pop(agent.id)
+        del self.pending[agent.id]
+        owners = entry.owners if entry.cause == HELD_THEN_ENTERED else _other_owners(entry.gate, agent, locks)
+        if not owners:
+            self.missed_no_owner += 1
+            return
         x, y, _ = agent.plan.path.pose(agent.s)
-        runway = ",".join(self.names[g] for g in sorted(gate.groups))
+        runway = ",".join(self.names[g] for g in sorted(entry.gate.groups))
         self.events.append({"kind": "runway_incursion", "t": int(t), "agents": [int(agent.id), int(owners[0])],
-                            "runway": runway, "x_m": round(float(x), 1), "y_m": round(float(y), 1)})
+                            "runway": runway, "cause": entry.cause, "x_m": round(float(x), 1), "y_m": round(float(y), 1)})
 
     def separation_events(self, truths: Sequence[object]) -> None:
         """Each first approach of an errant follower within ``AIRCRAFT_SEPARATION_M`` of a ground agent."""

@@ -42,6 +42,8 @@ class Gate:
     ``spans[r]`` is ``(s_enter, s_clear)``: arc positions just before the path enters runway ``r`` and
     just after it lies behind the agent (its lock is then released); ``windows[r]`` the seconds booked on
     runway ``r`` relative to the gate's slot; ``held`` / ``freed`` the runways acquired / released so far.
+    ``miss_drawn`` / ``hold_missed``: an injected missed hold-short was decided / is under way
+    (:meth:`~descent_pyg.sim.errors.ErrorInjector.missed_hold`; the agent passes without the locks).
     """
 
     s_hold: float
@@ -60,6 +62,8 @@ class Gate:
     windows: Dict[int, Tuple[float, float]] = field(default_factory=dict)
     freed: Set[int] = field(default_factory=set)
     held: Set[int] = field(default_factory=set)
+    miss_drawn: bool = False
+    hold_missed: bool = False
 
     def set_windows(self, path: Path, s_from: float, lead: float, cap: float) -> None:
         """Per-runway booking windows ``(0, b)`` in seconds from leaving ``s_from``.

@@ -65,13 +65,17 @@ class Agent:
         return self.alt > 0.0
 
     def following_applies(self) -> bool:
-        """Car-following applies on taxiways only (not past an owned hold line, not in the air)."""
+        """Car-following applies on taxiways only (not past an owned hold line, not in the air).
+
+        An agent that missed its hold-short (injected) owns nothing there and keeps following.
+        """
         if not self.moving_plan or self.airborne():
             return False
         pl = self.plan
         if pl.kind == "arrival" and self.s < pl.s_exit:
             return False
-        return not any(g.acquired and not g.released and g.s_hold - 1.0 <= self.s <= g.s_out for g in pl.gates)
+        return not any(g.acquired and not g.released and not g.hold_missed and g.s_hold - 1.0 <= self.s <= g.s_out
+                       for g in pl.gates)
 
     def _constraint(self) -> tuple:
         """``(s_stop, object)`` of the nearest pending stop/hold ahead (the path end for ground plans)."""
@@ -108,6 +112,19 @@ class Agent:
             return None
         obj.done = True
         return None
+
+    def _missed_hold(self, obj: object, t: int, locks: RunwayLocks) -> bool:
+        """The hold line of gate ``obj`` starts to slow the agent: does it (injected error) miss it?
+
+        On a miss the gate counts as passed without its locks (``acquired`` and ``hold_missed``), so
+        the agent drives on to its next constraint.
+        """
+        if self.injector is None or not hasattr(obj, "groups") or obj.acquired or obj.reserved:
+            return False
+        if not self.injector.missed_hold(self, obj, t, locks):
+            return False
+        obj.acquired = obj.hold_missed = True
+        return True
 
     def _take(self, gate: object, groups: frozenset, role: str, t: int, locks: RunwayLocks) -> None:
         locks.acquire(groups, self.id)
@@ -155,7 +172,11 @@ class Agent:
             if waiting is None:
                 s_stop, obj = self._constraint()
         v_lim, accel, brake = pl.path.limits(self.s)
-        target = min(v_lim, stop_speed_step(s_stop - self.s, self.v, brake, dt), follow_limit) if waiting is None else 0.0
+        v_stop = stop_speed_step(s_stop - self.s, self.v, brake, dt)
+        if waiting is None and v_stop < min(v_lim, follow_limit) and self._missed_hold(obj, t, locks):
+            s_stop, obj = self._constraint()
+            v_stop = stop_speed_step(s_stop - self.s, self.v, brake, dt)
+        target = min(v_lim, v_stop, follow_limit) if waiting is None else 0.0
         v_new = speed_update(self.v, target, accel, brake, dt)
         s_new = min(self.s + 0.5 * (self.v + v_new) * dt, s_stop, pl.path.length)
         if s_new >= s_stop - 1e-9 and s_stop < math.inf:
