@@ -5,10 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from descent_pyg.core.config import RouteConfig
+from descent_pyg.core.config import Config, RouteConfig
+from descent_pyg.core.errors import DescentInputError
 from descent_pyg.core.geometry import point_segment_distance, to_world
 from descent_pyg.maps.airfield import load_airfield
-from descent_pyg.sampling.routes import OFF_GRAPH, candidate_routes, route_table
+from descent_pyg.core.keys import RUNWAY
+from descent_pyg.sampling.routes import OFF_GRAPH, candidate_routes, reachable_turn, route_table
 
 CFG = RouteConfig(num_routes=6, num_points=60)
 
@@ -73,3 +75,45 @@ def test_far_from_the_graph_only_the_heading_line(kmdw, routes):
 def test_faster_agents_branch_further(kmdw, routes):
     assert routes.bucket(0.0, 50.0) == 0
     assert routes.bucket(20.0, 50.0) == len(CFG.branch_lengths_m) - 1
+
+
+def test_reachable_turn_needs_room_to_slow_down():
+    right = np.pi / 2
+    assert reachable_turn(0.0, right, 0.0, 1.5, 1.0)  # standing: any turn
+    assert reachable_turn(45.0, 0.0, 0.0, 1.5, 1.0)  # straight on: always
+    assert not reachable_turn(45.0, right, 300.0, 1.5, 1.0)  # 45 m/s -> 5 m/s needs ~660 m at 1.5 m/s²
+    assert reachable_turn(45.0, right, 700.0, 1.5, 1.0)
+    assert reachable_turn(45.0, right, 300.0, 4.0, 1.0)  # a harder brake makes it
+
+
+def _first_exit_m(kind: np.ndarray, spacing_m: float) -> float:
+    """Arc length at which a route first leaves the runway (inf: never)."""
+    off = np.flatnonzero((kind != RUNWAY) & (kind != OFF_GRAPH))
+    return float(off[0] * spacing_m) if len(off) else float("inf")
+
+
+def test_a_fast_roll_gets_the_far_exits_instead_of_the_ones_it_passes(kmdw):
+    """On KMDW's runways at 45 m/s (a landing roll): without pruning the enumeration budget goes to the first exits
+    and the taxiways behind them; with it, no route leaves the runway where the roll cannot slow down for the
+    turn, and on some runway the routes reach exits the unpruned set never gets to."""
+    base = dict(num_routes=12, num_points=160, branch_lengths_m=[150.0, 300.0, 500.0, 800.0, 1600.0])
+    pruned = route_table(kmdw.segments, RouteConfig(**base, reach_brake_mps2=1.5))
+    full = route_table(kmdw.segments, RouteConfig(**base, reach_brake_mps2=None))
+    seg, speed, gained = kmdw.segments, 45.0, 0
+    for s in np.flatnonzero(seg.seg_type == RUNWAY)[::3]:
+        pos, yaw = seg.points[s][0], float(seg.heading[s])
+        kinds = {}
+        for name, table in (("pruned", pruned), ("full", full)):
+            pts, kind = candidate_routes(table, int(s), pos, yaw, speed, 50.0)
+            kinds[name] = kind[1:]
+        exits = [_first_exit_m(k, 10.0) for k in kinds["pruned"]]
+        assert min(exits) >= 200.0, f"segment {s}: a route leaves the runway {min(exits)} m ahead at {speed} m/s"
+        far = lambda ks: sum(1000.0 <= _first_exit_m(k, 10.0) < float("inf") for k in ks)  # noqa: E731
+        gained += far(kinds["pruned"]) > far(kinds["full"])
+    assert gained >= 1, "pruning never brought a far exit into the candidate routes"
+
+
+@pytest.mark.parametrize("field, value", [("reach_band_mps", 0.0), ("reach_brake_mps2", -1.0), ("reach_brake_mps2", float("nan"))])
+def test_bad_reachability_settings_name_the_field(field, value):
+    with pytest.raises(DescentInputError, match=f"routes.{field}"):
+        Config.from_dict({"routes": {field: value}})

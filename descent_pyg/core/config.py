@@ -64,9 +64,14 @@ class RouteConfig:
     spacing_m: float = 10.0
     num_points: int = 160
     blend_m: float = 30.0
-    branch_lengths_m: List[float] = field(default_factory=lambda: [150.0, 300.0, 500.0, 800.0])
+    branch_lengths_m: List[float] = field(default_factory=lambda: [150.0, 300.0, 500.0, 800.0, 1600.0])
     max_paths: int = 48
     max_graph_distance_m: float = 50.0
+    # Reachability of branches (sampling.routes.reachable_turn): a branch whose turn an agent could not slow down
+    # for at this brake (m/s²) is not enumerated; speeds are taken at the lower edge of ``reach_band_mps`` bands.
+    # null: enumerate every branch (the routes of the runs before 2026-12-16).
+    reach_brake_mps2: Optional[float] = 1.5
+    reach_band_mps: float = 10.0
     # Kinematic speed anchors of the route decoder (model/route_kinematics.py): each candidate's arc length is a
     # curvature-limited profile towards its slot's target speed plus a learned residual. One target per speed
     # slot (``speed_modes`` of them): null keeps the current speed. ``kinematic_anchors: false`` integrates the
@@ -224,6 +229,7 @@ class Config:
         cfg = _build(cls, raw, source, "")
         _check_airports(cfg.data.airports, source)
         _check_training_ranges(cfg.train, source)
+        _check_route_ranges(cfg.routes, source)
         return cfg
 
 
@@ -244,6 +250,16 @@ def _check_training_ranges(train: "TrainConfig", source: str) -> None:
     if train.lr_schedule not in LR_SCHEDULES:
         raise DescentInputError(f"must be one of {list(LR_SCHEDULES)}, got {train.lr_schedule!r}", file=source,
                                 field="train.lr_schedule")
+
+
+def _check_route_ranges(routes: "RouteConfig", source: str) -> None:
+    """Reachability settings must be positive and finite (a zero band would divide by zero in every scene)."""
+    checks = [("reach_band_mps", routes.reach_band_mps)]
+    if routes.reach_brake_mps2 is not None:
+        checks.append(("reach_brake_mps2", routes.reach_brake_mps2))
+    for name, value in checks:
+        if not math.isfinite(value) or value <= 0.0:
+            raise DescentInputError(f"must be finite and > 0, got {value!r}", file=source, field=f"routes.{name}")
 
 
 def _check_airports(codes: List[str], source: str) -> None:

@@ -4,12 +4,14 @@ From the agent's current segment, a depth-first walk over ``succ`` edges enumera
 branch length that grows with the agent's speed (the distance it may cover within the horizon); each
 path is then extended along its straightest successors to the route length. Of these paths a diverse
 set is kept: the straightest first, then farthest-point sampling on the paths' positions (so branches
-that part at the first junctions are kept before ones that part late). Candidate 0 is always the
+that part at the first junctions are kept before ones that part late). Branches the agent cannot take at
+its speed are not enumerated (:func:`reachable_turn`: a landing roll at 50 m/s passes the first exits), so
+the enumeration budget goes to the exits it can reach. Candidate 0 is always the
 straight line along the agent's heading, the only candidate for agents far from the graph (airborne,
 off the map) and the fallback for vehicles on service roads that the map does not hold.
 
-Paths depend only on the current segment and the speed bucket, so they are computed once per
-``(segment, bucket)`` and cached; a scene only moves them to the agent's projection on its segment and
+Paths depend only on the current segment, the branch-length bucket and the speed band, so they are
+computed once per ``(segment, bucket, band)`` and cached; a scene only moves them to the agent's projection on its segment and
 blends its lateral offset out over the first ``blend_m`` metres.
 
 Each route is a polyline of ``num_points`` points every ``spacing_m`` metres of arc length, with the
@@ -35,6 +37,7 @@ OFF_GRAPH = 3  # point kind past the graph (after the segment types 0 taxiway, 1
 NUM_KINDS = 4
 _COARSE = 5  # points per segment in route polylines (<= 6 m apart on a 30 m segment)
 _SEPARATION_M = 5.0  # paths closer than this everywhere count as one
+_TURN_WINDOW_M = 20.0  # arc half-window of a junction's heading change (the route decoder's speed anchors use 20 m)
 _CACHE: Dict[int, Tuple[Any, "RouteTable"]] = {}
 
 
@@ -83,16 +86,23 @@ class RouteTable:
         lengths = self.cfg.branch_lengths_m
         return int(min(np.searchsorted(lengths, need), len(lengths) - 1))
 
-    def paths(self, seg: int, bucket: int) -> Tuple[np.ndarray, np.ndarray]:
-        """The kept paths from segment ``seg`` (straightest first), cached per ``(seg, bucket)``.
+    def speed_band(self, speed_mps: float) -> int:
+        """Index of the agent's speed band, ``floor(speed / reach_band_mps)`` (0 without reachability pruning);
+        the band's lower edge is the speed the pruning assumes (never more than the agent's)."""
+        if self.cfg.reach_brake_mps2 is None:
+            return 0
+        return int(abs(speed_mps) // self.cfg.reach_band_mps)
+
+    def paths(self, seg: int, bucket: int, band: int = 0) -> Tuple[np.ndarray, np.ndarray]:
+        """The kept paths from segment ``seg`` (straightest first), cached per ``(seg, bucket, band)``.
 
         Returns:
             ``(points [R, G, 2] float32 world m, kinds [R, G] int8)``: each path sampled every ``spacing_m`` from the start of
             ``seg``, ``G = num_points + 1 + ceil(length(seg) / spacing_m)`` (enough for any start on ``seg``).
         """
-        key = (int(seg), int(bucket))
+        key = (int(seg), int(bucket), int(band))
         if key not in self._paths:
-            lines = self._build(int(seg), float(self.cfg.branch_lengths_m[bucket]))
+            lines = self._build(int(seg), float(self.cfg.branch_lengths_m[bucket]), band * self.cfg.reach_band_mps)
             extra = int(np.ceil(float(self.table.length[seg]) / self.cfg.spacing_m)) + 1
             arcs = np.arange(self.cfg.num_points + extra) * self.cfg.spacing_m
             pts, kinds = resample(lines, arcs)
@@ -108,20 +118,24 @@ class RouteTable:
         """The successor of ``seg`` with the smallest heading change that is not on ``path`` (-1: none)."""
         return next((s for s in self._by_turn[seg] if s not in path), -1)
 
-    def _enumerate(self, start: int, branch_m: float) -> List[List[int]]:
-        """Successor paths from ``start`` up to ``branch_m`` (no segment twice).
+    def _enumerate(self, start: int, branch_m: float, speed_mps: float = 0.0) -> List[List[int]]:
+        """Successor paths from ``start`` up to ``branch_m`` (no segment twice), without the branches an agent at
+        ``speed_mps`` cannot take (:func:`reachable_turn`, distances from the start of ``start``).
 
         The shortest open path is expanded first, one junction at a time (a step follows a successor and
         then its unbranched chain), so paths grow evenly; once ``max_paths`` paths exist the open ones
         stop where they are (they are extended later), which keeps the branches that part early.
         """
-        length = self.table.length
+        length, heading, brake = self.table.length, self.table.heading, self.cfg.reach_brake_mps2
         done: List[List[int]] = []
         heap: List[Tuple[float, int, List[int]]] = [(float(length[start]), 0, [start])]
         pushed = 1
         while heap and len(done) + len(heap) < self.cfg.max_paths:
             dist, _, path = heapq.heappop(heap)
             nxt = [int(s) for s in self.succ[path[-1]] if s not in path]
+            if brake is not None:
+                nxt = [s for s in nxt if reachable_turn(speed_mps, float(wrap_angle(heading[s] - heading[path[-1]])), dist,
+                                                        brake, self.cfg.anchor_lat_accel_mps2)]
             if dist >= branch_m or not nxt:
                 done.append(path)
                 continue
@@ -183,8 +197,8 @@ class RouteTable:
         cum = np.concatenate([[0.0], np.cumsum(self.table.length[path])])
         return np.stack([np.interp(arcs, cum, xy[:, 0]), np.interp(arcs, cum, xy[:, 1])], -1)
 
-    def _build(self, start: int, branch_m: float) -> List[Polyline]:
-        paths = self._enumerate(start, branch_m)
+    def _build(self, start: int, branch_m: float, speed_mps: float) -> List[Polyline]:
+        paths = self._enumerate(start, branch_m, speed_mps)
         paths = [paths[i] for i in np.argsort([self._turn(p) for p in paths], kind="stable")]
         # Farthest-point sampling on positions along the branch length (the part where paths differ).
         arcs = np.arange(0.0, branch_m + 1e-9, self.cfg.spacing_m)
@@ -198,6 +212,19 @@ class RouteTable:
             chosen.append(nxt)
             gap = np.minimum(gap, np.linalg.norm(samples - samples[nxt], axis=-1).max(-1))
         return [self.polyline(self._extend(paths[i])) for i in chosen]
+
+
+def reachable_turn(speed_mps: float, turn_rad: float, dist_m: float, brake_mps2: float, lat_accel_mps2: float) -> bool:
+    """Can an agent at ``speed_mps`` still take a junction ``dist_m`` ahead whose heading change is ``turn_rad``?
+
+    The turn's speed limit is ``sqrt(lat_accel * R)`` with the heading change spread over ``2 * _TURN_WINDOW_M``
+    of arc (``R = 2 * window / |turn|``, the curvature limit of the speed anchors); the agent can meet it when
+    ``speed^2 - v_turn^2 <= 2 * brake * dist``. With a hard brake (3 m/s², the top of landing-roll
+    deceleration) this only drops exits that a fast roll passes, the way landing aircraft take the first exit
+    they have slowed down for.
+    """
+    v_turn_sq = lat_accel_mps2 * 2.0 * _TURN_WINDOW_M / max(abs(turn_rad), 1e-6)
+    return speed_mps * speed_mps - v_turn_sq <= 2.0 * brake_mps2 * max(dist_m, 0.0)
 
 
 def resample(lines: List[Polyline], arcs: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
@@ -250,7 +277,8 @@ def candidate_routes(routes: RouteTable, cur: int, pos: np.ndarray, yaw: float, 
     pts, kinds = heading[None], np.full((1, m), OFF_GRAPH)
     seg_pts = table.points[cur]
     if np.linalg.norm(seg_pts - pos, axis=-1).min() <= cfg.max_graph_distance_m:
-        grid, grid_kind = routes.paths(cur, routes.bucket(speed_mps, horizon_s))  # [R, G, 2], [R, G]
+        band = routes.speed_band(speed_mps)
+        grid, grid_kind = routes.paths(cur, routes.bucket(speed_mps, horizon_s), band)  # [R, G, 2], [R, G]
         j, frac = divmod(_projection_arc(seg_pts, pos) / cfg.spacing_m, 1.0)
         j = int(j)
         xy = grid[:, j:j + m] + frac * (grid[:, j + 1:j + m + 1] - grid[:, j:j + m])  # [R, M, 2]
