@@ -1,15 +1,24 @@
-"""Candidate routes on the real KMDW map: shapes, start at the agent, follow the graph, cover the branches."""
+"""Candidate routes on the real KMDW map: shapes, start at the agent, follow the graph, cover the branches, drop the
+branches a fast roll cannot take; the route-coverage tool on simulated data."""
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
+import yaml
+from conftest import tiny_config_dict
 
 from descent_pyg.core.config import Config, RouteConfig
 from descent_pyg.core.errors import DescentInputError
 from descent_pyg.core.geometry import point_segment_distance, to_world
-from descent_pyg.maps.airfield import load_airfield
 from descent_pyg.core.keys import RUNWAY
+from descent_pyg.maps.airfield import load_airfield
+from descent_pyg.reports.route_coverage import route_coverage
 from descent_pyg.sampling.routes import OFF_GRAPH, candidate_routes, reachable_turn, route_table
 
 CFG = RouteConfig(num_routes=6, num_points=60)
@@ -117,3 +126,23 @@ def test_a_fast_roll_gets_the_far_exits_instead_of_the_ones_it_passes(kmdw):
 def test_bad_reachability_settings_name_the_field(field, value):
     with pytest.raises(DescentInputError, match=f"routes.{field}"):
         Config.from_dict({"routes": {field: value}})
+
+
+def test_route_coverage_tool_on_simulated_data(sim_root_4days, tmp_path):
+    """tools/route_coverage.py in a subprocess: the shares are shares and the classes add up to all; in process, with
+    only the heading line as a route (no graph within reach), fewer scenes are covered."""
+    cfg = tiny_config_dict(sim_root_4days, tmp_path / "run")
+    cfg["model"]["decoder"] = "route"
+    path = tmp_path / "tiny.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    tool = Path(__file__).resolve().parents[1] / "tools" / "route_coverage.py"
+    proc = subprocess.run([sys.executable, str(tool), "--config", str(path), "--data-root", str(sim_root_4days),
+                           "--split", "test", "--json"], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    full = json.loads(proc.stdout)
+    classes = [g for g in full if g != "all" and not g.startswith("turning on")]
+    assert full["all"]["scenes"] == sum(full[c]["scenes"] for c in classes) > 0
+    assert all(0.0 <= r["covered"] <= 1.0 for r in full.values())
+    line = route_coverage(Config.from_dict({**cfg, "routes": {"max_graph_distance_m": 0.0}}), sim_root_4days, "test")
+    assert line["all"]["scenes"] == full["all"]["scenes"]
+    assert line["all"]["covered"] < full["all"]["covered"]
