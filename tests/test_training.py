@@ -14,7 +14,7 @@ from conftest import tiny_config_dict
 from descent_pyg.core.config import Config
 from descent_pyg.core.errors import DescentInputError
 from descent_pyg.training.checkpoints import load_checkpoint
-from descent_pyg.training.evaluate import model_from_checkpoint
+from descent_pyg.training.evaluate import checkpoint_config, model_from_checkpoint
 from descent_pyg.training.run import run_training
 
 REPO = Path(__file__).resolve().parents[1]
@@ -139,3 +139,15 @@ def test_torchrun_ddp_two_processes(sim_root_4days, tmp_path):
     assert proc.returncode == 0, proc.stderr[-3000:]
     ckpt = load_checkpoint(tmp_path / "ddp" / "last.pt")
     assert ckpt["epoch"] == 1
+
+
+def test_checkpoints_from_before_branch_reachability_keep_every_branch(trained):
+    """A checkpoint config without ``routes.reach_brake_mps2`` (written before the pruning existed) is read with the
+    pruning off, so its figures reproduce; one that has the key keeps its value."""
+    _, out, _ = trained
+    raw = load_checkpoint(out / "best.pt")["config"]
+    assert checkpoint_config(raw, "new").routes.reach_brake_mps2 == Config().routes.reach_brake_mps2
+    old = {**raw, "routes": {k: v for k, v in raw["routes"].items() if not k.startswith("reach_")}}
+    cfg = checkpoint_config(old, "old")
+    assert cfg.routes.reach_brake_mps2 is None and cfg.routes.reach_band_mps == Config().routes.reach_band_mps
+    assert "reach_brake_mps2" not in old["routes"]  # the checkpoint's own dict is left as it was

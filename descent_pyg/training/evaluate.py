@@ -109,10 +109,20 @@ def score(predictor: Predictor, dataset: AmeliaSceneDataset, strategy: str, acc:
             collect.add(out, gt, mask, batch, strategy, classes)
 
 
+def checkpoint_config(raw: dict, source: str) -> Config:
+    """The :class:`Config` a checkpoint was trained with. Keys it lacks take today's defaults, except where a default
+    changed what the data pipeline builds: a checkpoint from before branch reachability (no
+    ``routes.reach_brake_mps2``) keeps enumerating every branch, so its figures reproduce."""
+    routes = raw.get("routes")
+    if isinstance(routes, dict) and "reach_brake_mps2" not in routes:
+        raw = {**raw, "routes": {**routes, "reach_brake_mps2": None}}
+    return Config.from_dict(raw, source=source)
+
+
 def model_from_checkpoint(path: Path) -> tuple:
     """``(model in eval mode, Config)`` from a checkpoint alone (no config file needed)."""
     ckpt = load_checkpoint(path)
-    cfg = Config.from_dict(ckpt["config"], source=str(path))
+    cfg = checkpoint_config(ckpt["config"], source=str(path))
     weights = ckpt["model"]
     if isinstance(weights, dict):
         for key, value in weights.items():
