@@ -11,8 +11,8 @@ straight line along the agent's heading, the only candidate for agents far from 
 off the map) and the fallback for vehicles on service roads that the map does not hold.
 
 Paths depend only on the current segment, the branch-length bucket and the speed band, so they are
-computed once per ``(segment, bucket, band)`` and cached; a scene only moves them to the agent's projection on its segment and
-blends its lateral offset out over the first ``blend_m`` metres.
+computed once per ``(segment, bucket, band)`` and cached; a scene only moves them to the agent's projection
+on its segment and blends its lateral offset out over the first ``blend_m`` metres.
 
 Each route is a polyline of ``num_points`` points every ``spacing_m`` metres of arc length, with the
 type of the segment under each point (taxiway / runway / hold line, or ``OFF_GRAPH`` for the straight
@@ -219,9 +219,10 @@ def reachable_turn(speed_mps: float, turn_rad: float, dist_m: float, brake_mps2:
 
     The turn's speed limit is ``sqrt(lat_accel * R)`` with the heading change spread over ``2 * _TURN_WINDOW_M``
     of arc (``R = 2 * window / |turn|``, the curvature limit of the speed anchors); the agent can meet it when
-    ``speed^2 - v_turn^2 <= 2 * brake * dist``. With a hard brake (3 m/s², the top of landing-roll
-    deceleration) this only drops exits that a fast roll passes, the way landing aircraft take the first exit
-    they have slowed down for.
+    ``speed^2 - v_turn^2 <= 2 * brake * dist``. With the default brake (``routes.reach_brake_mps2`` 1.5 m/s², the
+    low end of landing-roll deceleration, chosen on validation route coverage) this drops the exits a fast roll
+    passes, the way landing aircraft take the first exit they have slowed down for; a taxiing agent below
+    10 m/s (band 0) keeps every branch.
     """
     v_turn_sq = lat_accel_mps2 * 2.0 * _TURN_WINDOW_M / max(abs(turn_rad), 1e-6)
     return speed_mps * speed_mps - v_turn_sq <= 2.0 * brake_mps2 * max(dist_m, 0.0)
