@@ -139,7 +139,8 @@ def test_a_standing_agent_has_a_candidate_that_holds_still(val_ds):
     assert torch.allclose(stay, start[:, :1].expand_as(stay), atol=1e-4) and float(start[:, 0].norm(dim=-1).max()) < 1.0
     others = out["cand_loc"][:, 2::2, :, :2]  # keep slots of the graph routes: moved by their residuals
     assert float((others - start[:, 1:, None]).norm(dim=-1).amax()) > 1.0
-    assert float((out["cand_loc"][:, 1::2, -1, :2] - start).norm(dim=-1).min()) > 50.0
+    # the 10 m/s slots set off (tens of metres even on a route that turns tightly at once, under loud random residuals)
+    assert float((out["cand_loc"][:, 1::2, -1, :2] - start).norm(dim=-1).min()) > 25.0
     cfg.routes.stay_candidate = False  # off (the default): candidate 0 follows its residual like the others
     free = build_model(cfg).eval()
     free.load_state_dict(net.state_dict())

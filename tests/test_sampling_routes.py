@@ -3,6 +3,7 @@ branches a fast roll cannot take; the route-coverage tool on simulated data."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -19,7 +20,7 @@ from descent_pyg.core.geometry import point_segment_distance, to_world
 from descent_pyg.core.keys import RUNWAY
 from descent_pyg.maps.airfield import load_airfield
 from descent_pyg.reports.route_coverage import route_coverage
-from descent_pyg.sampling.routes import OFF_GRAPH, candidate_routes, reachable_turn, route_table
+from descent_pyg.sampling.routes import OFF_GRAPH, RouteTable, candidate_routes, reachable_turn, route_table
 
 CFG = RouteConfig(num_routes=6, num_points=60)
 
@@ -82,8 +83,12 @@ def test_far_from_the_graph_only_the_heading_line(kmdw, routes):
 
 
 def test_faster_agents_branch_further(kmdw, routes):
-    assert routes.bucket(0.0, 50.0) == 0
-    assert routes.bucket(20.0, 50.0) == len(CFG.branch_lengths_m) - 1
+    lengths = CFG.branch_lengths_m
+    assert CFG.branch_speed_floor_mps == 5.0  # a standing agent branches as if at 5 m/s: 5 * 50 * 1.2 + 60 = 360 m
+    assert lengths[routes.bucket(0.0, 50.0)] == lengths[routes.bucket(5.0, 50.0)] == 500.0
+    assert routes.bucket(20.0, 50.0) == len(lengths) - 1
+    own_speed = RouteTable(kmdw.segments, dataclasses.replace(CFG, branch_speed_floor_mps=0.0))
+    assert own_speed.bucket(0.0, 50.0) == 0 and lengths[own_speed.bucket(5.0, 50.0)] == 500.0
 
 
 def test_reachable_turn_needs_room_to_slow_down():
@@ -122,7 +127,8 @@ def test_a_fast_roll_gets_the_far_exits_instead_of_the_ones_it_passes(kmdw):
     assert gained >= 1, "pruning never brought a far exit into the candidate routes"
 
 
-@pytest.mark.parametrize("field, value", [("reach_band_mps", 0.0), ("reach_brake_mps2", -1.0), ("reach_brake_mps2", float("nan"))])
+@pytest.mark.parametrize("field, value", [("reach_band_mps", 0.0), ("reach_brake_mps2", -1.0), ("reach_brake_mps2", float("nan")),
+                                          ("branch_speed_floor_mps", -1.0), ("branch_speed_floor_mps", float("inf"))])
 def test_bad_reachability_settings_name_the_field(field, value):
     with pytest.raises(DescentInputError, match=f"routes.{field}"):
         Config.from_dict({"routes": {field: value}})

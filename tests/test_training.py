@@ -141,7 +141,7 @@ def test_torchrun_ddp_two_processes(sim_root_4days, tmp_path):
     assert ckpt["epoch"] == 1
 
 
-def test_checkpoints_from_before_branch_reachability_keep_every_branch(trained):
+def test_checkpoints_from_before_branch_reachability_keep_their_routes(trained):
     """A checkpoint config without ``routes.reach_brake_mps2`` (written before the pruning existed) is read with the
     pruning off, so its figures reproduce; one that has the key keeps its value."""
     _, out, _ = trained
@@ -151,3 +151,8 @@ def test_checkpoints_from_before_branch_reachability_keep_every_branch(trained):
     cfg = checkpoint_config(old, "old")
     assert cfg.routes.reach_brake_mps2 is None and cfg.routes.reach_band_mps == Config().routes.reach_band_mps
     assert "reach_brake_mps2" not in old["routes"]  # the checkpoint's own dict is left as it was
+    assert checkpoint_config(raw, "new").routes.branch_speed_floor_mps == Config().routes.branch_speed_floor_mps > 0
+    older = {**raw, "routes": {k: v for k, v in raw["routes"].items() if k != "branch_speed_floor_mps"}}
+    assert checkpoint_config(older, "older").routes.branch_speed_floor_mps == 0.0  # branch lengths by own speed
+    plain = {**raw, "model": {k: v for k, v in raw["model"].items() if k != "route_flow"}}
+    assert checkpoint_config(plain, "plain").model.route_flow is False  # the modules such a checkpoint holds

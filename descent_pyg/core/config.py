@@ -72,6 +72,10 @@ class RouteConfig:
     # null: enumerate every branch (the routes of the runs before 2026-12-16).
     reach_brake_mps2: Optional[float] = 1.5
     reach_band_mps: float = 10.0
+    # The branch length of an agent slower than this is chosen as if it moved at this speed (m/s): a standing or
+    # slow aircraft may set off and turn well past the 150 m a standing agent's branches reached before (validation
+    # route coverage of turning scenes 0.885 -> 0.904 at 5 m/s, BENCHMARKS.md "Round 6"). 0: the agent's own speed.
+    branch_speed_floor_mps: float = 5.0
     # Kinematic speed anchors of the route decoder (model/route_kinematics.py): each candidate's arc length is a
     # curvature-limited profile towards its slot's target speed plus a learned residual. One target per speed
     # slot (``speed_modes`` of them): null keeps the current speed. ``kinematic_anchors: false`` integrates the
@@ -151,6 +155,10 @@ class ModelConfig:
     # Not in the paper (README "Deviations from the paper"): an MLP over the flattened history added to each motion
     # token, a direct path for the lateral drift (model/motion_encoder.py); false gives the paper's motion encoder.
     flat_history: bool = True
+    # Not in the paper (README "Deviations from the paper"): the route decoder adds each candidate route's course in
+    # the airport's frame to its token (model/route_flow.py), so it can learn where traffic goes from a junction;
+    # this breaks the rigid-motion invariance of the predictions. false: the relative-only route decoder.
+    route_flow: bool = False
 
 
 @dataclass
@@ -253,13 +261,17 @@ def _check_training_ranges(train: "TrainConfig", source: str) -> None:
 
 
 def _check_route_ranges(routes: "RouteConfig", source: str) -> None:
-    """Reachability settings must be positive and finite (a zero band would divide by zero in every scene)."""
+    """Reachability settings must be positive and finite (a zero band would divide by zero in every scene), the branch
+    speed floor finite and non-negative."""
     checks = [("reach_band_mps", routes.reach_band_mps)]
     if routes.reach_brake_mps2 is not None:
         checks.append(("reach_brake_mps2", routes.reach_brake_mps2))
     for name, value in checks:
         if not math.isfinite(value) or value <= 0.0:
             raise DescentInputError(f"must be finite and > 0, got {value!r}", file=source, field=f"routes.{name}")
+    floor = routes.branch_speed_floor_mps
+    if not math.isfinite(floor) or floor < 0.0:
+        raise DescentInputError(f"must be finite and >= 0, got {floor!r}", file=source, field="routes.branch_speed_floor_mps")
 
 
 def _check_airports(codes: List[str], source: str) -> None:

@@ -33,6 +33,7 @@ from descent_pyg.core.keys import ROUTE
 from descent_pyg.model.decoder import ModeDecoder
 from descent_pyg.model.heads import OUT_DIMS
 from descent_pyg.model.layers import POS_SCALE_M, SPEED_SCALE_MPS, mlp, reset_module
+from descent_pyg.model.route_flow import RouteFlowEncoder
 from descent_pyg.model.route_kinematics import SpeedAnchors, anchor_arcs
 from descent_pyg.model.tokens import batch_vector, num_graphs
 
@@ -159,6 +160,8 @@ class RouteDecoder(nn.Module):
             speed plus the residual, integrated.
         stay_candidate: With anchors, for an agent standing still (< ``STANDING_MPS``) the heading line's
             keep-speed slot holds still, residuals off, so "stays where it is" is always among the candidates.
+        route_flow: Add each route's course on the airfield (:class:`~descent_pyg.model.route_flow.RouteFlowEncoder`,
+            airport frame) to its token, so the confidences can learn where traffic goes from here.
 
     Shapes:
         ``forward(focal [B, D], scene [B, N, D], scene_valid [B, N], data, speed [B])`` ->
@@ -169,8 +172,9 @@ class RouteDecoder(nn.Module):
     def __init__(self, dim: int, heads: int, depth: int, num_routes: int, speed_modes: int, route_points: int,
                  spacing_m: float, fut_len: int, num_modes: int, min_std: float, min_std_z: float, dropout: float,
                  min_gap_m: float = 10.0, anchors: Optional[SpeedAnchors] = None, selection: str = "nms",
-                 stay_candidate: bool = False) -> None:
+                 stay_candidate: bool = False, route_flow: bool = False) -> None:
         super().__init__()
+        self.flow = RouteFlowEncoder(dim) if route_flow else None
         self.stay_candidate = stay_candidate and anchors is not None
         if selection not in SELECTIONS:
             raise DescentInputError(f"unknown mode selection {selection!r}; choose one of {list(SELECTIONS)}",
@@ -219,7 +223,10 @@ class RouteDecoder(nn.Module):
         if pts.shape[1:3] != (self.num_routes, self.route_points):
             raise ValueError(f"routes of shape {tuple(pts.shape[1:3])}, the decoder was built for "
                              f"({self.num_routes}, {self.route_points})")
-        route_tok = self.embed_routes(pts, kind).repeat_interleave(self.speed_modes, dim=1)  # [B, C, D]
+        route_tok = self.embed_routes(pts, kind)  # [B, R, D]
+        if self.flow is not None:
+            route_tok = route_tok + self.flow(pts, data)
+        route_tok = route_tok.repeat_interleave(self.speed_modes, dim=1)  # [B, C, D]
         q = self.decoder(focal, scene, scene_valid, extra=route_tok)  # [B, C, D]
         b, c, _ = q.shape
         cand_pts = pts.repeat_interleave(self.speed_modes, dim=1)  # [B, C, M, 2]

@@ -81,8 +81,9 @@ class RouteTable:
 
     def bucket(self, speed_mps: float, horizon_s: float) -> int:
         """Index of the smallest branch length in ``cfg.branch_lengths_m`` that covers the distance the
-        agent may travel (``speed * horizon * 1.2 + 60 m``; the last one beyond that)."""
-        need = abs(speed_mps) * horizon_s * 1.2 + 60.0
+        agent may travel (``v * horizon * 1.2 + 60 m``, ``v`` the speed but at least ``cfg.branch_speed_floor_mps``,
+        since a standing aircraft may set off; the last one beyond that)."""
+        need = max(abs(speed_mps), self.cfg.branch_speed_floor_mps) * horizon_s * 1.2 + 60.0
         lengths = self.cfg.branch_lengths_m
         return int(min(np.searchsorted(lengths, need), len(lengths) - 1))
 

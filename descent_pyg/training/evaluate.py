@@ -109,13 +109,24 @@ def score(predictor: Predictor, dataset: AmeliaSceneDataset, strategy: str, acc:
             collect.add(out, gt, mask, batch, strategy, classes)
 
 
+# Settings whose default changed after checkpoints were written without them: (section, key) -> the value that
+# reproduces those checkpoints (what the data pipeline built and the modules they hold).
+BEFORE_KEYS = {
+    ("routes", "reach_brake_mps2"): None,  # before branch reachability: every branch enumerated
+    ("routes", "branch_speed_floor_mps"): 0.0,  # before the branch speed floor: branch lengths by the agent's own speed
+    ("model", "route_flow"): False,  # before the route-flow embedding
+}
+
+
 def checkpoint_config(raw: dict, source: str) -> Config:
-    """The :class:`Config` a checkpoint was trained with. Keys it lacks take today's defaults, except where a default
-    changed what the data pipeline builds: a checkpoint from before branch reachability (no
-    ``routes.reach_brake_mps2``) keeps enumerating every branch, so its figures reproduce."""
-    routes = raw.get("routes")
-    if isinstance(routes, dict) and "reach_brake_mps2" not in routes:
-        raw = {**raw, "routes": {**routes, "reach_brake_mps2": None}}
+    """The :class:`Config` a checkpoint was trained with. Keys it lacks take today's defaults, except those of
+    ``BEFORE_KEYS``, which take the value of the time before they existed, so its figures reproduce and its
+    state dict fits. The checkpoint's own dict is not changed."""
+    raw = dict(raw)
+    for (section, key), value in BEFORE_KEYS.items():
+        part = raw.get(section)
+        if isinstance(part, dict) and key not in part:
+            raw[section] = {**part, key: value}
     return Config.from_dict(raw, source=source)
 
 
