@@ -84,11 +84,10 @@ def test_far_from_the_graph_only_the_heading_line(kmdw, routes):
 
 def test_faster_agents_branch_further(kmdw, routes):
     lengths = CFG.branch_lengths_m
-    assert CFG.branch_speed_floor_mps == 5.0  # a standing agent branches as if at 5 m/s: 5 * 50 * 1.2 + 60 = 360 m
-    assert lengths[routes.bucket(0.0, 50.0)] == lengths[routes.bucket(5.0, 50.0)] == 500.0
-    assert routes.bucket(20.0, 50.0) == len(lengths) - 1
-    own_speed = RouteTable(kmdw.segments, dataclasses.replace(CFG, branch_speed_floor_mps=0.0))
-    assert own_speed.bucket(0.0, 50.0) == 0 and lengths[own_speed.bucket(5.0, 50.0)] == 500.0
+    assert CFG.branch_speed_floor_mps == 0.0 and routes.bucket(0.0, 50.0) == 0  # by the agent's own speed
+    assert lengths[routes.bucket(5.0, 50.0)] == 500.0 and routes.bucket(20.0, 50.0) == len(lengths) - 1
+    floored = RouteTable(kmdw.segments, dataclasses.replace(CFG, branch_speed_floor_mps=5.0))
+    assert lengths[floored.bucket(0.0, 50.0)] == 500.0  # a standing agent branches as if at 5 m/s: 360 m needed
 
 
 def test_reachable_turn_needs_room_to_slow_down():

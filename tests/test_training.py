@@ -151,8 +151,8 @@ def test_checkpoints_from_before_branch_reachability_keep_their_routes(trained):
     cfg = checkpoint_config(old, "old")
     assert cfg.routes.reach_brake_mps2 is None and cfg.routes.reach_band_mps == Config().routes.reach_band_mps
     assert "reach_brake_mps2" not in old["routes"]  # the checkpoint's own dict is left as it was
-    assert checkpoint_config(raw, "new").routes.branch_speed_floor_mps == Config().routes.branch_speed_floor_mps > 0
     older = {**raw, "routes": {k: v for k, v in raw["routes"].items() if k != "branch_speed_floor_mps"}}
     assert checkpoint_config(older, "older").routes.branch_speed_floor_mps == 0.0  # branch lengths by own speed
+    assert checkpoint_config(raw, "new").model.route_flow is Config().model.route_flow is True
     plain = {**raw, "model": {k: v for k, v in raw["model"].items() if k != "route_flow"}}
     assert checkpoint_config(plain, "plain").model.route_flow is False  # the modules such a checkpoint holds

@@ -72,10 +72,10 @@ class RouteConfig:
     # null: enumerate every branch (the routes of the runs before 2026-12-16).
     reach_brake_mps2: Optional[float] = 1.5
     reach_band_mps: float = 10.0
-    # The branch length of an agent slower than this is chosen as if it moved at this speed (m/s): a standing or
-    # slow aircraft may set off and turn well past the 150 m a standing agent's branches reached before (validation
-    # route coverage of turning scenes 0.885 -> 0.904 at 5 m/s, BENCHMARKS.md "Round 6"). 0: the agent's own speed.
-    branch_speed_floor_mps: float = 5.0
+    # The branch length of an agent slower than this is chosen as if it moved at this speed (m/s), since a standing
+    # aircraft may set off and turn past its 150 m branches. 5 m/s raised the turning scenes' route coverage (validation
+    # 0.885 -> 0.904) but cost straight and starting scenes in training A/Bs, so it is off (BENCHMARKS.md "Round 6").
+    branch_speed_floor_mps: float = 0.0
     # Kinematic speed anchors of the route decoder (model/route_kinematics.py): each candidate's arc length is a
     # curvature-limited profile towards its slot's target speed plus a learned residual. One target per speed
     # slot (``speed_modes`` of them): null keeps the current speed. ``kinematic_anchors: false`` integrates the
@@ -157,8 +157,9 @@ class ModelConfig:
     flat_history: bool = True
     # Not in the paper (README "Deviations from the paper"): the route decoder adds each candidate route's course in
     # the airport's frame to its token (model/route_flow.py), so it can learn where traffic goes from a junction;
-    # this breaks the rigid-motion invariance of the predictions. false: the relative-only route decoder.
-    route_flow: bool = False
+    # this breaks the rigid-motion invariance of the predictions, and an airport absent from training has no
+    # learned flows (the leave-one-airport-out runs switch it off). false: the relative-only route decoder.
+    route_flow: bool = True
 
 
 @dataclass

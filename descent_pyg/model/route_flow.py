@@ -4,8 +4,8 @@ Everything else the network sees is relative to the focal agent, so it can tell 
 not which of them traffic takes from here: departures taxi towards the runway in use and arrivals towards
 the aprons, along an airport's usual flows, and that depends on *where* the junction is. On simulated KMDW a
 table of how often each candidate route was taken from the same segment in training picks the route the
-aircraft follows first in 0.74 of the turning test scenes where the segment was seen, against ~0.4 for the
-relative-only route decoder (BENCHMARKS.md, issue 13 "Round 6").
+aircraft follows first in 0.74 of the turning test scenes where the segment was seen, against 0.45-0.55 for the
+relative-only route decoder on the same scenes (BENCHMARKS.md, issue 13 "Round 6").
 
 :class:`RouteFlowEncoder` turns every candidate route into world coordinates (the focal pose undoes the
 focal frame), describes a subsample of its points by Fourier features of the position (scaled by

@@ -114,8 +114,9 @@ def run_multi(data_root: Path, out: Path, minutes: float, held_out: Sequence[str
         results = merge_json(out / "multi.json", {"joint": r}, depth=0)
     for icao in held_out:
         rest = [a for a in airports if a != icao]
+        # a left-out airport has no learned traffic flows: its models stay relative (model/route_flow.py)
         r = train_and_score(f"loo_{icao.lower()}", cfg_path, data_root, out, rest, [icao], ("random", "critical"), minutes,
-                            ov, resume)
+                            {**ov, "model.route_flow": False}, resume)
         results = merge_json(out / "multi.json", {"loo": {icao: r}}, depth=1)
     for icao in single:
         r = train_and_score(f"single_{icao.lower()}", cfg_path, data_root, out, [icao], [icao], ("random", "critical"),
