@@ -17,6 +17,7 @@ from descent_pyg.model.route_decoder import along_route, select_coverage, select
 from descent_pyg.model.route_kinematics import anchor_arcs
 from descent_pyg.training.run import build_model
 from descent_pyg.training.step import focal_targets
+from route_fixtures import overfit, turning_scenes
 
 SPACING = 10.0
 
@@ -153,27 +154,13 @@ def test_overfit_on_turning_scenes_predicts_the_turns(sim_root_4days):
     """A small route model trained on a few real turning scenes ends a mode on the side and at the lateral
     offset of each turn (within max(25 m, 30 %) at the last valid step): turns reach the output."""
     cfg = _config(sim_root_4days)
-    ds = AmeliaSceneDataset(cfg, "train")
-    turning = []
-    for i in range(len(ds)):
-        item = ds[i]
-        f = int(item[AGENT].focal.nonzero()[0])
-        m = item[AGENT].fut_mask[f]
-        if int(m.sum()) >= 40 and abs(float(item[AGENT].fut[f][m][-1, 1])) > 50.0:
-            turning.append(item)
-        if len(turning) == 8:
-            break
+    turning = turning_scenes(AmeliaSceneDataset(cfg, "train"), 8)
     assert len(turning) >= 4, "the fixture should hold turning critical agents"
     torch.manual_seed(0)
     net = build_model(cfg)
-    opt = torch.optim.Adam(net.parameters(), lr=3e-3)
     batch = next(iter(DataLoader(turning, batch_size=len(turning))))
     gt, mask = focal_targets(batch)
-    for _ in range(120):
-        losses = compute_losses(net(batch), gt, mask, cfg.loss)
-        opt.zero_grad()
-        losses["total"].backward()
-        opt.step()
+    overfit(net, batch, cfg, 120)
     net.eval()
     with torch.no_grad():
         loc = net(batch)["loc"][..., :2]  # [B, k, F, 2]

@@ -16,11 +16,11 @@ from descent_pyg.core.errors import DescentInputError
 from descent_pyg.core.geometry import to_local_t, to_world_t
 from descent_pyg.core.keys import AGENT, ROUTE, SEGMENT
 from descent_pyg.data.dataset import AmeliaSceneDataset
-from descent_pyg.losses import compute_losses
 from descent_pyg.model.route_decoder import along_route, routes_dense
 from descent_pyg.model.route_flow import POINT_FEATURES, RouteFlowEncoder, airport_index, course_features
 from descent_pyg.training.run import build_model
 from descent_pyg.training.step import focal_targets
+from route_fixtures import overfit, turning_scenes
 
 
 def _config(root, route_flow: bool) -> Config:
@@ -74,16 +74,6 @@ def test_unknown_or_missing_airport_is_reported(val_ds):
         airport_index(bad)
 
 
-def _turning_scene(ds):
-    for i in range(len(ds)):
-        item = ds[i]
-        f = int(item[AGENT].focal.nonzero()[0])
-        m = item[AGENT].fut_mask[f]
-        if int(m.sum()) >= 40 and abs(float(item[AGENT].fut[f][m][-1, 1])) > 50.0:
-            return item, f
-    raise AssertionError("the fixture should hold a turning critical agent")
-
-
 def _twin_elsewhere(item, f: int):
     """The same scene moved rigidly 1.5 km away, its focal agent taking the candidate route whose end lies
     farthest from the original ground truth's (at the same progress along it)."""
@@ -113,17 +103,14 @@ def test_only_the_flow_decoder_tells_apart_twins_at_two_places(sim_root_4days, r
     training on both, the decoder with the route-flow embedding gives each its own most confident candidate on
     its own route; the relative-only decoder gives both exactly the same prediction."""
     cfg = _config(sim_root_4days, route_flow)
-    item, f = _turning_scene(AmeliaSceneDataset(cfg, "train"))
-    batch = Batch.from_data_list([item, _twin_elsewhere(item, f)])
+    found = turning_scenes(AmeliaSceneDataset(cfg, "train"), 1)
+    assert found, "the fixture should hold a turning critical agent"
+    item = found[0]
+    batch = Batch.from_data_list([item, _twin_elsewhere(item, int(item[AGENT].focal.nonzero()[0]))])
     torch.manual_seed(0)
     net = build_model(cfg)
-    opt = torch.optim.Adam(net.parameters(), lr=3e-3)
     gt, mask = focal_targets(batch)
-    for _ in range(60):
-        losses = compute_losses(net(batch), gt, mask, cfg.loss)
-        opt.zero_grad()
-        losses["total"].backward()
-        opt.step()
+    overfit(net, batch, cfg, 60)
     net.eval()
     with torch.no_grad():
         out = net(batch)
