@@ -72,6 +72,11 @@ def test_unknown_or_missing_airport_is_reported(val_ds):
     bad.airport = "XXXX"
     with pytest.raises(DescentInputError, match="XXXX"):
         airport_index(bad)
+    from descent_pyg.training.step import batch_airport_index  # the loss's raster lookup: the same rule
+
+    assert batch_airport_index(Batch.from_data_list([item]), ("KBOS", "KMDW"), torch.device("cpu")).tolist() == [1]
+    with pytest.raises(DescentInputError, match="XXXX"):
+        batch_airport_index(bad, ("KBOS", "KMDW"), torch.device("cpu"))
 
 
 def _twin_elsewhere(item, f: int):

@@ -141,3 +141,19 @@ def get_airport(icao: str) -> Airport:
 def all_airports() -> Dict[str, Airport]:
     """Every registry entry, keyed by ICAO."""
     return {code: get_airport(code) for code in AIRPORTS}
+
+
+def airport_indices(names: Union[str, Sequence[str], None], airports: Sequence[str]) -> List[int]:
+    """Index in ``airports`` of each scene's airport (a batch's ``airport`` attribute: one name or a list).
+
+    Raises:
+        DescentInputError: for scenes without an airport, or with one outside ``airports``.
+    """
+    if names is None:
+        raise DescentInputError("the scenes carry no airport (data.airport)", field="airport")
+    names = list(names) if isinstance(names, (list, tuple)) else [names]
+    lookup = {a: i for i, a in enumerate(airports)}
+    unknown = sorted({str(n) for n in names if n not in lookup})
+    if unknown:
+        raise DescentInputError(f"unknown airport(s) {unknown}; known: {', '.join(airports)}", field="airport")
+    return [lookup[n] for n in names]

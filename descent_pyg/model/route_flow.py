@@ -25,8 +25,7 @@ import torch
 from torch import nn
 from torch_geometric.data import HeteroData
 
-from descent_pyg.core.airports import AIRPORTS
-from descent_pyg.core.errors import DescentInputError
+from descent_pyg.core.airports import AIRPORTS, airport_indices
 from descent_pyg.core.geometry import to_world_t
 from descent_pyg.core.keys import AGENT
 from descent_pyg.model.layers import mlp, reset_module
@@ -39,20 +38,10 @@ POINT_FEATURES = 4 * NUM_FREQS + 3  # sin/cos per octave of x and y, cos/sin of 
 
 
 def airport_index(data: HeteroData, airports: Sequence[str] = AIRPORTS) -> torch.Tensor:
-    """``[B]`` index in ``airports`` of each scene's airport (``data.airport``).
-
-    Raises:
-        DescentInputError: for a scene without an airport or with one outside ``airports``.
-    """
-    names = getattr(data, "airport", None)
-    if names is None:
-        raise DescentInputError("the route-flow embedding needs each scene's airport (data.airport)", field="airport")
-    names = list(names) if isinstance(names, (list, tuple)) else [names]
-    lookup = {a: i for i, a in enumerate(airports)}
-    unknown = sorted({n for n in names if n not in lookup})
-    if unknown:
-        raise DescentInputError(f"unknown airport(s) {unknown}; known: {', '.join(airports)}", field="airport")
-    return torch.tensor([lookup[n] for n in names], dtype=torch.long, device=data[AGENT].pos.device)
+    """``[B]`` index in ``airports`` of each scene's airport (``data.airport``; see
+    :func:`~descent_pyg.core.airports.airport_indices`, which raises on a missing or unknown one)."""
+    return torch.tensor(airport_indices(getattr(data, "airport", None), airports), dtype=torch.long,
+                        device=data[AGENT].pos.device)
 
 
 def course_features(world: torch.Tensor) -> torch.Tensor:

@@ -9,15 +9,14 @@ from torch import nn
 from torch_geometric.data import HeteroData
 
 from descent_pyg.core import keys as K
+from descent_pyg.core.airports import airport_indices
 from descent_pyg.core.config import LossConfig
 from descent_pyg.losses import RasterSet, compute_losses
 
 
 def batch_airport_index(batch: HeteroData, airports: Sequence[str], device: torch.device) -> torch.Tensor:
     """``[B]`` index of each graph's airport in ``airports`` (the order of the raster set)."""
-    names = batch.airport if isinstance(batch.airport, (list, tuple)) else [batch.airport]
-    lookup = {a: i for i, a in enumerate(airports)}
-    return torch.tensor([lookup[a] for a in names], dtype=torch.long, device=device)
+    return torch.tensor(airport_indices(getattr(batch, "airport", None), airports), dtype=torch.long, device=device)
 
 
 def focal_targets(batch: HeteroData) -> tuple:
