@@ -92,17 +92,23 @@ def test_incursion_recall_split_by_side_file_cause() -> None:
 def test_alerts_eval_cli(tmp_path: Path, live_root: Path, live_ckpt: Path) -> None:  # noqa: F811
     out = tmp_path / "eval"
     cmd = [sys.executable, "-m", "descent_pyg.cli.main", "alerts-eval", "--checkpoint", str(live_ckpt), "--airport",
-           "KMDW", "--data-root", str(live_root), "--out-dir", str(out), "--max-seconds", "40"]
+           "KMDW", "--data-root", str(live_root), "--out-dir", str(out), "--max-seconds", "40", "--operating-points", "0.9:3"]
     res = subprocess.run(cmd, capture_output=True, text=True, env=ENV, timeout=240)
     assert res.returncode == 0, res.stderr[-2000:]
     rep = json.loads((out / "alerts_eval.json").read_text())
-    assert set(rep["metrics"]) == {"descent", "constant_velocity"}
+    assert set(rep["metrics"]) == {"descent", "constant_velocity", "recorded future"}
+    assert set(rep["operating_points"]) == {"p>=0.9, 3 tick(s)"}
+    assert set(rep["operating_points"]["p>=0.9, 3 tick(s)"]) == set(rep["metrics"])
     assert rep["info"]["hours"] == pytest.approx(40 / 3600)
     assert all(e["t"] < 1672574400 + 40 for e in rep["events"])
     for row in rep["metrics"]["descent"].values():
         assert {"recall_at_10s", "recall_at_20s", "recall_at_30s", "precision", "median_warning_s",
                 "false_alerts_per_hour"} <= set(row)
-    assert "| runway_incursion | descent |" in (out / "alerts_eval.md").read_text()
+    md = (out / "alerts_eval.md").read_text()
+    assert "| runway_incursion | descent |" in md and "| recorded future (reference) |" in md
+    assert "| separation | p>=0.9, 3 tick(s) | descent |" in md
+    bad = subprocess.run(cmd[:-1] + ["0.9"], capture_output=True, text=True, env=ENV, timeout=240)
+    assert bad.returncode != 0 and "PROBABILITY:TICKS" in bad.stderr
     assert (out / "alerts_timeline.png").stat().st_size > 1000
 
 
@@ -115,3 +121,53 @@ def test_bench_live_pools_agents_to_the_requested_count(live_root: Path) -> None
     assert rows[3]["agents"] == 3 and rows[3]["seconds_pooled"] == 1
     assert rows[12]["agents"] == 12 and rows[12]["seconds_pooled"] >= 2 > 0 < rows[12]["tick_p95_s"]
     assert res["busiest_second_agents"] < 12
+
+
+def _tick_from_track(tf, col: int):
+    """The agents recorded at column ``col`` as a tick (positions and speeds from the track; modes empty)."""
+    from descent_pyg.live.predict import TickPrediction
+
+    rows = np.flatnonzero(tf.present[:, col] & tf.present[:, col - 1])
+    xy = tf.values[..., [K.SEQ_X, K.SEQ_Y]] * 1000.0
+    return TickPrediction(int(tf.unix_start + tf.frames[col]), tf.agent_ids[rows].astype(np.int64),
+                          tf.agent_type[rows].astype(np.int64), xy[rows, col], np.zeros((len(rows), 1, 1, 2)),
+                          np.ones((len(rows), 1)), np.zeros(len(rows)), tf.values[rows, col, K.SEQ_SPEED] * K.KNOTS_TO_MPS,
+                          xy[rows, col - 1])
+
+
+def test_recorded_future_warns_of_a_planted_separation_at_the_lead_cap(live_root: Path) -> None:  # noqa: F811
+    """The reference predictor on a real simulated track: the recorded future is the modes, and a separation
+    planted 40 s ahead is warned of as soon as it lies within ``max_lead_s`` and is confirmed."""
+    from descent_pyg.core.airports import get_airport
+    from descent_pyg.live.alert_eval import ABSENT_M, Replay, match, recorded_future
+    from descent_pyg.live.alerts import AlertEngine, AlertTracker
+
+    tf = _track(live_root)
+    s0 = next(s for s in range(1, 3000, 30) if ((tf.present[:, s:s + 60].all(1) & (tf.values[:, s:s + 60, K.SEQ_SPEED] > 5)
+                                                 .all(1)).any() and tf.present[:, s:s + 60].all(1).sum() >= 2))
+    there = tf.present[:, s0:s0 + 60].all(1)
+    i = np.flatnonzero(there & (tf.values[:, s0:s0 + 60, K.SEQ_SPEED] > 5).all(1))[0]
+    j = np.flatnonzero(there & (np.arange(tf.num_agents) != i))[0]
+    tf.values[j, s0 + 40:s0 + 50, [K.SEQ_X, K.SEQ_Y]] = tf.values[i, s0 + 40:s0 + 50, [K.SEQ_X, K.SEQ_Y]] + 0.005
+    tick = recorded_future(tf, _tick_from_track(tf, s0 + 10), 50)
+    row = int(np.flatnonzero(tick.agent_ids == tf.agent_ids[i])[0])
+    np.testing.assert_allclose(tick.modes[row, 0, :10], tf.values[i, s0 + 11:s0 + 21, [K.SEQ_X, K.SEQ_Y]].T * 1000.0)
+    gone = ~tf.present[:, s0 + 11:s0 + 61]  # [N, 50] seconds an agent is not recorded: far away
+    far = np.abs(tick.modes[:, 0, :, 0]) >= ABSENT_M
+    rows = [int(np.flatnonzero(tf.agent_ids == a)[0]) for a in tick.agent_ids]
+    assert (far == gone[rows]).all()
+
+    zones = RunwayZones.from_airfield(load_airfield("KMDW", data_root=live_root))
+    cfg = LiveConfig()
+    eng = AlertEngine(zones, AlertTracker(get_airport("KMDW").frame, cfg), cfg)
+    for col in range(s0, s0 + 50):
+        eng(recorded_future(tf, _tick_from_track(tf, col), 50))
+    eng.finish()
+    events = [e for e in track_events(tf, zones, cfg, 10) if s0 <= e.t - tf.unix_start < s0 + 50]
+    pair = tuple(sorted((int(tf.agent_ids[i]), int(tf.agent_ids[j]))))
+    planted = [e for e in events if e.kind == SEPARATION and e.agents == pair]
+    assert len(planted) == 1
+    rep = Replay(Path("x"), tf, events, {"ref": eng.tracker.all()}, {"ref": {}}, 50)
+    (m,) = [m for m in match(rep, 50)["matches"] if m.event is planted[0]]
+    # the conflict is 40 s ahead at the first tick: the alert opens once it is within 35 s and confirmed
+    assert m.warning["ref"] == int(cfg.max_lead_s) - (cfg.confirm_ticks - 1)

@@ -64,12 +64,12 @@ def test_confirmation_opens_after_consecutive_ticks_only() -> None:
 
 
 def test_lead_cap_defers_distant_conflicts_and_keeps_open_ones() -> None:
-    eng = _engine(max_lead_s=10.0)
+    eng = _engine(max_lead_s=10.0, confirm_ticks=1)
     eng(_tick(0, 5.0, start_s=8.0))  # conflict ~22 s ahead: not yet
     assert not eng.tracker.open
     eng(_tick(1, 5.0))  # ~14 s ahead: still beyond 10 s
     assert not eng.tracker.open
-    eng = _engine(max_lead_s=15.0)
+    eng = _engine(max_lead_s=15.0, confirm_ticks=1)
     eng(_tick(0, 5.0))
     assert len(eng.tracker.open) == 1
     eng(_tick(1, 5.0, start_s=8.0))  # an open episode follows its conflict beyond the cap
@@ -82,3 +82,68 @@ def test_context_agents_option_is_checked() -> None:
     assert live_config(args).context_agents == 8
     with pytest.raises(DescentInputError, match="context-agents"):
         live_config(argparse.Namespace(silence_s=None, min_probability=None, context_agents=-1))
+
+
+# A second runway, 18/36, crossing 09/27 at x = 1500 m (its paved part from y = -1000 to +1000 m).
+CROSSED = RunwayZones(["09/27", "18/36"], np.array([[0.0, 0.0], [1500.0, -1500.0]]), np.array([[1.0, 0.0], [0.0, 1.0]]),
+                      np.array([[500.0, 2500.0], [500.0, 2500.0]]))
+
+
+def test_crossing_runways_meet_where_their_centrelines_cross() -> None:
+    assert CROSSED.cross_at[0, 1] == pytest.approx(1500.0) and CROSSED.cross_at[1, 0] == pytest.approx(1500.0)
+    assert np.isnan(np.diag(CROSSED.cross_at)).all()
+    parallel = RunwayZones(["09L", "09R"], np.array([[0.0, 0.0], [0.0, 300.0]]), np.array([[1.0, 0.0], [1.0, 0.0]]),
+                           np.array([[500.0, 2500.0], [500.0, 2500.0]]))
+    assert np.isnan(parallel.cross_at).all()
+
+
+def test_real_kmdw_runways_meet_at_one_point_per_crossing_pair() -> None:
+    from descent_pyg.maps.airfield import load_airfield
+
+    zones = RunwayZones.from_airfield(load_airfield("KMDW"))
+    i, j = np.nonzero(np.isfinite(zones.cross_at))
+    assert len(i) >= 2 and (np.isfinite(zones.cross_at) == np.isfinite(zones.cross_at.T)).all()
+    here = zones.origin[i] + zones.axis[i] * zones.cross_at[i, j, None]
+    there = zones.origin[j] + zones.axis[j] * zones.cross_at[j, i, None]
+    assert np.abs(here - there).max() < 1.0  # the two arc positions name the same point
+    assert ((zones.cross_at[i, j] >= zones.paved[i, 0]) & (zones.cross_at[i, j] <= zones.paved[i, 1])).all()
+
+
+def _roll_north(y0: float, speed: float) -> np.ndarray:
+    """``[F+2, 2]``: previous, now, then F seconds along 18/36 (x = 1500) from ``y0`` at ``speed``."""
+    steps = np.arange(-1, F + 1, dtype=float)
+    return np.stack([np.full(F + 2, 1500.0), y0 + speed * steps], -1)
+
+
+def test_a_roll_uses_a_crossing_runway_until_it_has_passed_the_intersection() -> None:
+    from descent_pyg.live.zones import runway_use
+
+    toward = _roll_north(-900.0, 20.0)  # reaches y = 0 after 45 s
+    occ, used = runway_use(toward, CROSSED, LiveConfig())
+    assert occ[1].all() and not occ[0, :44].any()
+    assert used[0, :46].all()  # through the intersection...
+    assert not used[0, 48:].any()  # ...and no longer once past it by more than the half width
+    standing = _roll_north(200.0, 0.0)  # lined up beyond the intersection, no direction yet
+    assert runway_use(standing, CROSSED, LiveConfig())[1][0].all()
+    away = _roll_north(200.0, 20.0)
+    assert not runway_use(away, CROSSED, LiveConfig())[1][0].any()
+
+
+def _crossing_tick(roll_y0: float) -> TickPrediction:
+    """An aircraft driving onto 09/27 at x = 2200 m (14 s to the strip edge) while a take-off rolls on 18/36."""
+    roll = _roll_north(roll_y0, 20.0)
+    steps = np.arange(-1, F + 1, dtype=float)
+    drive = np.stack([np.full(F + 2, 2200.0), -100.0 + 5.0 * steps], -1)
+    paths = np.stack([roll, drive])
+    return TickPrediction(0, np.array([1, 2]), np.array([0, 0]), paths[:, 1], paths[:, None, 2:], np.ones((2, 1)),
+                          np.zeros(2), np.array([20.0, 5.0]), paths[:, 0])
+
+
+def test_entering_a_runway_whose_crossing_runway_rolls_towards_it_is_an_incursion() -> None:
+    (cand,) = incursion_candidates(_crossing_tick(-900.0), CROSSED, LiveConfig(), set())
+    assert (cand.kind, cand.agents, cand.runway) == (INCURSION, (1, 2), "09/27")
+    assert 10 <= cand.step <= 20 and cand.xy[0] == pytest.approx(2200.0)  # the entrant's place, on 09/27
+    # the roll has passed the intersection (y = 0) before the entrant gets there: no conflict
+    assert incursion_candidates(_crossing_tick(100.0), CROSSED, LiveConfig(), set()) == []
+    # without the crossing runway there is nothing to conflict with
+    assert incursion_candidates(_crossing_tick(-900.0), ZONES, LiveConfig(), set()) == []

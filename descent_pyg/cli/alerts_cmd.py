@@ -22,12 +22,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out-dir", required=True, help="alerts_eval.json, alerts_eval.md and the PNGs")
     p.add_argument("--max-files", type=int, default=None, help="replay only the first N CSV files")
     p.add_argument("--max-seconds", type=int, default=None, help="replay only the first S seconds of each file")
+    p.add_argument("--operating-points", nargs="+", default=[], metavar="P:N",
+                   help="also score these settings of the alert logic in the same replay: joint probability P "
+                        "(--min-probability) and N consecutive ticks (confirm_ticks), e.g. 0.3:1 0.7:2")
     p.add_argument("--no-figures", action="store_true")
     p.set_defaults(func=run_alerts_eval)
 
 
 def run_alerts_eval(args: argparse.Namespace) -> int:
-    from descent_pyg.live.alert_eval import replay_root
+    from descent_pyg.live.alert_eval import OperatingPoint, replay_root
     from descent_pyg.live.alert_report import write_report
     from descent_pyg.live.runtime import load_runtime
 
@@ -36,9 +39,10 @@ def run_alerts_eval(args: argparse.Namespace) -> int:
     for name in ("max_files", "max_seconds"):
         if getattr(args, name) is not None and getattr(args, name) < 1:
             raise DescentInputError(f"--{name.replace('_', '-')} must be >= 1", field=f"--{name.replace('_', '-')}")
+    points = [OperatingPoint.parse(text) for text in args.operating_points]
     root = Path(args.data_root)
     rt = load_runtime(Path(args.checkpoint), args.airport, root, live_config(args), args.threads)
-    replays = replay_root(rt, root, args.max_files, args.max_seconds)
+    replays = replay_root(rt, root, args.max_files, args.max_seconds, points)
     out = Path(args.out_dir)
     write_report(rt, replays, out, figures=not args.no_figures)
     print((out / "alerts_eval.md").read_text())

@@ -25,6 +25,8 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--data-root", default=None, help="Amelia root whose map and limits.json to use (as in training)")
     p.add_argument("--silence-s", type=float, default=None, help="drop an agent after this many seconds without a report")
     p.add_argument("--min-probability", type=float, default=None, help="alert threshold on the joint probability")
+    p.add_argument("--confirm-ticks", type=int, default=None,
+                   help="an alert opens once its conflict is predicted at this many consecutive ticks")
     p.add_argument("--context-agents", type=int, default=None,
                    help="most agents in each agent's scene, the nearest (default 16; 0: every agent)")
     p.add_argument("--threads", type=int, default=1, help="torch intra-op threads (default 1: shared 2-core machines)")
@@ -57,6 +59,10 @@ def live_config(args: argparse.Namespace) -> "object":
         if not 0.0 < args.min_probability <= 1.0:
             raise DescentInputError("--min-probability must be in (0, 1]", field="--min-probability")
         cfg = replace(cfg, min_probability=args.min_probability)
+    if getattr(args, "confirm_ticks", None) is not None:
+        if args.confirm_ticks < 1:
+            raise DescentInputError("--confirm-ticks must be >= 1", field="--confirm-ticks")
+        cfg = replace(cfg, confirm_ticks=args.confirm_ticks)
     if args.context_agents is not None:
         if args.context_agents < 0:
             raise DescentInputError("--context-agents must be >= 0 (0: every agent)", field="--context-agents")

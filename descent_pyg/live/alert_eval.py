@@ -5,6 +5,14 @@ one :class:`~descent_pyg.live.predict.TickRunner` holding DESCENT and constant v
 per tick for both); each predictor has its own :class:`~descent_pyg.live.alerts.AlertEngine`, so both
 go through the same alert logic. True events come from :mod:`descent_pyg.live.events`.
 
+A third entry, ``recorded future`` (:func:`recorded_future`), is a reference and not a predictor: each
+tick's agents with their recorded next F seconds as one mode of probability 1, through the same alert
+logic. What it misses or raises falsely comes from the alert logic and the event definitions, not from
+prediction error, so it bounds what any predictor can reach with these settings.
+
+Other operating points of the alert logic (``min_probability`` and ``confirm_ticks``, :class:`OperatingPoint`)
+can be scored in the same replay: each gets its own engines fed the same tick predictions.
+
 Matching, per kind: an alert episode matches a true event of the same pair if it was open at some tick
 in ``[t_event - F, t_event + late_s]`` (F: the prediction horizon). The event's warning time is
 ``t_event`` minus the first such tick (at most F; negative when the first alert came after the onset).
@@ -17,6 +25,7 @@ file names the cause of injected incursions, their recall and warning are also s
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import tempfile
 from dataclasses import dataclass, field
@@ -25,8 +34,11 @@ from typing import Dict, List, Optional, Sequence
 
 import numpy as np
 
+from descent_pyg.core import keys as K
+from descent_pyg.core.errors import DescentInputError
 from descent_pyg.data.amelia_csv import TrackFile, airport_limits, list_track_files, read_track_file
 from descent_pyg.live.alerts import INCURSION, KINDS, Alert, AlertEngine, AlertTracker
+from descent_pyg.live.config import LiveConfig
 from descent_pyg.live.events import TrueEvent, root_events
 from descent_pyg.live.loop import LiveLoop
 from descent_pyg.live.predict import TickPrediction
@@ -38,6 +50,59 @@ log = logging.getLogger(__name__)
 
 LEADS_S = (10, 20, 30)
 LATE_S = 5
+RECORDED_FUTURE = "recorded future"
+# Where the recorded future has no position (the agent left the file): far off the airfield, apart per agent.
+ABSENT_M = 1.0e7
+
+
+@dataclass(frozen=True)
+class OperatingPoint:
+    """One setting of the alert logic's two gates (see :class:`~descent_pyg.live.config.LiveConfig`)."""
+
+    min_probability: float
+    confirm_ticks: int
+
+    @property
+    def label(self) -> str:
+        return f"p>={self.min_probability:g}, {self.confirm_ticks} tick(s)"
+
+    @classmethod
+    def parse(cls, text: str) -> "OperatingPoint":
+        """``"P:N"`` -> probability P in (0, 1], N >= 1 consecutive ticks."""
+        try:
+            prob, ticks = text.split(":")
+            point = cls(float(prob), int(ticks))
+        except ValueError:
+            raise DescentInputError(f"operating point {text!r} is not PROBABILITY:TICKS (e.g. 0.5:2)",
+                                    field="--operating-points") from None
+        if not 0.0 < point.min_probability <= 1.0 or point.confirm_ticks < 1:
+            raise DescentInputError(f"operating point {text!r}: need 0 < PROBABILITY <= 1 and TICKS >= 1",
+                                    field="--operating-points")
+        return point
+
+    def apply(self, cfg: LiveConfig) -> LiveConfig:
+        return dataclasses.replace(cfg, min_probability=self.min_probability, confirm_ticks=self.confirm_ticks)
+
+
+def recorded_future(track: TrackFile, pred: TickPrediction, horizon: int) -> TickPrediction:
+    """The tick's agents with their recorded next ``horizon`` seconds as one mode of probability 1.
+
+    Seconds where an agent is not recorded (it left the file) are placed ``ABSENT_M`` off, apart per agent,
+    so they conflict with nothing. Shapes as :class:`~descent_pyg.live.predict.TickPrediction` (k = 1).
+    """
+    row = {int(a): n for n, a in enumerate(track.agent_ids)}
+    col = int(pred.t - track.unix_start - track.frames[0])
+    xy = track.values[..., [K.SEQ_X, K.SEQ_Y]] * 1000.0  # [N, T, 2] m
+    cols = np.arange(col + 1, col + 1 + horizon)
+    inside = cols < track.present.shape[1]
+    modes = np.empty((pred.num_agents, 1, horizon, 2))
+    for b, agent in enumerate(pred.agent_ids.tolist()):
+        n = row[int(agent)]
+        seen = np.zeros(horizon, dtype=bool)
+        seen[inside] = track.present[n, cols[inside]]
+        far = ABSENT_M * (1.0 + b)
+        modes[b, 0] = np.where(seen[:, None], xy[n, np.minimum(cols, track.present.shape[1] - 1)], far)
+    return dataclasses.replace(pred, modes=modes, probs=np.ones((pred.num_agents, 1)))
 
 
 @dataclass
@@ -58,7 +123,10 @@ class Snapshot:
 
 @dataclass
 class Replay:
-    """One recorded file replayed: its alerts (and their opening snapshots) per predictor, and its truth."""
+    """One recorded file replayed: its alerts (and their opening snapshots) per predictor, and its truth.
+
+    ``points``: the alerts of each extra operating point (its label -> per predictor).
+    """
 
     file: Path
     track: TrackFile
@@ -67,13 +135,14 @@ class Replay:
     snapshots: Dict[str, Dict[int, Snapshot]]
     seconds: int
     tick_s: List[float] = field(default_factory=list)
+    points: Dict[str, Dict[str, List[Alert]]] = field(default_factory=dict)
 
 
 class _Recorder:
     """One predictor's alert engine plus a snapshot of every alert when it opens."""
 
-    def __init__(self, rt: Runtime, zones: RunwayZones) -> None:
-        self.engine = AlertEngine(zones, AlertTracker(rt.airport.frame, rt.live), rt.live)
+    def __init__(self, rt: Runtime, zones: RunwayZones, cfg: LiveConfig) -> None:
+        self.engine = AlertEngine(zones, AlertTracker(rt.airport.frame, cfg), cfg)
         self.snaps: Dict[int, Snapshot] = {}
 
     def __call__(self, pred: TickPrediction) -> None:
@@ -94,23 +163,35 @@ def head_csv(path: Path, seconds: int, folder: Path) -> Path:
     return out
 
 
-def replay_file(rt: Runtime, root: Path, path: Path, max_seconds: Optional[int] = None) -> Replay:
-    """Replay one Amelia CSV (its first ``max_seconds`` seconds, or all) through the live path."""
+def replay_file(rt: Runtime, root: Path, path: Path, max_seconds: Optional[int] = None,
+                points: Sequence[OperatingPoint] = ()) -> Replay:
+    """Replay one Amelia CSV (its first ``max_seconds`` seconds, or all) through the live path.
+
+    Each predictor (and the recorded future) goes through the runtime's alert settings and through each of
+    ``points``.
+    """
     zones = RunwayZones.from_airfield(rt.airfield)
     runner = rt.runner(with_baseline=True)
-    recorders = {name: _Recorder(rt, zones) for name in runner.predictors}
+    track = read_track_file(path, airport_limits(root, rt.icao))
+    names = list(runner.predictors) + [RECORDED_FUTURE]
+    recorders = {name: _Recorder(rt, zones, rt.live) for name in names}
+    extra = {pt.label: {name: AlertEngine(zones, AlertTracker(rt.airport.frame, pt.apply(rt.live)), pt.apply(rt.live))
+                        for name in names} for pt in points}
+    horizon = rt.cfg.scenes.fut_len
 
     def on_tick(win: object, preds: Dict[str, TickPrediction]) -> None:
+        preds = {**preds, RECORDED_FUTURE: recorded_future(track, next(iter(preds.values())), horizon)}
         for name, pred in preds.items():
             recorders[name](pred)
+            for engines in extra.values():
+                engines[name](pred)
 
-    track = read_track_file(path, airport_limits(root, rt.icao))
     loop = LiveLoop(rt.airport, rt.store(smooth=False), runner, on_tick, fmt="csv", source_path=str(path))
     with tempfile.TemporaryDirectory() as tmp:
         feed = path if max_seconds is None else head_csv(path, max_seconds, Path(tmp))
         loop.run(LineSource(str(feed)))
-    for rec in recorders.values():
-        rec.engine.finish()
+    for engine in [r.engine for r in recorders.values()] + [e for engines in extra.values() for e in engines.values()]:
+        engine.finish()
     seconds = len(loop.latencies)
     events = root_events(root, rt.icao, track, zones, rt.live, rt.cfg.scenes.min_valid_points)
     if max_seconds is not None:
@@ -119,13 +200,15 @@ def replay_file(rt: Runtime, root: Path, path: Path, max_seconds: Optional[int] 
     log.info("alerts-eval %s: %d ticks, %d true events, alerts %s", path.name, seconds, len(events),
              {n: len(r.engine.tracker.all()) for n, r in recorders.items()})
     return Replay(path, track, events, {n: r.engine.tracker.all() for n, r in recorders.items()},
-                  {n: r.snaps for n, r in recorders.items()}, seconds, list(loop.latencies))
+                  {n: r.snaps for n, r in recorders.items()}, seconds, list(loop.latencies),
+                  {label: {n: e.tracker.all() for n, e in engines.items()} for label, engines in extra.items()})
 
 
-def replay_root(rt: Runtime, root: Path, max_files: Optional[int] = None, max_seconds: Optional[int] = None) -> List[Replay]:
+def replay_root(rt: Runtime, root: Path, max_files: Optional[int] = None, max_seconds: Optional[int] = None,
+                points: Sequence[OperatingPoint] = ()) -> List[Replay]:
     """Replay the root's files at the runtime's airport (the first ``max_files``, or all)."""
     paths = list_track_files(root, rt.icao)[: max_files or None]
-    return [replay_file(rt, root, p, max_seconds) for p in paths]
+    return [replay_file(rt, root, p, max_seconds, points) for p in paths]
 
 
 def warning_time(alert: Alert, event: TrueEvent, horizon: int, late_s: int = LATE_S) -> Optional[int]:
@@ -207,3 +290,10 @@ def incursion_causes(replays: Sequence[Replay], horizon: int, leads: Sequence[in
         return {}
     return {name: {c or "none": _recall_row([m for m in ms if m.event.cause == c], name, leads) for c in causes + [""]}
             for name in replays[0].alerts}
+
+
+def point_metrics(replays: Sequence[Replay], horizon: int, leads: Sequence[int] = LEADS_S) -> Dict[str, Dict]:
+    """``{operating point label: metrics(...)}`` of the extra operating points replayed (``{}`` when none)."""
+    labels = list(replays[0].points) if replays else []
+    return {label: metrics([dataclasses.replace(r, alerts=r.points[label]) for r in replays], horizon, leads)
+            for label in labels}

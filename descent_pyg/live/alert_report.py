@@ -8,7 +8,7 @@ from typing import Dict, List, Mapping, Optional, Sequence
 
 import numpy as np
 
-from descent_pyg.live.alert_eval import LEADS_S, Replay, incursion_causes, metrics
+from descent_pyg.live.alert_eval import LEADS_S, RECORDED_FUTURE, Replay, incursion_causes, metrics, point_metrics
 from descent_pyg.live.alert_plots import all_pngs
 from descent_pyg.live.alerts import KINDS
 from descent_pyg.live.runtime import MODEL_NAME, Runtime
@@ -36,24 +36,50 @@ def _cause_lines(causes: Mapping[str, Mapping[str, Mapping]]) -> List[str]:
     for cause in next(iter(causes.values())):
         for name, per_cause in causes.items():
             r = per_cause[cause]
-            lines.append(f"| {cause} | {name} | {r['events']} | {r['caught']} | {_recall_cells(r)} | "
+            lines.append(f"| {cause} | {_name(name)} | {r['events']} | {r['caught']} | {_recall_cells(r)} | "
                          f"{_cell(r['median_warning_s'], '.0f')} s |")
     return lines
 
 
+def _points_lines(points: Mapping[str, Mapping[str, Mapping[str, Mapping]]]) -> List[str]:
+    """Recall and false alerts per extra operating point, kind and predictor (no lines when there is none)."""
+    if not points:
+        return []
+    lines = ["", "Other operating points of the alert logic (same replay):", "",
+             f"| kind | operating point | predictor | alerts | {_leads_header()} | false alerts / h |",
+             "|---|---|---|---|" + "---|" * len(LEADS_S) + "---|"]
+    for kind in KINDS:
+        for label, table in points.items():
+            for name, per_kind in table.items():
+                r = per_kind[kind]
+                lines.append(f"| {kind} | {label} | {_name(name)} | {r['alerts']} | {_recall_cells(r)} | "
+                             f"{_cell(r['false_alerts_per_hour'], '.1f')} |")
+    return lines
+
+
+def _name(name: str) -> str:
+    return f"{name} (reference)" if name == RECORDED_FUTURE else name
+
+
 def markdown(table: Mapping[str, Mapping[str, Mapping]], info: Mapping[str, object],
-             causes: Optional[Mapping[str, Mapping[str, Mapping]]] = None) -> str:
-    """The alert table, one row per kind and predictor (then the incursions by cause, where given)."""
+             causes: Optional[Mapping[str, Mapping[str, Mapping]]] = None,
+             points: Optional[Mapping[str, Mapping[str, Mapping[str, Mapping]]]] = None) -> str:
+    """The alert table, one row per kind and predictor (then the incursions by cause and the other operating
+    points, where given). The recorded future's rows are a reference (:func:`~descent_pyg.live.alert_eval.recorded_future`)."""
     lines = [f"# alerts-eval {info['airport']}: {info['hours']:.2f} h replayed, {info['files']} file(s)", "",
              f"| kind | predictor | events | alerts | {_leads_header()} | precision | median warning | false alerts / h |",
              "|---|---|---|---|" + "---|" * len(LEADS_S) + "---|---|---|"]
     for kind in KINDS:
         for name, per_kind in table.items():
             r = per_kind[kind]
-            lines.append(f"| {kind} | {name} | {r['events']} | {r['alerts']} | {_recall_cells(r)} | {_cell(r['precision'], '.2f')} | "
+            lines.append(f"| {kind} | {_name(name)} | {r['events']} | {r['alerts']} | {_recall_cells(r)} | {_cell(r['precision'], '.2f')} | "
                          f"{_cell(r['median_warning_s'], '.0f')} s | {_cell(r['false_alerts_per_hour'], '.1f')} |")
     lines += _cause_lines(causes or {})
-    lines += ["", f"Tick latency (both predictors, one scene build): median {info['tick_median_s']:.3f} s, "
+    lines += _points_lines(points or {})
+    lines += ["", f"Recorded future: each tick's agents with their recorded next {info['horizon_s']} s as one certain mode, "
+              "through the same alert logic; what it misses or raises falsely is the alert logic's and the event "
+              "definitions' share, not prediction error.",
+              "", f"Tick latency (both predictors, one scene build): median {info['tick_median_s']:.3f} s, "
               f"p95 {info['tick_p95_s']:.3f} s. Events without {info['min_history_s']} s of both tracks before "
               f"them (not scored): {info['unwarnable_events']}."]
     return "\n".join(lines) + "\n"
@@ -65,6 +91,7 @@ def write_report(rt: Runtime, replays: Sequence[Replay], out_dir: Path, figures:
     horizon = rt.cfg.scenes.fut_len
     table = metrics(replays, horizon)
     causes = incursion_causes(replays, horizon)
+    points = point_metrics(replays, horizon)
     ticks = np.array([s for r in replays for s in r.tick_s]) if replays else np.zeros(1)
     info = {"airport": rt.icao, "files": len(replays), "hours": sum(r.seconds for r in replays) / 3600.0,
             "horizon_s": horizon, "min_history_s": rt.cfg.scenes.min_valid_points,
@@ -72,10 +99,10 @@ def write_report(rt: Runtime, replays: Sequence[Replay], out_dir: Path, figures:
             "tick_median_s": float(np.median(ticks)), "tick_p95_s": float(np.quantile(ticks, 0.95)),
             "event_sources": {s: sum(e.source == s for r in replays for e in r.events)
                               for s in ("tracks", "both", "side_file")}}
-    report = {"info": info, "metrics": table, "incursions_by_cause": causes,
+    report = {"info": info, "metrics": table, "incursions_by_cause": causes, "operating_points": points,
               "events": [e.record() for r in replays for e in r.events]}
     if figures and replays:
         report["figures"] = all_pngs(replays, rt.airfield, out_dir, MODEL_NAME, horizon)
     (out_dir / "alerts_eval.json").write_text(json.dumps(report, indent=1, sort_keys=True))
-    (out_dir / "alerts_eval.md").write_text(markdown(table, info, causes))
+    (out_dir / "alerts_eval.md").write_text(markdown(table, info, causes, points))
     return report

@@ -6,9 +6,11 @@ Each agent's modes are independent draws with their probabilities; a pair's conf
 - *separation*: the two agents within their class minimum (:func:`~descent_pyg.live.zones.separation_minima`)
   at the same future second; at least one of them is moving now, and a pair already that close opens no
   new alert (an open one stays open while the conflict lasts);
-- *runway incursion*: both agents occupy one runway (:func:`~descent_pyg.live.zones.occupancy`: the
-  strip, or short final) at the same second, at least one of them entering it; the entrant is the
-  agent not on it now (else the later one).
+- *runway incursion*: one agent (the entrant) is predicted to occupy a runway that it does not occupy now
+  (:func:`~descent_pyg.live.zones.occupancy`: the strip, or short final) while the other uses it at the
+  same second (:func:`~descent_pyg.live.zones.runway_use`: occupies it, or rolls or lands on a runway
+  crossing it and has not passed the intersection yet); where both could be the entrant, the more
+  probable one (on a tie the later one).
 
 The conflict time and place are those of the most probable conflicting mode pair (the entrant's
 position for an incursion). An episode opens once a conflict has been predicted at ``confirm_ticks``
@@ -28,7 +30,7 @@ from descent_pyg.core.geodesy import AirportFrame
 from descent_pyg.live.config import LiveConfig
 from descent_pyg.live.output import iso_time
 from descent_pyg.live.predict import TickPrediction
-from descent_pyg.live.zones import RunwayZones, occupancy, separation_minima
+from descent_pyg.live.zones import RunwayZones, runway_use, separation_minima
 
 SEPARATION, INCURSION = "separation", "runway_incursion"
 KINDS = (SEPARATION, INCURSION)
@@ -108,34 +110,43 @@ def _mode_point(pred: TickPrediction, path: np.ndarray, i: int, j: int, s: int, 
 
 
 def incursion_candidates(pred: TickPrediction, zones: RunwayZones, cfg: LiveConfig, open_keys: Set[Key]) -> List[Candidate]:
-    """Pairs predicted to occupy one runway at the same second, at least one entering it."""
+    """Pairs with one agent predicted to enter a runway while the other uses it at the same second.
+
+    The entrant occupies the runway at that second and not now; the other agent uses it then
+    (:func:`~descent_pyg.live.zones.runway_use`: on it, or on a crossing runway before the intersection).
+    An open episode goes on while its conflict is predicted, entrant on the runway or not.
+    """
     if pred.num_agents < 2 or len(zones) == 0:
         return []
     path = _paths(pred)
-    occ = occupancy(path, zones, cfg)[..., 1:]  # [B, k, R, F+1], step 0 = now
+    occ, used = (a[..., 1:] for a in runway_use(path, zones, cfg))  # [B, k, R, F+1], step 0 = now
     out = []
     for r in range(len(zones)):
-        on_now = occ[:, :, r, 0].any(1)  # [B]
-        users = np.flatnonzero(occ[:, :, r].any((1, 2)))
-        if len(users) < 2:
+        users = np.flatnonzero(used[:, :, r].any((1, 2)))
+        if len(users) < 2 or not occ[users, :, r].any():
             continue
+        on_now = occ[:, :, r, 0].any(1)  # [B]
         iu, ju = np.triu_indices(len(users), 1)
-        ai, aj = users[iu], users[ju]
-        hit = occ[ai, :, r][:, :, None] & occ[aj, :, r][:, None]  # [P, k, k, F+1]
-        joint = pred.probs[ai][:, :, None] * pred.probs[aj][:, None, :]
-        prob, step = _best(hit, joint)
-        for p in np.flatnonzero(prob >= cfg.min_probability):
-            i, j = int(ai[p]), int(aj[p])
+        for i, j in zip(users[iu].tolist(), users[ju].tolist()):
             key = (INCURSION, tuple(sorted((int(pred.agent_ids[i]), int(pred.agent_ids[j])))), zones.names[r])
-            if on_now[i] and on_now[j] and key not in open_keys:
+            is_open = key in open_keys
+            # [k, k, F+1] per mode pair: i enters while j uses, and j enters while i uses
+            i_in = occ[i, :, r][:, None] & used[j, :, r][None] & (is_open or not on_now[i])
+            j_in = used[i, :, r][:, None] & occ[j, :, r][None] & (is_open or not on_now[j])
+            joint = pred.probs[i][:, None] * pred.probs[j][None, :]
+            prob, step = _best((i_in | j_in)[None], joint[None])
+            if prob[0] < cfg.min_probability:
                 continue
-            entrant = j if on_now[i] and not on_now[j] else i if on_now[j] and not on_now[i] else \
-                (i if _first_on(occ[i, :, r]) >= _first_on(occ[j, :, r]) else j)
+            p_i, p_j = (joint * i_in.any(-1)).sum(), (joint * j_in.any(-1)).sum()
+            if abs(p_i - p_j) < 1e-9:
+                entrant = i if _first_on(occ[i, :, r]) >= _first_on(occ[j, :, r]) else j  # both enter: the later one
+            else:
+                entrant = i if p_i > p_j else j
             if pred.speed_mps[entrant] < cfg.entrant_moving_mps:
                 continue  # a holding entrant: not yet (see LiveConfig.entrant_moving_mps)
-            s = int(step[p])
+            s = int(step[0])
             xy = path[entrant, int(np.argmax(pred.probs[entrant])), s + 1]
-            out.append(Candidate(INCURSION, key[1], key[2], float(prob[p]), s, xy))
+            out.append(Candidate(INCURSION, key[1], key[2], float(prob[0]), s, xy))
     return out
 
 

@@ -11,14 +11,19 @@ between the paved ends; 30 m is half of a 60 m runway and the simulator's own ru
 within ``final_zone_m`` (900 m, about 13 s at approach speed) of a paved end on the extended
 centreline, moving towards the runway faster than ``final_min_speed_mps``.
 
-Alert gating (measured on a simulated KMDW replay with injected errors, BENCHMARKS.md "Live alerts"): an
+Alert gating (measured on simulated KMDW replays with injected errors, BENCHMARKS.md "Live alerts"): an
 incursion waits until its entrant moves (``entrant_moving_mps``, the ``moving_mps`` of separation): aircraft
 standing still (< 1 m/s) took part in 70 % of the false incursion alerts (329 of 470), and the injected
 incursions' entrants are already moving off their hold line 10 s before they enter. Conflicts open an
-alert only within ``max_lead_s`` (35 s) of the conflict: further ahead the false alerts outnumbered the true ones by far (median first lead of false
-incursion alerts 32 s, of true ones 22 s). Together they cut DESCENT's false incursion alerts from 313 to
-145 per hour at the same recall at 10 and 20 s. ``confirm_ticks`` > 1 (an alert needs that many consecutive
-predicting ticks) cut false alerts further but cost recall (DESCENT's alerts flicker), so it is off.
+alert only within ``max_lead_s`` (35 s) of the conflict: further ahead the false alerts outnumbered the true
+ones by far (median first lead of false incursion alerts 32 s, of true ones 22 s).
+
+``min_probability`` 0.5 and ``confirm_ticks`` 2 (an alert opens once its conflict has been predicted at two
+consecutive ticks with a joint probability of at least 0.5) are one point of a measured trade-off
+(``descent alerts-eval --operating-points``): on a 2 h replay, 0.3 and 1 tick caught more incursions early
+(DESCENT recall 0.95 / 0.64 / 0.41 at 10 / 20 / 30 s) at 630 false incursion alerts per hour; 0.5 and 2 ticks
+caught 0.68 / 0.36 / 0.14 at 157 per hour, and cut false separation alerts from 147 to 41 per hour for
+0.05–0.09 of separation recall. DESCENT's per-tick probabilities flicker; two ticks remove most one-tick episodes.
 
 Each agent's scene holds at most ``context_agents`` agents, the nearest (16: the simulated training scenes
 hold 5 agents at the median and 17 at the 99th percentile; see :class:`~descent_pyg.live.scenes.LiveScenes`).
@@ -45,8 +50,8 @@ class LiveConfig:
     final_zone_m: float = 900.0
     final_half_width_m: float = 60.0
     final_min_speed_mps: float = 20.0
-    min_probability: float = 0.3
-    confirm_ticks: int = 1
+    min_probability: float = 0.5
+    confirm_ticks: int = 2
     max_lead_s: float = 35.0
     entrant_moving_mps: float = 1.0
     clear_ticks: int = 3

@@ -6,7 +6,11 @@ From the tracks (every second of one Amelia CSV):
 - *separation*: a pair within its class minimum (:func:`~descent_pyg.live.zones.separation_minima`) at the
   same second, at least one of them moving (``moving_mps``), as :func:`~descent_pyg.live.alerts.separation_candidates`;
 - *runway incursion*: a pair occupying one runway (:func:`~descent_pyg.live.zones.occupancy`) at the same
-  second, not both on it the second before (one is entering), as :func:`~descent_pyg.live.alerts.incursion_candidates`.
+  second, not both on it the second before (one is entering). The alerts
+  (:func:`~descent_pyg.live.alerts.incursion_candidates`) also count a runway as used by an agent on a crossing
+  runway before the intersection; the tracks are not searched for that case, because the simulator allows some
+  of it (a landing books a runway it crosses only around the intersection), and its side file names the
+  injected ones.
 
 An event is a run of such seconds (gaps shorter than ``clear_ticks`` closed, as an alert episode
 stays open), dated by its first second. An event whose two agents were not both tracked for
