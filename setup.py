@@ -22,7 +22,7 @@ setup(
     ],
     extras_require={
         "viz": ["matplotlib>=3.7,<4"],
-        "test": ["pytest>=7,<10", "geographiclib>=2.0,<3", "matplotlib>=3.7,<4"],
+        "test": ["pytest>=7,<10", "pytest-xdist>=3,<4", "geographiclib>=2.0,<3", "matplotlib>=3.7,<4"],
     },
     entry_points={"console_scripts": ["descent=descent_pyg.cli.main:main"]},
 )
