@@ -127,26 +127,28 @@ def incursion_candidates(pred: TickPrediction, zones: RunwayZones, cfg: LiveConf
             continue
         on_now = occ[:, :, r, 0].any(1)  # [B]
         iu, ju = np.triu_indices(len(users), 1)
-        for i, j in zip(users[iu].tolist(), users[ju].tolist()):
-            key = (INCURSION, tuple(sorted((int(pred.agent_ids[i]), int(pred.agent_ids[j])))), zones.names[r])
-            is_open = key in open_keys
-            # [k, k, F+1] per mode pair: i enters while j uses, and j enters while i uses
-            i_in = occ[i, :, r][:, None] & used[j, :, r][None] & (is_open or not on_now[i])
-            j_in = used[i, :, r][:, None] & occ[j, :, r][None] & (is_open or not on_now[j])
-            joint = pred.probs[i][:, None] * pred.probs[j][None, :]
-            prob, step = _best((i_in | j_in)[None], joint[None])
-            if prob[0] < cfg.min_probability:
-                continue
-            p_i, p_j = (joint * i_in.any(-1)).sum(), (joint * j_in.any(-1)).sum()
+        ai, aj = users[iu], users[ju]
+        keys = [(INCURSION, tuple(sorted((int(pred.agent_ids[i]), int(pred.agent_ids[j])))), zones.names[r])
+                for i, j in zip(ai.tolist(), aj.tolist())]
+        is_open = np.array([k in open_keys for k in keys], dtype=bool)
+        # [P, k, k, F+1] per pair and mode pair: i enters while j uses it, and j enters while i uses it; an
+        # agent on the runway now is not entering it (unless the pair's episode is open already)
+        i_in = occ[ai, :, r][:, :, None] & used[aj, :, r][:, None] & (is_open | ~on_now[ai])[:, None, None, None]
+        j_in = used[ai, :, r][:, :, None] & occ[aj, :, r][:, None] & (is_open | ~on_now[aj])[:, None, None, None]
+        joint = pred.probs[ai][:, :, None] * pred.probs[aj][:, None, :]  # [P, k, k]
+        prob, step = _best(i_in | j_in, joint)
+        for p in np.flatnonzero(prob >= cfg.min_probability):
+            i, j = int(ai[p]), int(aj[p])
+            p_i, p_j = (joint[p] * i_in[p].any(-1)).sum(), (joint[p] * j_in[p].any(-1)).sum()
             if abs(p_i - p_j) < 1e-9:
                 entrant = i if _first_on(occ[i, :, r]) >= _first_on(occ[j, :, r]) else j  # both enter: the later one
             else:
                 entrant = i if p_i > p_j else j
             if pred.speed_mps[entrant] < cfg.entrant_moving_mps:
                 continue  # a holding entrant: not yet (see LiveConfig.entrant_moving_mps)
-            s = int(step[0])
+            s = int(step[p])
             xy = path[entrant, int(np.argmax(pred.probs[entrant])), s + 1]
-            out.append(Candidate(INCURSION, key[1], key[2], float(prob[0]), s, xy))
+            out.append(Candidate(INCURSION, keys[p][1], keys[p][2], float(prob[p]), s, xy))
     return out
 
 
