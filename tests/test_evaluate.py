@@ -30,3 +30,33 @@ def test_baselines_get_the_breakdown(sim_root_4days):
     table = manoeuvre_table(mf, ["critical"])
     assert all(f"| critical | {name} |" in table for name in (*MANOEUVRES, "all"))
     assert "branch hit" in markdown_table(mf, ["critical"])
+
+
+def test_one_pass_for_several_predictors_equals_separate_passes(sim_root_4days):
+    """Each scene is built once and given to every predictor: the figures must equal one pass per predictor
+    (no predictor may change the shared batch), DESCENT included."""
+    import math
+
+    import torch
+
+    from descent_pyg.training.evaluate import evaluate_predictors
+    from descent_pyg.training.run import build_model
+
+    cfg = Config.from_dict(tiny_config_dict(sim_root_4days, "unused"))
+    airfields = AmeliaSceneDataset(cfg, "test", data_root=sim_root_4days, airports=["KMDW"]).airfields()
+    torch.manual_seed(0)
+    predictors = {"descent": build_model(cfg).eval(), "cv": ConstantVelocity(cfg.scenes.fut_len),
+                  "mf": MapFollowing(airfields, 4, cfg.sampler, cfg.scenes.fut_len)}
+    collect = Collected()
+    together = evaluate_predictors(predictors, cfg, sim_root_4days, ["KMDW"], ["critical"], collect={"descent": collect})
+    alone = {name: evaluate_predictor(p, cfg, sim_root_4days, ["KMDW"], ["critical"]) for name, p in predictors.items()}
+
+    def same(a, b):
+        if isinstance(a, dict):
+            return a.keys() == b.keys() and all(same(a[k], b[k]) for k in a)
+        return (isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b)) or a == b
+
+    assert together.keys() == alone.keys()
+    for name in predictors:
+        assert same(together[name], alone[name]), name
+    assert len(collect.meta["manoeuvre"]) == together["descent"]["KMDW"]["critical"]["count"]

@@ -19,7 +19,7 @@ from descent_pyg.core.config import Config, load_config
 from descent_pyg.core.geometry import to_world_t
 from descent_pyg.core.keys import AGENT, SEGMENT
 from descent_pyg.data.dataset import AmeliaSceneDataset
-from descent_pyg.training.evaluate import evaluate_predictor, model_from_checkpoint
+from descent_pyg.training.evaluate import evaluate_predictor, evaluate_predictors, model_from_checkpoint
 from descent_pyg.training.run import run_training
 
 log = logging.getLogger(__name__)
@@ -53,11 +53,11 @@ def train_and_score(name: str, cfg_path: Path, data_root: Path, out: Path, train
 
 
 def baselines(cfg: Config, data_root: Path, airports: Sequence[str], strategies: Sequence[str]) -> Dict:
-    """Constant velocity and map following on the same test scenes."""
+    """Constant velocity and map following on the same test scenes (each scene built once for both)."""
     airfields = AmeliaSceneDataset(cfg, "test", data_root=data_root, airports=airports).airfields()
-    return {"constant_velocity": evaluate_predictor(ConstantVelocity(cfg.scenes.fut_len), cfg, data_root, airports, strategies),
-            "map_following": evaluate_predictor(MapFollowing(airfields, cfg.model.num_modes, cfg.sampler, cfg.scenes.fut_len),
-                                                cfg, data_root, airports, strategies)}
+    predictors = {"constant_velocity": ConstantVelocity(cfg.scenes.fut_len),
+                  "map_following": MapFollowing(airfields, cfg.model.num_modes, cfg.sampler, cfg.scenes.fut_len)}
+    return evaluate_predictors(predictors, cfg, data_root, airports, strategies)
 
 
 def run_overrides(max_scenes: Optional[int], epochs: Optional[int]) -> Dict:

@@ -20,7 +20,7 @@ from descent_pyg.core.config import Config, load_config
 from descent_pyg.data.dataset import AmeliaSceneDataset
 from descent_pyg.sim.simulate import simulate
 from descent_pyg.training.evaluate import (
-    Collected, evaluate_predictor, manoeuvre_table, markdown_table, model_from_checkpoint,
+    Collected, evaluate_predictors, manoeuvre_table, markdown_table, model_from_checkpoint,
 )
 from descent_pyg.training.run import run_training
 
@@ -88,11 +88,11 @@ def run_quickstart(out_dir: Path, airports: Sequence[str] = ("KMDW",), days: int
 
     model, cfg = model_from_checkpoint(Path(cfg.train.out_dir) / "best.pt")
     collect = Collected()
-    results = {"DESCENT": evaluate_predictor(model, cfg, data_root, airports, STRATEGIES, "test", collect)}
-    results["constant velocity"] = evaluate_predictor(ConstantVelocity(cfg.scenes.fut_len), cfg, data_root, airports, STRATEGIES)
     airfields = AmeliaSceneDataset(cfg, "test", data_root=data_root, airports=airports).airfields()
-    mf = MapFollowing(airfields, cfg.model.num_modes, cfg.sampler, cfg.scenes.fut_len)
-    results["map following"] = evaluate_predictor(mf, cfg, data_root, airports, STRATEGIES)
+    predictors = {"DESCENT": model, "constant velocity": ConstantVelocity(cfg.scenes.fut_len),
+                  "map following": MapFollowing(airfields, cfg.model.num_modes, cfg.sampler, cfg.scenes.fut_len)}
+    # one pass over the test scenes for all three (each scene built once)
+    results = evaluate_predictors(predictors, cfg, data_root, airports, STRATEGIES, "test", {"DESCENT": collect})
     _write_report(report, results, record, collect, data_root, cfg, sim)
     summary = {
         "airports": list(airports), "simulated_files": sum(len(v) for v in sim.files.values()),

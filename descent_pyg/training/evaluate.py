@@ -92,21 +92,32 @@ def off_map_fraction(out: Mapping[str, torch.Tensor], rasters: RasterSet, airpor
 def score(predictor: Predictor, dataset: AmeliaSceneDataset, strategy: str, acc: MetricAccumulator,
           batch_size: int = 64, collect: Optional[Collected] = None) -> None:
     """Run ``predictor`` over ``dataset`` and add every metric to ``acc``, per manoeuvre class too."""
+    score_all({"_": predictor}, dataset, strategy, {"_": acc}, batch_size, {"_": collect} if collect else None)
+
+
+@torch.no_grad()
+def score_all(predictors: Mapping[str, Predictor], dataset: AmeliaSceneDataset, strategy: str,
+              accs: Mapping[str, MetricAccumulator], batch_size: int = 64,
+              collect: Optional[Mapping[str, Collected]] = None) -> None:
+    """:func:`score` for several predictors on one pass over ``dataset``: each batch is built once and given to
+    every predictor in turn (predictors read the batch and do not change it)."""
     rasters = raster_set(dataset.airfields(), dataset.airports)
     topology = TopologyScorer(dataset.airfields(), dataset.cfg.sampler)
     for batch in DataLoader(dataset, batch_size=batch_size, shuffle=False):
-        out = predictor(batch)
         gt, mask = focal_targets(batch)
         airports = [batch.airport] * gt.shape[0] if isinstance(batch.airport, str) else list(batch.airport)
         agent = batch[K.AGENT]
         classes = manoeuvre_names(classify_manoeuvre(gt, mask, agent.hist[agent.focal][:, -1, 3]))
-        values = compute_metrics(out["loc"], gt, mask)
-        values["off_map"] = off_map_fraction(out, rasters, batch_airport_index(batch, dataset.airports, gt.device))
-        values["lateral_hit"] = lateral_hit(out["loc"], gt, mask)
-        values.update(topology(out, gt, mask, airports))
-        acc.update(values, airports, strategy, classes)
-        if collect is not None:
-            collect.add(out, gt, mask, batch, strategy, classes)
+        airport_idx = batch_airport_index(batch, dataset.airports, gt.device)
+        for name, predictor in predictors.items():
+            out = predictor(batch)
+            values = compute_metrics(out["loc"], gt, mask)
+            values["off_map"] = off_map_fraction(out, rasters, airport_idx)
+            values["lateral_hit"] = lateral_hit(out["loc"], gt, mask)
+            values.update(topology(out, gt, mask, airports))
+            accs[name].update(values, airports, strategy, classes)
+            if collect is not None and collect.get(name) is not None:
+                collect[name].add(out, gt, mask, batch, strategy, classes)
 
 
 # Settings whose default changed after checkpoints were written without them: (section, key) -> the value that
@@ -155,16 +166,27 @@ def evaluate_predictor(predictor: Predictor, cfg: Config, data_root: Path, airpo
         {airport: {strategy: {metric: value, "count": n, "junction_scenes": n, "nan_excluded": {metric: n},
                               "by_manoeuvre": {class: {metric: value, "count": n, "junction_scenes": n, ...}}}}}
     """
-    acc = MetricAccumulator()
+    return evaluate_predictors({"_": predictor}, cfg, data_root, airports, strategies, split,
+                               {"_": collect} if collect else None, batch_size)["_"]
+
+
+def evaluate_predictors(predictors: Mapping[str, Predictor], cfg: Config, data_root: Path, airports: Sequence[str],
+                        strategies: Sequence[str], split: str = "test",
+                        collect: Optional[Mapping[str, Collected]] = None, batch_size: int = 64) -> Dict[str, Dict]:
+    """:func:`evaluate_predictor` of several predictors on the same scenes, each scene built once:
+    ``{name: metrics}``; ``collect`` gathers the outputs of the predictors it names."""
+    accs = {name: MetricAccumulator() for name in predictors}
     for strategy in strategies:
         ds = AmeliaSceneDataset(cfg, split, data_root=data_root, airports=airports, focal=strategy)
-        score(predictor, ds, strategy, acc, batch_size, collect)
-    results = acc.compute()
-    for by_strategy in results.values():
-        for node in by_strategy.values():
-            for n in [node, *node.get(BY_CLASS, {}).values()]:
-                n["junction_scenes"] = n["count"] - n["nan_excluded"].get("branch_hit", n["count"])
-    return results
+        score_all(predictors, ds, strategy, accs, batch_size, collect)
+    out = {}
+    for name, acc in accs.items():
+        results = out[name] = acc.compute()
+        for by_strategy in results.values():
+            for node in by_strategy.values():
+                for n in [node, *node.get(BY_CLASS, {}).values()]:
+                    n["junction_scenes"] = n["count"] - n["nan_excluded"].get("branch_hit", n["count"])
+    return out
 
 
 HEADLINE = (("xy_2d/ade@20", "mADE@20"), ("xy_2d/fde@20", "mFDE@20"), ("xy_2d/ade@50", "mADE@50"),
