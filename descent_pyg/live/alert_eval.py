@@ -5,7 +5,7 @@ one :class:`~descent_pyg.live.predict.TickRunner` holding DESCENT and constant v
 per tick for both); each predictor has its own :class:`~descent_pyg.live.alerts.AlertEngine`, so both
 go through the same alert logic. True events come from :mod:`descent_pyg.live.events`.
 
-A third entry, ``recorded future`` (:func:`recorded_future`), is a reference and not a predictor: each
+A third entry, ``recorded future`` (:class:`RecordedFuture`), is a reference and not a predictor: each
 tick's agents with their recorded next F seconds as one mode of probability 1, through the same alert
 logic. What it misses or raises falsely comes from the alert logic and the event definitions, not from
 prediction error, so it bounds what any predictor can reach with these settings.
@@ -34,12 +34,11 @@ from typing import Dict, List, Optional, Sequence
 
 import numpy as np
 
-from descent_pyg.core import keys as K
 from descent_pyg.core.errors import DescentInputError
 from descent_pyg.data.amelia_csv import TrackFile, airport_limits, list_track_files, read_track_file
 from descent_pyg.live.alerts import INCURSION, KINDS, Alert, AlertEngine, AlertTracker
 from descent_pyg.live.config import LiveConfig
-from descent_pyg.live.events import TrueEvent, root_events
+from descent_pyg.live.events import TrueEvent, root_events, track_positions
 from descent_pyg.live.loop import LiveLoop
 from descent_pyg.live.predict import TickPrediction
 from descent_pyg.live.runtime import Runtime
@@ -84,25 +83,38 @@ class OperatingPoint:
         return dataclasses.replace(cfg, min_probability=self.min_probability, confirm_ticks=self.confirm_ticks)
 
 
-def recorded_future(track: TrackFile, pred: TickPrediction, horizon: int) -> TickPrediction:
-    """The tick's agents with their recorded next ``horizon`` seconds as one mode of probability 1.
+class RecordedFuture:
+    """The reference predictor of one recorded file: each tick's agents with their recorded next ``horizon``
+    seconds as one mode of probability 1.
 
     Seconds where an agent is not recorded (it left the file) are placed ``ABSENT_M`` off, apart per agent,
-    so they conflict with nothing. Shapes as :class:`~descent_pyg.live.predict.TickPrediction` (k = 1).
+    so they conflict with nothing. The file's positions are read once, not per tick.
+
+    Args:
+        track: the recorded file.
+        horizon: seconds of future per tick (F).
     """
-    row = {int(a): n for n, a in enumerate(track.agent_ids)}
-    col = int(pred.t - track.unix_start - track.frames[0])
-    xy = track.values[..., [K.SEQ_X, K.SEQ_Y]] * 1000.0  # [N, T, 2] m
-    cols = np.arange(col + 1, col + 1 + horizon)
-    inside = cols < track.present.shape[1]
-    modes = np.empty((pred.num_agents, 1, horizon, 2))
-    for b, agent in enumerate(pred.agent_ids.tolist()):
-        n = row[int(agent)]
-        seen = np.zeros(horizon, dtype=bool)
-        seen[inside] = track.present[n, cols[inside]]
-        far = ABSENT_M * (1.0 + b)
-        modes[b, 0] = np.where(seen[:, None], xy[n, np.minimum(cols, track.present.shape[1] - 1)], far)
-    return dataclasses.replace(pred, modes=modes, probs=np.ones((pred.num_agents, 1)))
+
+    def __init__(self, track: TrackFile, horizon: int) -> None:
+        xy = track_positions(track)[0]  # [N, T, 2] m, NaN where absent
+        self.xy = np.concatenate([xy, np.full((xy.shape[0], horizon, 2), np.nan)], axis=1)  # [N, T + F, 2]
+        self.row = {int(a): n for n, a in enumerate(track.agent_ids)}
+        self.start = int(track.unix_start + track.frames[0])
+        self.horizon = horizon
+
+    def __call__(self, pred: TickPrediction) -> TickPrediction:
+        """``pred`` with its modes replaced (shapes as :class:`~descent_pyg.live.predict.TickPrediction`, k = 1)."""
+        col = int(pred.t) - self.start
+        rows = [self.row[int(a)] for a in pred.agent_ids.tolist()]
+        fut = self.xy[rows, col + 1:col + 1 + self.horizon]  # [B, F, 2]
+        far = ABSENT_M * (1.0 + np.arange(len(rows)))[:, None, None]
+        modes = np.where(np.isnan(fut), far, fut)[:, None]
+        return dataclasses.replace(pred, modes=modes, probs=np.ones((len(rows), 1)))
+
+
+def recorded_future(track: TrackFile, pred: TickPrediction, horizon: int) -> TickPrediction:
+    """One tick of :class:`RecordedFuture` (for a single tick; a replay builds the class once per file)."""
+    return RecordedFuture(track, horizon)(pred)
 
 
 @dataclass
@@ -177,10 +189,10 @@ def replay_file(rt: Runtime, root: Path, path: Path, max_seconds: Optional[int] 
     recorders = {name: _Recorder(rt, zones, rt.live) for name in names}
     extra = {pt.label: {name: AlertEngine(zones, AlertTracker(rt.airport.frame, pt.apply(rt.live)), pt.apply(rt.live))
                         for name in names} for pt in points}
-    horizon = rt.cfg.scenes.fut_len
+    reference = RecordedFuture(track, rt.cfg.scenes.fut_len)
 
     def on_tick(win: object, preds: Dict[str, TickPrediction]) -> None:
-        preds = {**preds, RECORDED_FUTURE: recorded_future(track, next(iter(preds.values())), horizon)}
+        preds = {**preds, RECORDED_FUTURE: reference(next(iter(preds.values())))}
         for name, pred in preds.items():
             recorders[name](pred)
             for engines in extra.values():

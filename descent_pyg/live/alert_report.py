@@ -65,7 +65,7 @@ def markdown(table: Mapping[str, Mapping[str, Mapping]], info: Mapping[str, obje
              causes: Optional[Mapping[str, Mapping[str, Mapping]]] = None,
              points: Optional[Mapping[str, Mapping[str, Mapping[str, Mapping]]]] = None) -> str:
     """The alert table, one row per kind and predictor (then the incursions by cause and the other operating
-    points, where given). The recorded future's rows are a reference (:func:`~descent_pyg.live.alert_eval.recorded_future`)."""
+    points, where given). The recorded future's rows are a reference (:class:`~descent_pyg.live.alert_eval.RecordedFuture`)."""
     lines = [f"# alerts-eval {info['airport']}: {info['hours']:.2f} h replayed, {info['files']} file(s)", "",
              f"| kind | predictor | events | alerts | {_leads_header()} | precision | median warning | false alerts / h |",
              "|---|---|---|---|" + "---|" * len(LEADS_S) + "---|---|---|"]

@@ -68,7 +68,7 @@ def _onsets(active: np.ndarray, gap: int) -> np.ndarray:
     return idx[np.r_[True, np.diff(idx) > gap]]
 
 
-def _positions(tf: TrackFile) -> Tuple[np.ndarray, np.ndarray]:
+def track_positions(tf: TrackFile) -> Tuple[np.ndarray, np.ndarray]:
     """World metres ``[N, T, 2]`` (NaN where absent) and speed m/s ``[N, T]``."""
     xy = tf.values[..., [K.SEQ_X, K.SEQ_Y]] * 1000.0
     xy = np.where(tf.present[..., None], xy, np.nan)
@@ -82,7 +82,7 @@ def _tracked_since(present: np.ndarray, i: int, j: int, s: int, need: int) -> bo
 
 def track_events(tf: TrackFile, zones: RunwayZones, cfg: LiveConfig, min_history_s: int) -> List[TrueEvent]:
     """Every separation and incursion event of one recorded file (see the module docstring)."""
-    xy, speed = _positions(tf)
+    xy, speed = track_positions(tf)
     times = tf.unix_start + tf.frames.astype(np.int64)
     moving = speed >= cfg.moving_mps
     dmin = separation_minima(tf.agent_type, cfg)
