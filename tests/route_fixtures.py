@@ -1,16 +1,19 @@
-"""Helpers of the route-decoder tests on real map data: turning focal agents, and a small overfit loop."""
+"""Helpers of the route-decoder tests on real map data: turning focal agents, a small overfit loop, and the
+turns an overfit model predicts."""
 
 from __future__ import annotations
 
-from typing import List
+from typing import List, Tuple
 
 import torch
 from torch import nn
 from torch_geometric.data import HeteroData
+from torch_geometric.loader import DataLoader
 
 from descent_pyg.core.config import Config
 from descent_pyg.core.keys import AGENT
 from descent_pyg.losses import compute_losses
+from descent_pyg.training.run import build_model
 from descent_pyg.training.step import focal_targets
 
 
@@ -37,3 +40,25 @@ def overfit(net: nn.Module, batch: HeteroData, cfg: Config, steps: int, lr: floa
         opt.zero_grad()
         losses["total"].backward()
         opt.step()
+
+
+def overfit_turn_hits(cfg: Config, turning: List[HeteroData], steps: int = 120) -> Tuple[torch.Tensor, ...]:
+    """Train a fresh model of ``cfg`` on the ``turning`` scenes (one batch) and score its turns: per scene, whether
+    some mode ends laterally within max(25 m, 30 %) of the ground truth at the last valid step.
+
+    Shapes:
+        -> ``(hit [B] bool, gt_y [B], pred_y [B, k])`` (lateral offsets at the last valid step, m).
+    """
+    torch.manual_seed(0)
+    net = build_model(cfg)
+    batch = next(iter(DataLoader(turning, batch_size=len(turning))))
+    gt, mask = focal_targets(batch)
+    overfit(net, batch, cfg, steps)
+    net.eval()
+    with torch.no_grad():
+        loc = net(batch)["loc"][..., :2]  # [B, k, F, 2]
+    last = mask.float().cumsum(-1).argmax(-1)  # [B] last valid step
+    rows = torch.arange(len(turning))
+    gt_y, pred_y = gt[rows, last, 1], loc[rows, :, last, 1]
+    hit = ((pred_y - gt_y[:, None]).abs() <= torch.clamp(0.3 * gt_y.abs(), min=25.0)[:, None]).any(-1)
+    return hit, gt_y, pred_y

@@ -17,7 +17,7 @@ from descent_pyg.model.route_decoder import along_route, select_coverage, select
 from descent_pyg.model.route_kinematics import anchor_arcs
 from descent_pyg.training.run import build_model
 from descent_pyg.training.step import focal_targets
-from route_fixtures import overfit, turning_scenes
+from route_fixtures import overfit_turn_hits, turning_scenes
 
 SPACING = 10.0
 
@@ -156,17 +156,5 @@ def test_overfit_on_turning_scenes_predicts_the_turns(sim_root_4days):
     cfg = _config(sim_root_4days)
     turning = turning_scenes(AmeliaSceneDataset(cfg, "train"), 8)
     assert len(turning) >= 4, "the fixture should hold turning critical agents"
-    torch.manual_seed(0)
-    net = build_model(cfg)
-    batch = next(iter(DataLoader(turning, batch_size=len(turning))))
-    gt, mask = focal_targets(batch)
-    overfit(net, batch, cfg, 120)
-    net.eval()
-    with torch.no_grad():
-        loc = net(batch)["loc"][..., :2]  # [B, k, F, 2]
-    last = mask.float().cumsum(-1).argmax(-1)  # [B] last valid step
-    rows = torch.arange(len(turning))
-    gt_y = gt[rows, last, 1]
-    pred_y = loc[rows, :, last, 1]  # [B, k]
-    hit = ((pred_y - gt_y[:, None]).abs() <= torch.clamp(0.3 * gt_y.abs(), min=25.0)[:, None]).any(-1)
+    hit, gt_y, pred_y = overfit_turn_hits(cfg, turning)
     assert hit.float().mean() >= 0.75, (gt_y, pred_y)

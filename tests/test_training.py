@@ -156,3 +156,32 @@ def test_checkpoints_from_before_branch_reachability_keep_their_routes(trained):
     assert checkpoint_config(raw, "new").model.route_flow is Config().model.route_flow is True
     plain = {**raw, "model": {k: v for k, v in raw["model"].items() if k != "route_flow"}}
     assert checkpoint_config(plain, "plain").model.route_flow is False  # the modules such a checkpoint holds
+
+
+def test_monitor_min_fde_picks_the_best_checkpoint_by_displacement(sim_root_4days, tmp_path):
+    """``train.monitor: min_fde``: validation logs the output modes' minFDE, which agrees with scoring the
+    checkpoint afresh on the validation split, and best.pt is the epoch where it was lowest."""
+    from torch_geometric.loader import DataLoader
+
+    from descent_pyg.data.dataset import AmeliaSceneDataset
+    from descent_pyg.metrics import min_fde
+    from descent_pyg.training.step import focal_targets
+
+    d = tiny_config_dict(sim_root_4days, tmp_path)
+    d["train"].update(max_epochs=3, monitor="min_fde", lr=3e-3)
+    cfg = Config.from_dict(d)
+    run_training(cfg)
+    rows = [json.loads(x) for x in (tmp_path / "log.jsonl").read_text().splitlines()]
+    fdes = [r["val/min_fde"] for r in rows]
+    assert all(f > 0 for f in fdes)
+    ckpt = load_checkpoint(tmp_path / "best.pt")
+    assert ckpt["epoch"] == 1 + min(range(len(fdes)), key=fdes.__getitem__)
+    model, cfg2 = model_from_checkpoint(tmp_path / "best.pt")
+    errors = []
+    with torch.no_grad():
+        for batch in DataLoader(AmeliaSceneDataset(cfg2, "val"), batch_size=8):
+            errors.append(min_fde(model(batch)["loc"], *focal_targets(batch)))
+    fresh = torch.cat(errors)
+    assert float(fresh.nanmean()) == pytest.approx(min(fdes), rel=1e-4)
+    with pytest.raises(DescentInputError, match="train.monitor"):
+        Config.from_dict({**d, "train": {**d["train"], "monitor": "fde"}})

@@ -20,6 +20,7 @@ from descent_pyg.core.airports import normalize_icao
 from descent_pyg.core.errors import DescentInputError
 
 LR_SCHEDULES = ("plateau", "cosine")  # train.lr_schedule (training/lr_schedule.py)
+MONITORS = ("loss", "min_fde")  # train.monitor
 
 
 @dataclass
@@ -160,6 +161,10 @@ class ModelConfig:
     # this breaks the rigid-motion invariance of the predictions, and an airport absent from training has no
     # learned flows (the leave-one-airport-out runs switch it off). false: the relative-only route decoder.
     route_flow: bool = True
+    # Not in the paper (README "Deviations from the paper"): the route decoder scores end points along its routes
+    # (a goal distribution over routes x arc-length bins, model/route_goals.py, TNT/DenseTNT-style) and takes the k
+    # modes by coverage of it, each following its route to its goal; false: the modes are selected candidates.
+    route_goals: bool = False
 
 
 @dataclass
@@ -187,6 +192,9 @@ class LossConfig:
     # Route decoder, confidence target: "winner" (cross-entropy toward the winner alone) or "equivalents" (toward
     # the winner's speed slot on every route the ground truth follows: -log of their summed probability).
     cls_target: str = "equivalents"
+    # Route decoder with model.route_goals: weight of the goal cross-entropy (the ground truth's end point's arc bin
+    # on the routes it follows, model/route_goals.py).
+    goal_weight: float = 1.0
 
 
 @dataclass
@@ -201,6 +209,9 @@ class TrainConfig:
     # lr_decay_from share of max_epochs or max_minutes (whichever ends first), then a cosine to min_lr
     # (training/lr_schedule.py)
     lr_schedule: str = "plateau"
+    # The validation figure that picks best.pt and drives the plateau schedule: "loss" (the composite training loss)
+    # or "min_fde" (minFDE of the k output modes at the last valid step, m: what the benchmark scores).
+    monitor: str = "loss"
     lr_decay_from: float = 0.0
     lr_factor: float = 0.1
     lr_patience: int = 2
@@ -256,6 +267,9 @@ def _check_training_ranges(train: "TrainConfig", source: str) -> None:
     for name, value, ok, want in checks:
         if not math.isfinite(value) or not ok(value):
             raise DescentInputError(f"must be finite and {want}, got {value!r}", file=source, field=f"train.{name}")
+    if train.monitor not in MONITORS:
+        raise DescentInputError(f"must be one of {list(MONITORS)}, got {train.monitor!r}", file=source,
+                                field="train.monitor")
     if train.lr_schedule not in LR_SCHEDULES:
         raise DescentInputError(f"must be one of {list(LR_SCHEDULES)}, got {train.lr_schedule!r}", file=source,
                                 field="train.lr_schedule")

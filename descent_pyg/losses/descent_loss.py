@@ -12,6 +12,7 @@ from descent_pyg.core.config import LossConfig
 from descent_pyg.core.errors import DescentInputError
 from descent_pyg.losses.route_assignment import route_assignment
 from descent_pyg.losses.sdf import SdfSource, as_lookup, sdf_penalty
+from descent_pyg.losses.goal_target import goal_target_loss
 
 _LOG_2PI = math.log(2 * math.pi)
 
@@ -69,6 +70,9 @@ def compute_losses(
       frame with ``focal_pos``/``focal_yaw`` (default: taken from ``out``), looked up in the airport's
       distance raster, ``relu(d - cfg.sdf_free_m)`` averaged over all ``F`` steps and the modes (metres).
       Samples without a raster contribute 0.
+    - ``goal`` (route decoder with goals, ``goal_logits`` in ``out``): cross-entropy of the joint route x arc-bin
+      distribution toward the goal points nearest the ground truth's last step on the routes it follows
+      (:func:`~descent_pyg.losses.goal_target.goal_target_loss`), over the samples valid at the last step.
     Every term is averaged over the samples with at least one valid step (others contribute 0).
     Where the model returns candidates (``cand_loc``, ``cand_var``, ``cand_logits``: the route decoder), the
     winner, the cross-entropy and the SDF term run over all candidates, not only the ``k`` selected modes.
@@ -85,7 +89,7 @@ def compute_losses(
         airport_idx: ``[B]`` long index into the rasters (default: all 0).
 
     Returns:
-        ``total`` (differentiable) and detached ``nll``, ``cls``, ``reg``, ``sdf``, ``min_ade`` (best-mode mean
+        ``total`` (differentiable) and detached ``nll``, ``cls``, ``reg``, ``sdf``, ``goal``, ``min_ade`` (best-mode mean
         2D displacement, m) and ``num_valid`` (samples that counted).
     """
     loc, var, logits = mode_outputs(out)
@@ -98,8 +102,10 @@ def compute_losses(
     num_valid = counted.sum()
     best, ade = best_mode(loc, target, mask)
     positive = None  # [B, C] bool: the candidates the confidence target spreads over (None: the winner alone)
+    on_route = None  # [B, R] bool: the routes the ground truth follows
     if "route_pts" in out and cfg.route_assign_tol_m is not None:
         best, equivalent = route_assignment(out["route_pts"], ade, target, mask, cfg.route_assign_tol_m)
+        on_route = equivalent.view(b, out["route_pts"].shape[1], -1).any(-1)
         if cfg.cls_target == "equivalents":
             positive = equivalent
         elif cfg.cls_target != "winner":
@@ -131,13 +137,21 @@ def compute_losses(
         per_sample = penalty[rows, best] if cfg.sdf_best_mode_only else penalty.mean(-1)  # [B]
         sdf_term = _sample_mean(per_sample, counted * has.to(loc.dtype), num_valid)
 
-    total = cfg.nll_weight * nll + cfg.cls_weight * cls + cfg.reg_weight * reg + cfg.sdf_weight * sdf_term
+    goal = loc.new_zeros(())
+    if "goal_logits" in out and on_route is not None and cfg.goal_weight != 0.0:
+        goal_per = goal_target_loss(out["goal_logits"], out["goal_xy"], on_route, target[:, -1, :2])
+        ends = counted * valid[:, -1]  # only ground truths that reach the horizon's end have a goal there
+        goal = _sample_mean(goal_per, ends, ends.sum())
+
+    total = (cfg.nll_weight * nll + cfg.cls_weight * cls + cfg.reg_weight * reg + cfg.sdf_weight * sdf_term
+             + cfg.goal_weight * goal)
     return {
         "total": total,
         "nll": nll.detach(),
         "cls": cls.detach(),
         "reg": reg.detach(),
         "sdf": sdf_term.detach(),
+        "goal": goal.detach(),
         "min_ade": min_ade.detach(),
         "num_valid": num_valid.detach(),
     }

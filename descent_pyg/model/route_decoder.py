@@ -12,7 +12,9 @@ construction, and what the network learns is which route, how fast, and how far 
 Each route has ``speed_modes`` candidates (query slots of their own), so one route can carry a slow and
 a fast profile (an aircraft at a stop may leave now or later). The ``k`` output modes are chosen by
 coverage (:func:`select_coverage`, default) or by non-maximum suppression on their end points
-(:func:`select_modes`, MTR's selection), so they cover different branches.
+(:func:`select_modes`, MTR's selection), so they cover different branches. With ``goals`` the modes come
+instead from a goal distribution over points along the routes (:mod:`descent_pyg.model.route_goals`), so
+one route can carry a goal near and one far without a speed slot for each.
 
 The anchors play the role of MTR's intention points and of the lane/goal candidates of TNT/DenseTNT,
 here taken from the airfield's directed graph.
@@ -34,6 +36,7 @@ from descent_pyg.model.decoder import ModeDecoder
 from descent_pyg.model.heads import OUT_DIMS
 from descent_pyg.model.layers import POS_SCALE_M, SPEED_SCALE_MPS, mlp, reset_module
 from descent_pyg.model.route_flow import RouteFlowEncoder
+from descent_pyg.model.route_goals import goal_arcs, nearest_slot, prune_goals, rescaled_arcs
 from descent_pyg.model.route_kinematics import SpeedAnchors, anchor_arcs
 from descent_pyg.model.tokens import batch_vector, num_graphs
 
@@ -162,17 +165,23 @@ class RouteDecoder(nn.Module):
             keep-speed slot holds still, residuals off, so "stays where it is" is always among the candidates.
         route_flow: Add each route's course on the airfield (:class:`~descent_pyg.model.route_flow.RouteFlowEncoder`,
             airport frame) to its token, so the confidences can learn where traffic goes from here.
+        goals: Score end points along the routes (``A`` arc bins per route, :mod:`~descent_pyg.model.route_goals`)
+            and choose the ``k`` modes by coverage of that distribution; each mode runs along its goal's route with
+            the nearest slot's speed profile stretched to the goal. ``False``: the modes are selected candidates.
 
     Shapes:
         ``forward(focal [B, D], scene [B, N, D], scene_valid [B, N], data, speed [B])`` ->
         ``cand_loc / cand_var [B, C, F, 3]``, ``cand_logits [B, C]``, ``route_pts [B, R, M, 2]`` (for the loss's
-        winner assignment; candidate ``c`` runs along route ``c // S``) and the selected ``loc / var [B, k, F, 3]``, ``logits [B, k]``, ``mode_index [B, k]``.
+        winner assignment; candidate ``c`` runs along route ``c // S``) and the selected ``loc / var [B, k, F, 3]``, ``logits [B, k]``, ``mode_index [B, k]``
+        (the candidate each mode is, or with ``goals`` whose profile it stretches); with ``goals`` also
+        ``goal_logits [B, R, A]`` (joint over routes and bins), ``goal_arcs [A]`` (the bins' arc lengths, m) and
+        ``goal_xy [B, R, A, 2]`` (the goal points).
     """
 
     def __init__(self, dim: int, heads: int, depth: int, num_routes: int, speed_modes: int, route_points: int,
                  spacing_m: float, fut_len: int, num_modes: int, min_std: float, min_std_z: float, dropout: float,
                  min_gap_m: float = 10.0, anchors: Optional[SpeedAnchors] = None, selection: str = "nms",
-                 stay_candidate: bool = False, route_flow: bool = False) -> None:
+                 stay_candidate: bool = False, route_flow: bool = False, goals: bool = False) -> None:
         super().__init__()
         self.flow = RouteFlowEncoder(dim) if route_flow else None
         self.stay_candidate = stay_candidate and anchors is not None
@@ -193,6 +202,10 @@ class RouteDecoder(nn.Module):
         self.z = mlp(dim, [dim, 2 * dim], fut_len)
         self.std = mlp(dim, [dim, 2 * dim], fut_len * OUT_DIMS)
         self.conf = mlp(dim, [dim, 2 * dim], 1)
+        self.goal = None
+        if goals:
+            self.register_buffer("goal_centres", goal_arcs((route_points - 1) * spacing_m), persistent=False)
+            self.goal = mlp(dim, [dim, 2 * dim], int(self.goal_centres.numel()))
         self.register_buffer("std_scale", torch.tensor([POS_SCALE_M, POS_SCALE_M, 1.0]), persistent=False)
         self.register_buffer("std_floor", torch.tensor([min_std, min_std, min_std_z]), persistent=False)
         self.reset_parameters()
@@ -247,10 +260,44 @@ class RouteDecoder(nn.Module):
         logits = self.conf(q).squeeze(-1)  # [B, C]
         var = std.square()
         rows = torch.arange(b, device=q.device)[:, None]
+        out = {"cand_loc": loc, "cand_var": var, "cand_logits": logits, "route_pts": pts}
+        if self.goal is not None:
+            out.update(self.goal_modes(q, pts, arc, lateral, loc, var))
+            return out
         if self.selection == "coverage":
             pick, mode_logits = select_coverage(loc.detach(), logits.detach(), self.num_modes)  # [B, k] each
         else:
             pick = select_modes(loc.detach(), logits.detach(), self.num_modes, self.min_gap_m)
             mode_logits = logits[rows, pick]
-        return {"cand_loc": loc, "cand_var": var, "cand_logits": logits, "mode_index": pick, "route_pts": pts,
-                "loc": loc[rows, pick], "var": var[rows, pick], "logits": mode_logits}
+        out.update(mode_index=pick, loc=loc[rows, pick], var=var[rows, pick], logits=mode_logits)
+        return out
+
+    def goal_modes(self, q: torch.Tensor, pts: torch.Tensor, arc: torch.Tensor, lateral: torch.Tensor,
+                   loc: torch.Tensor, var: torch.Tensor) -> Dict[str, torch.Tensor]:
+        """The ``k`` modes from the goal distribution (see ``goals`` in the class docstring).
+
+        Shapes:
+            q ``[B, C, D]``, pts ``[B, R, M, 2]``, arc / lateral ``[B, C, F]``, loc / var ``[B, C, F, 3]`` ->
+            ``goal_logits [B, R, A]``, ``goal_arcs [A]``, ``goal_xy [B, R, A, 2]``, ``mode_index [B, k]``, ``loc / var [B, k, F, 3]``,
+            ``logits [B, k]``.
+        """
+        b, r, s = q.shape[0], self.num_routes, self.speed_modes
+        centres = self.goal_centres
+        a = int(centres.numel())
+        goal_logits = self.goal(q.view(b, r, s, -1).mean(2))  # [B, R, A]: one token per route, its slots averaged
+        rows = torch.arange(b, device=q.device)[:, None]
+        with torch.no_grad():
+            goal_xy = along_route(pts, centres.expand(b, r, a), torch.zeros(b, r, a, dtype=pts.dtype, device=pts.device),
+                                  self.spacing_m)  # [B, R, A, 2]
+            xy, kept_logits, kept = prune_goals(goal_xy.flatten(1, 2), goal_logits.detach().flatten(1))
+            pick, mode_logits = select_coverage(xy.unsqueeze(2), kept_logits, self.num_modes)  # [B, k]
+            goal = kept.gather(1, pick)  # [B, k] into R * A
+            route, goal_arc = goal // a, centres[goal % a]
+            slot_end = arc.detach().view(b, r, s, -1)[..., -1]  # [B, R, S]
+            slot_end = slot_end.gather(1, route.unsqueeze(-1).expand(-1, -1, s))  # [B, k, S]
+            cand = route * s + nearest_slot(slot_end, goal_arc)  # [B, k]
+        mode_arc = rescaled_arcs(arc[rows, cand], goal_arc)  # [B, k, F]
+        xy_modes = along_route(pts[rows, route], mode_arc, lateral[rows, cand], self.spacing_m)  # [B, k, F, 2]
+        mode_loc = torch.cat([xy_modes, loc[rows, cand, :, 2:]], dim=-1)
+        return {"goal_logits": goal_logits, "goal_arcs": centres, "goal_xy": goal_xy, "mode_index": cand, "loc": mode_loc,
+                "var": var[rows, cand], "logits": mode_logits}

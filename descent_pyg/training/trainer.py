@@ -30,15 +30,18 @@ from torch.utils.data.distributed import DistributedSampler
 from descent_pyg.core.config import Config
 from descent_pyg.core.errors import DescentInputError
 from descent_pyg.losses import RasterSet
+from descent_pyg.metrics import min_fde
 from descent_pyg.training.checkpoints import load_checkpoint, save_checkpoint
 from descent_pyg.training.distributed import DistContext, all_reduce_mean, any_rank, max_over_ranks, same_on_all_ranks
 from descent_pyg.training.lr_schedule import budget_fraction, cosine_lr
-from descent_pyg.training.step import forward_losses, loss_scalars
+from descent_pyg.training.step import focal_targets, forward_losses, loss_scalars
 
 log = logging.getLogger(__name__)
 
 # Loss terms averaged per epoch (``total`` is logged as ``loss``).
-_LOSS_KEYS = ("total", "nll", "cls", "reg", "sdf", "min_ade")
+_LOSS_KEYS = ("total", "nll", "cls", "reg", "sdf", "goal", "min_ade")
+# Validation also averages the output modes' minFDE at the last valid step (m), a possible ``train.monitor``.
+_VAL_KEYS = _LOSS_KEYS + ("min_fde",)
 
 
 class TrainingDiverged(RuntimeError):
@@ -127,24 +130,27 @@ class Trainer:
         sums: Dict[str, float] = {}
         count = 0
         bar = _progress(loader, f"epoch {epoch} {'train' if train else 'val'}", self.ctx.is_main)
+        keys = _LOSS_KEYS if train else _VAL_KEYS
         for step, batch in enumerate(bar):
             if train and self.cfg.train.lr_schedule == "cosine":
                 self._set_cosine_lr(epoch, step, len(loader))
             batch = batch.to(self.ctx.device)
             with torch.set_grad_enabled(train):
-                _, losses = forward_losses(self.net, batch, self.cfg.loss, self.rasters, self.airports)
+                out, losses = forward_losses(self.net, batch, self.cfg.loss, self.rasters, self.airports)
             skipped, stop = self._train_step(losses["total"], deadline) if train else (False, False)
             if not skipped:
                 n = float(losses["num_valid"])
                 for key, val in loss_scalars(losses).items():
                     sums[key] = sums.get(key, 0.0) + val * n
+                if not train:  # NaN for samples without a valid step, the ones num_valid leaves out
+                    sums["min_fde"] = sums.get("min_fde", 0.0) + float(min_fde(out["loc"].detach(), *focal_targets(batch)).nansum())
                 count += n
             if stop:
                 break
-        stats = torch.tensor([sums.get(k, 0.0) for k in _LOSS_KEYS] + [count], dtype=torch.float64)
+        stats = torch.tensor([sums.get(k, 0.0) for k in keys] + [count], dtype=torch.float64)
         stats = all_reduce_mean(stats, self.ctx)
         n = max(float(stats[-1]), 1.0)
-        return {("loss" if k == "total" else k): float(v) / n for k, v in zip(_LOSS_KEYS, stats[:-1])}
+        return {("loss" if k == "total" else k): float(v) / n for k, v in zip(keys, stats[:-1])}
 
     def _set_cosine_lr(self, epoch: int, step: int, steps_per_epoch: int) -> None:
         """Set the lr of this step from the share of the budget spent (the largest over ranks, so all agree)."""
@@ -200,22 +206,23 @@ class Trainer:
             with torch.no_grad():
                 va = self._run_epoch(val_ds, False, epoch, None)
             if t.lr_schedule == "plateau":
-                self.sched.step(va["loss"])
+                self.sched.step(va[t.monitor])
             lr = self.opt.param_groups[0]["lr"]
             self.state.epoch = epoch + 1
             record = {"epoch": epoch + 1, "lr": lr, "seconds": self.clock() - t0, "nonfinite_steps": self.state.nonfinite_steps,
                       **{f"train/{k}": v for k, v in tr.items()}, **{f"val/{k}": v for k, v in va.items()}}
             self.state.history.append(record)
-            improved = va["loss"] < self.state.best_val
+            improved = va[t.monitor] < self.state.best_val
             if improved:
-                self.state.best_val = va["loss"]
+                self.state.best_val = va[t.monitor]
             if self.ctx.is_main:
                 state = self.checkpoint_state(record)
                 if improved:
                     save_checkpoint(self.out_dir / "best.pt", state)
                 save_checkpoint(self.out_dir / "last.pt", state)
             self._log(record)
-            log.info("epoch %d: train %.3f val %.3f (minADE %.1f m) lr %.1e", epoch + 1, tr["loss"], va["loss"], va["min_ade"], lr)
+            log.info("epoch %d: train %.3f val %.3f (minADE %.1f m, minFDE %.1f m) lr %.1e", epoch + 1, tr["loss"], va["loss"],
+                     va["min_ade"], va["min_fde"], lr)
             if any(any_rank([self._at_lr_floor(), self._past(deadline)], self.ctx)):
                 break
         return record
