@@ -13,7 +13,7 @@ from descent_pyg.data.dataset import AmeliaSceneDataset
 from descent_pyg.losses import compute_losses
 from descent_pyg.losses.goal_target import goal_target_loss, nearest_goal
 from descent_pyg.losses.route_assignment import polyline_projection
-from descent_pyg.model.route_goals import candidate_prior, goal_arcs, nearest_slot, rescaled_arcs
+from descent_pyg.model.route_goals import goal_arcs, nearest_slot, rescaled_arcs
 from descent_pyg.training.run import build_model
 from descent_pyg.training.step import focal_targets
 from route_fixtures import overfit_turn_hits, turning_scenes
@@ -70,42 +70,6 @@ def test_goal_loss_spreads_over_the_routes_followed():
     assert float(both[0]) == pytest.approx(-float((p[2] + p[7]).log()), rel=1e-5)
     one = goal_target_loss(logits, pts, torch.tensor([[True, False, False]]), torch.tensor([[21.0, 0.0]]))
     assert float(one[0]) > float(both[0])
-
-
-def test_candidate_prior_puts_each_slot_mass_around_its_end():
-    """Two routes, two slots each: every slot's probability lands on the bins around its own end point (a standing
-    slot on the first bins, a moving one around 300 m), whatever the bins' density there."""
-    centres = goal_arcs(1590.0)
-    ends = torch.tensor([[[0.0, 300.0], [120.0, 800.0]]])
-    logits = torch.tensor([[[0.0, 1.0], [-1.0, 0.5]]])
-    prior = candidate_prior(ends, logits, torch.full((1, 2, 2), 0.2), centres).exp()[0]  # [2, A]
-    p = logits.flatten().softmax(0).view(2, 2)
-    assert float(prior.sum()) == pytest.approx(1.0, abs=1e-5)
-    near = lambda lo, hi: (centres >= lo) & (centres <= hi)  # noqa: E731
-    assert float(prior[0, near(0, 20)].sum()) == pytest.approx(float(p[0, 0]), rel=0.02)
-    assert float(prior[0, near(150, 600)].sum()) == pytest.approx(float(p[0, 1]), rel=0.02)
-    assert float(prior[1, near(70, 200)].sum()) == pytest.approx(float(p[1, 0]), rel=0.05)
-    assert abs(float(centres[prior[1].argmax()]) - 800.0) < 0.1 * 800.0
-
-
-def test_goal_prior_starts_from_the_candidates(val_ds):
-    """``model.goal_prior``: untrained, the goal distribution is the candidates' (the correction starts at 0), so on a
-    real batch each route's goals hold the summed probability of its candidates; the goal loss trains both heads."""
-    cfg = Config.from_dict({**val_ds.cfg.to_dict(), "model": {**val_ds.cfg.to_dict()["model"], "goal_prior": True}})
-    torch.manual_seed(0)
-    net = build_model(cfg).eval()
-    batch = next(iter(DataLoader(val_ds, batch_size=6)))
-    with torch.no_grad():
-        out = net(batch)
-    route_mass = out["goal_logits"].flatten(1).softmax(-1).view(6, 7, -1).sum(-1)  # [B, R]
-    cand_mass = out["cand_logits"].softmax(-1).view(6, 7, 2).sum(-1)
-    assert torch.allclose(route_mass, cand_mass, atol=1e-5)
-    gt, mask = focal_targets(batch)
-    net.train()
-    losses = compute_losses(net(batch), gt, mask, cfg.loss)
-    assert float(losses["goal"]) > 0
-    losses["total"].backward()
-    assert net.decoder.goal_width[-1].weight.grad.abs().sum() > 0 and net.decoder.goal[-1].weight.grad.abs().sum() > 0
 
 
 def test_rescaled_profiles_end_at_their_goals():

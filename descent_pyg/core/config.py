@@ -165,9 +165,6 @@ class ModelConfig:
     # (a goal distribution over routes x arc-length bins, model/route_goals.py, TNT/DenseTNT-style) and takes the k
     # modes by coverage of it, each following its route to its goal; false: the modes are selected candidates.
     route_goals: bool = False
-    # With route_goals: the goal scores start from the candidates' own end points (a log-normal around each speed
-    # slot's end, weighted by its confidence; model/route_goals.py) plus the goal head's learned correction.
-    goal_prior: bool = False
 
 
 @dataclass

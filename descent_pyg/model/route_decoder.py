@@ -36,7 +36,7 @@ from descent_pyg.model.decoder import ModeDecoder
 from descent_pyg.model.heads import OUT_DIMS
 from descent_pyg.model.layers import POS_SCALE_M, SPEED_SCALE_MPS, mlp, reset_module
 from descent_pyg.model.route_flow import RouteFlowEncoder
-from descent_pyg.model.route_goals import candidate_prior, goal_arcs, nearest_slot, prune_goals, rescaled_arcs
+from descent_pyg.model.route_goals import goal_arcs, nearest_slot, prune_goals, rescaled_arcs
 from descent_pyg.model.route_kinematics import SpeedAnchors, anchor_arcs
 from descent_pyg.model.tokens import batch_vector, num_graphs
 
@@ -44,8 +44,6 @@ ROUTE_KINDS = 4  # taxiway, runway, hold line, off graph (sampling.routes.NUM_KI
 LATERAL_SCALE_M = 10.0  # metres per network unit of the lateral offset
 SELECTIONS = ("coverage", "nms")
 STANDING_MPS = 0.5  # below this (~1 kt) an agent counts as standing (the stay candidate holds still)
-PRIOR_WIDTH_BIAS = -1.5  # goal prior: softplus(-1.5) + MIN_PRIOR_WIDTH = 0.25 in log arc length at initialisation
-MIN_PRIOR_WIDTH = 0.05
 
 
 def routes_dense(data: HeteroData) -> Tuple[torch.Tensor, torch.Tensor]:
@@ -170,8 +168,6 @@ class RouteDecoder(nn.Module):
         goals: Score end points along the routes (``A`` arc bins per route, :mod:`~descent_pyg.model.route_goals`)
             and choose the ``k`` modes by coverage of that distribution; each mode runs along its goal's route with
             the nearest slot's speed profile stretched to the goal. ``False``: the modes are selected candidates.
-        goal_prior: With ``goals``, the goal scores are the candidates' own end points (:func:`~descent_pyg.model.route_goals.candidate_prior`,
-            detached, with a learned width per candidate) plus the goal head's correction, which starts at zero.
 
     Shapes:
         ``forward(focal [B, D], scene [B, N, D], scene_valid [B, N], data, speed [B])`` ->
@@ -185,8 +181,7 @@ class RouteDecoder(nn.Module):
     def __init__(self, dim: int, heads: int, depth: int, num_routes: int, speed_modes: int, route_points: int,
                  spacing_m: float, fut_len: int, num_modes: int, min_std: float, min_std_z: float, dropout: float,
                  min_gap_m: float = 10.0, anchors: Optional[SpeedAnchors] = None, selection: str = "nms",
-                 stay_candidate: bool = False, route_flow: bool = False, goals: bool = False,
-                 goal_prior: bool = False) -> None:
+                 stay_candidate: bool = False, route_flow: bool = False, goals: bool = False) -> None:
         super().__init__()
         self.flow = RouteFlowEncoder(dim) if route_flow else None
         self.stay_candidate = stay_candidate and anchors is not None
@@ -211,7 +206,6 @@ class RouteDecoder(nn.Module):
         if goals:
             self.register_buffer("goal_centres", goal_arcs((route_points - 1) * spacing_m), persistent=False)
             self.goal = mlp(dim, [dim, 2 * dim], int(self.goal_centres.numel()))
-        self.goal_width = mlp(dim, [dim], 1) if goals and goal_prior else None
         self.register_buffer("std_scale", torch.tensor([POS_SCALE_M, POS_SCALE_M, 1.0]), persistent=False)
         self.register_buffer("std_floor", torch.tensor([min_std, min_std, min_std_z]), persistent=False)
         self.reset_parameters()
@@ -221,11 +215,6 @@ class RouteDecoder(nn.Module):
         if self.anchors is not None:  # start from the anchor profiles: the residual begins at zero
             nn.init.zeros_(self.speed[-1].weight)
             nn.init.zeros_(self.speed[-1].bias)
-        if self.goal_width is not None:  # start from the candidates' prior: no correction, widths near 0.2
-            nn.init.zeros_(self.goal[-1].weight)
-            nn.init.zeros_(self.goal[-1].bias)
-            nn.init.zeros_(self.goal_width[-1].weight)
-            nn.init.constant_(self.goal_width[-1].bias, PRIOR_WIDTH_BIAS)
 
     def holds(self, speed: torch.Tensor) -> torch.Tensor:
         """The candidate that stays exactly where the agent is: for an agent slower than ``STANDING_MPS``, the
@@ -273,7 +262,7 @@ class RouteDecoder(nn.Module):
         rows = torch.arange(b, device=q.device)[:, None]
         out = {"cand_loc": loc, "cand_var": var, "cand_logits": logits, "route_pts": pts}
         if self.goal is not None:
-            out.update(self.goal_modes(q, pts, arc, lateral, loc, var, logits))
+            out.update(self.goal_modes(q, pts, arc, lateral, loc, var))
             return out
         if self.selection == "coverage":
             pick, mode_logits = select_coverage(loc.detach(), logits.detach(), self.num_modes)  # [B, k] each
@@ -284,12 +273,11 @@ class RouteDecoder(nn.Module):
         return out
 
     def goal_modes(self, q: torch.Tensor, pts: torch.Tensor, arc: torch.Tensor, lateral: torch.Tensor,
-                   loc: torch.Tensor, var: torch.Tensor, cand_logits: torch.Tensor) -> Dict[str, torch.Tensor]:
+                   loc: torch.Tensor, var: torch.Tensor) -> Dict[str, torch.Tensor]:
         """The ``k`` modes from the goal distribution (see ``goals`` in the class docstring).
 
         Shapes:
-            q ``[B, C, D]``, pts ``[B, R, M, 2]``, arc / lateral ``[B, C, F]``, loc / var ``[B, C, F, 3]``,
-            cand_logits ``[B, C]`` ->
+            q ``[B, C, D]``, pts ``[B, R, M, 2]``, arc / lateral ``[B, C, F]``, loc / var ``[B, C, F, 3]`` ->
             ``goal_logits [B, R, A]``, ``goal_arcs [A]``, ``goal_xy [B, R, A, 2]``, ``mode_index [B, k]``, ``loc / var [B, k, F, 3]``,
             ``logits [B, k]``.
         """
@@ -297,10 +285,6 @@ class RouteDecoder(nn.Module):
         centres = self.goal_centres
         a = int(centres.numel())
         goal_logits = self.goal(q.view(b, r, s, -1).mean(2))  # [B, R, A]: one token per route, its slots averaged
-        if self.goal_width is not None:
-            width = F.softplus(self.goal_width(q)).view(b, r, s) + MIN_PRIOR_WIDTH
-            goal_logits = goal_logits + candidate_prior(arc.detach()[..., -1].view(b, r, s),
-                                                        cand_logits.detach().view(b, r, s), width, centres)
         rows = torch.arange(b, device=q.device)[:, None]
         with torch.no_grad():
             goal_xy = along_route(pts, centres.expand(b, r, a), torch.zeros(b, r, a, dtype=pts.dtype, device=pts.device),

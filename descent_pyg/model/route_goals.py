@@ -12,10 +12,6 @@ rescaled in arc length to end there.
 
 Arc bins (:func:`goal_arcs`) are 10 m wide up to 125 m and then grow by 8 % each: the lateral-hit
 tolerance is 30 % of the offset, so a relative resolution of a few per cent suffices at long range.
-With ``prior`` (``model.goal_prior``), the goal scores start from the candidates (:func:`candidate_prior`): each
-speed slot puts a log-normal bump around its own end point, weighted by its confidence, and the goal head learns a
-correction on top, so an untrained goal distribution already agrees with the candidates' progress.
-
 The training target is in :mod:`descent_pyg.losses.goal_target`.
 """
 
@@ -29,7 +25,6 @@ GOAL_FINE_M = 10.0  # bin width near the agent (m)
 GOAL_GROWTH = 0.08  # beyond FINE_M / GROWTH, bins grow geometrically by this factor
 GOAL_PRUNE = 64  # goals kept (most probable first) before the coverage selection
 MIN_SHAPE_ARC_M = 1.0  # a candidate that moves less than this has no usable shape: a constant-acceleration ramp
-PRIOR_OFFSET_M = GOAL_FINE_M  # the prior's log arc length is log(arc + this): about one bin of resolution near 0
 
 
 def goal_arcs(max_arc_m: float, fine_m: float = GOAL_FINE_M, growth: float = GOAL_GROWTH) -> torch.Tensor:
@@ -48,23 +43,6 @@ def goal_arcs(max_arc_m: float, fine_m: float = GOAL_FINE_M, growth: float = GOA
         centres.append(last + fine_m if last < switch else last * (1.0 + growth))
     centres[-1] = float(max_arc_m)
     return torch.tensor(centres)
-
-
-def candidate_prior(slot_end: torch.Tensor, slot_logits: torch.Tensor, width: torch.Tensor,
-                    centres: torch.Tensor) -> torch.Tensor:
-    """Goal log-probabilities implied by the candidates: a mixture over each route's speed slots of a bump in
-    ``log(arc + PRIOR_OFFSET_M)`` around the slot's end, of width ``width``, carrying the slot's probability
-    (each bump normalised over the bins, so the result sums to one over routes x bins).
-
-    Shapes:
-        slot_end ``[B, R, S]`` (arc at the last step, m), slot_logits ``[B, R, S]`` (candidate logits), width
-        ``[B, R, S]`` (> 0), centres ``[A]`` -> ``[B, R, A]``.
-    """
-    log_p = slot_logits.flatten(1).log_softmax(-1).view_as(slot_logits)  # [B, R, S]
-    z = ((centres + PRIOR_OFFSET_M).log()[None, None, None, :]
-         - (slot_end.clamp_min(0.0) + PRIOR_OFFSET_M).log().unsqueeze(-1)) / width.unsqueeze(-1)  # [B, R, S, A]
-    bump = (-0.5 * z.square()).log_softmax(-1)  # each slot's mass spread over the bins, summing to one
-    return (log_p.unsqueeze(-1) + bump).logsumexp(2)
 
 
 def prune_goals(goal_xy: torch.Tensor, goal_logits: torch.Tensor, keep: int = GOAL_PRUNE) -> Tuple[torch.Tensor, ...]:
