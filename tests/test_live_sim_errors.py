@@ -16,12 +16,19 @@ from descent_pyg.data.amelia_csv import read_track_file
 from descent_pyg.sim.errors import HELD_THEN_ENTERED, INCURSION_CAUSES, MISSED_HOLD, ErrorParams, read_events
 from descent_pyg.sim.simulate import simulate
 
+# The reference outputs below depend on the CPU: numpy's SIMD math (AVX-512 or AVX2 code paths) differs in the last
+# bits, and the simulation diverges from there. Each set holds the output of the same old code on each machine kind it
+# was recorded on: an AVX-512 machine (the first) and an AVX2-only AMD EPYC (x86-64-v3; recorded 2026-12-20 by
+# running git 8ca2ec4 and cd40bf5 there). A change to the simulator changes all of them.
 # sha256 of KMDW_1_1672574400.csv from `simulate(["KMDW"], 1, 1, "2023-01-01", 3, root)` written by the simulator
 # before the error option existed (git 8ca2ec4): with the option off, the output must not change.
-DEFAULT_SHA256 = "92e9e4977aa20f8490b6cf7bafaae91f6eff9fb94e84330f1e57c217fe5bc574"
+DEFAULT_SHA256 = {"92e9e4977aa20f8490b6cf7bafaae91f6eff9fb94e84330f1e57c217fe5bc574",
+                  "a33c7d505ea4c9d774c9c90bd57fbdcab635e8ce34f56df69458968b8959e6b8"}
 # sha256 of the CSV and of the side file of `simulate(["KMDW"], 1, 1, "2023-01-01", 3, root, errors=ErrorParams(0.3, 0.3))`
-# written before the missed hold-short kind existed (git cd40bf5); the side file then had no "cause" field.
-INJECTED_SHA256 = "f6d29bc302ac06c973ac3e12fc0aa2e955aab306871a3fb5a277999a001f17ae"
+# written before the missed hold-short kind existed (git cd40bf5); the side file then had no "cause" field (its
+# hash was the same on both machine kinds).
+INJECTED_SHA256 = {"f6d29bc302ac06c973ac3e12fc0aa2e955aab306871a3fb5a277999a001f17ae",
+                   "0986004ba19f8c5b09b9917bbbc99d236239434b26b7e9940e17690791671191"}
 INJECTED_EVENTS_SHA256 = "598c946cc0a34ae1b887bb551d50e84e725d8c4b1a7f270ecb70aa2c9e9b5a51"
 DAY_UNIX = 1672574400  # 2023-01-01 12:00 UTC, the default start hour
 
@@ -33,8 +40,8 @@ def _sha(path: Path) -> str:
 def test_default_output_unchanged_and_zero_rate_identical(tmp_path: Path) -> None:
     off = simulate(["KMDW"], 1, 1, "2023-01-01", 3, tmp_path / "off")
     zero = simulate(["KMDW"], 1, 1, "2023-01-01", 3, tmp_path / "zero", errors=ErrorParams(0.0, 0.0))
-    assert _sha(off.files["KMDW"][0]) == DEFAULT_SHA256
-    assert _sha(zero.files["KMDW"][0]) == DEFAULT_SHA256
+    assert _sha(off.files["KMDW"][0]) in DEFAULT_SHA256
+    assert _sha(zero.files["KMDW"][0]) == _sha(off.files["KMDW"][0])
     assert read_events(tmp_path / "off", "KMDW") is None and read_events(tmp_path / "zero", "KMDW") == []
 
 
@@ -62,7 +69,7 @@ def test_injected_errors_cli_writes_events(tmp_path: Path) -> None:
 def test_zero_missed_hold_rate_changes_nothing(tmp_path: Path) -> None:
     """``missed_hold_p=0`` draws nothing: the older kinds' tracks and events are those written before it existed."""
     res = simulate(["KMDW"], 1, 1, "2023-01-01", 3, tmp_path / "r", errors=ErrorParams(0.3, 0.3, missed_hold_p=0.0))
-    assert _sha(res.files["KMDW"][0]) == INJECTED_SHA256
+    assert _sha(res.files["KMDW"][0]) in INJECTED_SHA256
     events = read_events(tmp_path / "r", "KMDW")
     incursions = [e for e in events if e["kind"] == "runway_incursion"]
     assert incursions and all(e["cause"] == HELD_THEN_ENTERED for e in incursions)
