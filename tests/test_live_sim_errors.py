@@ -16,9 +16,9 @@ from descent_pyg.data.amelia_csv import read_track_file
 from descent_pyg.sim.errors import HELD_THEN_ENTERED, INCURSION_CAUSES, MISSED_HOLD, ErrorParams, read_events
 from descent_pyg.sim.simulate import simulate
 
-# The reference outputs below depend on the CPU: numpy's SIMD math (AVX-512 or AVX2 code paths) differs in the last
-# bits, and the simulation diverges from there. Each set holds the output of the same old code on each machine kind it
-# was recorded on: an AVX-512 machine (the first) and an AVX2-only AMD EPYC (x86-64-v3; recorded 2026-12-20 by
+# The reference outputs below depend on the CPU kind (most likely numpy's SIMD code paths, which differ in the last
+# bits; the simulation diverges from there). Each set holds the output of the same old code on each machine kind it
+# was recorded on: the earlier machines (the first) and an AVX2-only AMD EPYC (x86-64-v3; recorded 2026-12-20 by
 # running git 8ca2ec4 and cd40bf5 there). A change to the simulator changes all of them.
 # sha256 of KMDW_1_1672574400.csv from `simulate(["KMDW"], 1, 1, "2023-01-01", 3, root)` written by the simulator
 # before the error option existed (git 8ca2ec4): with the option off, the output must not change.
