@@ -100,10 +100,10 @@ def test_real_batch_goal_modes_follow_their_routes(val_ds):
     route = out["mode_index"] // 2  # the candidate whose profile a mode stretches runs along the goal's route
     end = out["loc"][:, :, -1, :2]  # [6, 4, 2]
     on = routes[rows, route].flatten(0, 1)[:, None]  # [24, 1, 60, 2]
-    _, dist = polyline_projection(on, end.flatten(0, 1)[:, None])
+    _, dist = polyline_projection(on, end.detach().flatten(0, 1)[:, None])
     assert float(dist.amin(-1).max()) < 1e-3
     goals = out["goal_xy"][rows, route]  # [6, 4, A, 2]: each mode ends on one of its route's goal points
-    assert float((goals - end[:, :, None]).norm(dim=-1).amin(-1).max()) < 1e-3
+    assert float((goals - end.detach()[:, :, None]).norm(dim=-1).amin(-1).max()) < 1e-3
     gt, mask = focal_targets(batch)
     losses = compute_losses(out, gt, mask, val_ds.cfg.loss)
     assert float(losses["goal"]) > 0 and bool(torch.isfinite(losses["total"]))
