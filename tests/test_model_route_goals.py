@@ -12,7 +12,7 @@ from descent_pyg.core.keys import ROUTE
 from descent_pyg.data.dataset import AmeliaSceneDataset
 from descent_pyg.losses import compute_losses
 from descent_pyg.losses.goal_target import goal_target_loss, nearest_goal
-from descent_pyg.losses.route_assignment import polyline_projection
+from descent_pyg.losses.route_assignment import polyline_distance
 from descent_pyg.model.route_goals import goal_arcs, nearest_slot, rescaled_arcs
 from descent_pyg.training.run import build_model
 from descent_pyg.training.step import focal_targets
@@ -92,7 +92,7 @@ def test_real_batch_goal_modes_follow_their_routes(val_ds):
     torch.nn.init.zeros_(net.decoder.lateral[-1].bias)
     batch = next(iter(DataLoader(val_ds, batch_size=6)))
     out = net(batch)
-    a = out["goal_arcs"].numel()
+    a = out["goal_xy"].shape[2]
     assert out["goal_logits"].shape == (6, 7, a) and out["loc"].shape == (6, 4, 50, 3)
     assert torch.allclose(out["logits"].exp().sum(-1), torch.ones(6), atol=1e-5)
     routes = batch[ROUTE].pts.view(6, 7, 60, 2)
@@ -100,7 +100,7 @@ def test_real_batch_goal_modes_follow_their_routes(val_ds):
     route = out["mode_index"] // 2  # the candidate whose profile a mode stretches runs along the goal's route
     end = out["loc"][:, :, -1, :2]  # [6, 4, 2]
     on = routes[rows, route].flatten(0, 1)[:, None]  # [24, 1, 60, 2]
-    _, dist = polyline_projection(on, end.detach().flatten(0, 1)[:, None])
+    dist = polyline_distance(on, end.detach().flatten(0, 1)[:, None])
     assert float(dist.amin(-1).max()) < 1e-3
     goals = out["goal_xy"][rows, route]  # [6, 4, A, 2]: each mode ends on one of its route's goal points
     assert float((goals - end.detach()[:, :, None]).norm(dim=-1).amin(-1).max()) < 1e-3

@@ -10,9 +10,9 @@ import torch.nn.functional as F
 
 from descent_pyg.core.config import LossConfig
 from descent_pyg.core.errors import DescentInputError
+from descent_pyg.losses.goal_target import goal_target_loss
 from descent_pyg.losses.route_assignment import route_assignment
 from descent_pyg.losses.sdf import SdfSource, as_lookup, sdf_penalty
-from descent_pyg.losses.goal_target import goal_target_loss
 
 _LOG_2PI = math.log(2 * math.pi)
 

@@ -18,19 +18,18 @@ import torch
 STEP_STRIDE = 5  # ground-truth steps used for the route distance (every 5th: 10 of 50)
 
 
-def polyline_projection(route_pts: torch.Tensor, points: torch.Tensor) -> Tuple[torch.Tensor, torch.Tensor]:
-    """Each point's closest point on every piece of every polyline: the position along the piece ``t`` (0 to 1)
-    and the distance (m).
+def polyline_distance(route_pts: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
+    """Each point's distance (m) to every piece of every polyline.
 
     Shapes:
-        route_pts ``[B, C, M, 2]``, points ``[B, F, >=2]`` -> ``(t, dist)``, each ``[B, C, F, M-1]``.
+        route_pts ``[B, C, M, 2]``, points ``[B, F, >=2]`` -> ``[B, C, F, M-1]``.
     """
     a, b = route_pts[:, :, :-1], route_pts[:, :, 1:]  # [B, C, M-1, 2]
     ab = b - a
     p = points[:, None, :, None, :2]  # [B, 1, F, 1, 2]
     ap = p - a[:, :, None]  # [B, C, F, M-1, 2]
     t = ((ap * ab[:, :, None]).sum(-1) / ab.square().sum(-1).clamp_min(1e-9)[:, :, None]).clamp(0.0, 1.0)
-    return t, (ap - t.unsqueeze(-1) * ab[:, :, None]).norm(dim=-1)
+    return (ap - t.unsqueeze(-1) * ab[:, :, None]).norm(dim=-1)
 
 
 def route_distance(route_pts: torch.Tensor, target: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
@@ -39,7 +38,7 @@ def route_distance(route_pts: torch.Tensor, target: torch.Tensor, mask: torch.Te
     Shapes:
         route_pts ``[B, C, M, 2]``, target ``[B, F, >=2]``, mask ``[B, F]`` -> ``[B, C]``.
     """
-    dist = polyline_projection(route_pts, target)[1].amin(-1)  # [B, C, F]
+    dist = polyline_distance(route_pts, target).amin(-1)  # [B, C, F]
     w = mask[:, None].to(dist.dtype)
     return (dist * w).sum(-1) / w.sum(-1).clamp_min(1.0)
 

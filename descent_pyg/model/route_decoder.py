@@ -174,8 +174,8 @@ class RouteDecoder(nn.Module):
         ``cand_loc / cand_var [B, C, F, 3]``, ``cand_logits [B, C]``, ``route_pts [B, R, M, 2]`` (for the loss's
         winner assignment; candidate ``c`` runs along route ``c // S``) and the selected ``loc / var [B, k, F, 3]``, ``logits [B, k]``, ``mode_index [B, k]``
         (the candidate each mode is, or with ``goals`` whose profile it stretches); with ``goals`` also
-        ``goal_logits [B, R, A]`` (joint over routes and bins), ``goal_arcs [A]`` (the bins' arc lengths, m) and
-        ``goal_xy [B, R, A, 2]`` (the goal points).
+        ``goal_logits [B, R, A]`` (joint over routes and bins; the bins' arc lengths are the buffer ``goal_centres``)
+        and ``goal_xy [B, R, A, 2]`` (the goal points).
     """
 
     def __init__(self, dim: int, heads: int, depth: int, num_routes: int, speed_modes: int, route_points: int,
@@ -278,7 +278,7 @@ class RouteDecoder(nn.Module):
 
         Shapes:
             q ``[B, C, D]``, pts ``[B, R, M, 2]``, arc / lateral ``[B, C, F]``, loc / var ``[B, C, F, 3]`` ->
-            ``goal_logits [B, R, A]``, ``goal_arcs [A]``, ``goal_xy [B, R, A, 2]``, ``mode_index [B, k]``, ``loc / var [B, k, F, 3]``,
+            ``goal_logits [B, R, A]``, ``goal_xy [B, R, A, 2]``, ``mode_index [B, k]``, ``loc / var [B, k, F, 3]``,
             ``logits [B, k]``.
         """
         b, r, s = q.shape[0], self.num_routes, self.speed_modes
@@ -299,5 +299,5 @@ class RouteDecoder(nn.Module):
         mode_arc = rescaled_arcs(arc[rows, cand], goal_arc)  # [B, k, F]
         xy_modes = along_route(pts[rows, route], mode_arc, lateral[rows, cand], self.spacing_m)  # [B, k, F, 2]
         mode_loc = torch.cat([xy_modes, loc[rows, cand, :, 2:]], dim=-1)
-        return {"goal_logits": goal_logits, "goal_arcs": centres, "goal_xy": goal_xy, "mode_index": cand, "loc": mode_loc,
+        return {"goal_logits": goal_logits, "goal_xy": goal_xy, "mode_index": cand, "loc": mode_loc,
                 "var": var[rows, cand], "logits": mode_logits}
