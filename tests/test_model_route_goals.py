@@ -8,6 +8,7 @@ import torch
 from torch_geometric.loader import DataLoader
 
 from descent_pyg.core.config import Config
+from descent_pyg.core.errors import DescentInputError
 from descent_pyg.core.keys import ROUTE
 from descent_pyg.data.dataset import AmeliaSceneDataset
 from descent_pyg.losses import compute_losses
@@ -32,6 +33,15 @@ def _config(root) -> Config:
 @pytest.fixture(scope="module")
 def val_ds(sim_root_4days):
     return AmeliaSceneDataset(_config(sim_root_4days), "val")
+
+
+def test_goals_without_route_assignment_are_refused_at_config_load():
+    raw = {"model": {"decoder": "route", "route_goals": True}, "loss": {"route_assign_tol_m": None}}
+    with pytest.raises(DescentInputError, match="route_assign_tol_m") as err:
+        Config.from_dict(raw, source="goals.yaml")
+    assert "goals.yaml" in str(err.value)
+    raw["model"]["route_goals"] = False
+    assert Config.from_dict(raw).loss.route_assign_tol_m is None  # the candidates alone may still pick by displacement
 
 
 def test_goal_arcs_are_fine_near_and_relative_far():

@@ -90,6 +90,9 @@ class RouteConfig:
     # where it is" candidate). Off by default: in single quickstarts it fixed standing aircraft but not the rest
     # (BENCHMARKS.md, "Round 2").
     stay_candidate: bool = False
+    # Each route point on a runway also carries that runway's state now (sampling/runway_state.py: occupied by
+    # another agent, the fastest occupant's speed), so the route decoder can tell a runway in use from a free one.
+    runway_state: bool = False
 
 
 @dataclass
@@ -250,6 +253,7 @@ class Config:
         _check_airports(cfg.data.airports, source)
         _check_training_ranges(cfg.train, source)
         _check_route_ranges(cfg.routes, source)
+        _check_goal_training(cfg, source)
         return cfg
 
 
@@ -287,6 +291,15 @@ def _check_route_ranges(routes: "RouteConfig", source: str) -> None:
     floor = routes.branch_speed_floor_mps
     if not math.isfinite(floor) or floor < 0.0:
         raise DescentInputError(f"must be finite and >= 0, got {floor!r}", file=source, field="routes.branch_speed_floor_mps")
+
+
+def _check_goal_training(cfg: "Config", source: str) -> None:
+    """The route decoder's goal head is trained toward the goals on the routes the ground truth follows, which the
+    route assignment finds: without ``loss.route_assign_tol_m`` its loss would be zero and the head untrained."""
+    if cfg.model.decoder == "route" and cfg.model.route_goals and cfg.loss.route_assign_tol_m is None:
+        raise DescentInputError("model.route_goals needs loss.route_assign_tol_m (the goal head learns the goals on the "
+                                "routes the ground truth follows; without it the goal loss is zero)", file=source,
+                                field="loss.route_assign_tol_m")
 
 
 def _check_airports(codes: List[str], source: str) -> None:

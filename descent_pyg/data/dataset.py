@@ -26,6 +26,7 @@ from descent_pyg.data.splits import make_splits
 from descent_pyg.maps.airfield import Airfield, load_airfield
 from descent_pyg.sampling.association import current_segments
 from descent_pyg.sampling.routes import candidate_routes, route_table
+from descent_pyg.sampling.runway_state import route_runway_state, runway_occupancy
 from descent_pyg.sampling.samplers import ContextSampler, build_sampler
 
 log = logging.getLogger(__name__)
@@ -117,20 +118,29 @@ def build_items(part: AirportScenes, sids: Sequence[int], focals: Sequence[int],
         agents = {name: value[rows] for name, value in agents_all.items()}
         cur = cur_all[rows]
         seg_ids = (sampler or part.sampler).sample(pos_all[rows], yaw_all[rows], int(focal), cur=cur)
-        routes = focal_routes(part, agents, int(focal), int(cur[focal]), cfg)
+        routes = focal_routes(part, agents, int(focal), cur, cfg)
         items.append(build_scene_graph(agents, int(focal), seg_ids, cur, part.airfield.segments, cfg.scenes, meta,
                                        routes))
     return items
 
 
-def focal_routes(part: AirportScenes, agents: dict, focal: int, cur: int, cfg: Config) -> Optional[tuple]:
-    """Candidate routes of the focal agent (:func:`~descent_pyg.sampling.routes.candidate_routes`) for the
-    route decoder; ``None`` for the other decoders."""
+def focal_routes(part: AirportScenes, agents: dict, focal: int, cur: np.ndarray, cfg: Config) -> Optional[tuple]:
+    """Candidate routes of the focal agent for the route decoder (``None`` for the other decoders):
+    ``(points [C, M, 2], kinds [C, M], runway_state [C, M, 2] or None)``
+    (:func:`~descent_pyg.sampling.routes.candidate_routes`; the runway state with ``routes.runway_state``,
+    :mod:`~descent_pyg.sampling.runway_state`). ``cur [A]`` is every agent's current segment."""
     if cfg.model.decoder != "route":
         return None
-    speed = float(agents["hist"][focal, -1, 3]) if agents["hist_mask"][focal, -1] else 0.0
-    return candidate_routes(route_table(part.airfield.segments, cfg.routes), cur, agents["pos"][focal].astype(np.float64),
-                            float(agents["yaw"][focal]), speed, float(cfg.scenes.fut_len))
+    table = part.airfield.segments
+    now = agents["hist_mask"][:, -1]
+    speed = np.where(now, agents["hist"][:, -1, 3], 0.0)  # [A] m/s
+    routes = candidate_routes(route_table(table, cfg.routes), int(cur[focal]), agents["pos"][focal].astype(np.float64),
+                              float(agents["yaw"][focal]), float(speed[focal]), float(cfg.scenes.fut_len))
+    state = None
+    if cfg.routes.runway_state:
+        occupancy = runway_occupancy(table, cur, agents["pos"], speed, now, exclude=focal)
+        state = route_runway_state(routes.runways, occupancy)
+    return routes.points, routes.kinds, state
 
 
 class AmeliaSceneDataset(Dataset):
