@@ -14,8 +14,9 @@ from descent_pyg.core.keys import ROUTE
 from descent_pyg.data.dataset import AmeliaSceneDataset
 from descent_pyg.maps.airfield import load_airfield
 from descent_pyg.sampling.routes import OFF_GRAPH, candidate_routes, route_table
-from descent_pyg.sampling.runway_state import (CHANNELS, ON_RUNWAY_M, SPEED_SCALE_MPS, route_runway_state,
-                                              runway_occupancy)
+from descent_pyg.core.keys import RUNWAY_STATE_CHANNELS as CHANNELS
+from descent_pyg.sampling.runway_state import (SPEED_SCALE_MPS, airfield_zones, last_positions, route_runway_state,
+                                              runway_state)
 from descent_pyg.training.run import build_model
 
 RUNWAY = 1  # segment type of runway segments
@@ -24,13 +25,6 @@ RUNWAY = 1  # segment type of runway segments
 @pytest.fixture(scope="module")
 def kmdw():
     return load_airfield("KMDW")
-
-
-def _on_runway(af, runway: int) -> int:
-    """A runway segment of ``runway`` away from its ends (its first direction)."""
-    seg = af.segments
-    ids = np.flatnonzero(seg.runway_id == runway)
-    return int(ids[len(ids) // 2])
 
 
 def test_route_points_carry_the_runway_of_their_segment(kmdw):
@@ -49,33 +43,62 @@ def test_route_points_carry_the_runway_of_their_segment(kmdw):
     assert seen_runway >= len(near_runway) // 2  # most hold lines lead onto a runway within the routes
 
 
-def test_occupancy_counts_agents_on_the_runway_and_not_the_focal(kmdw):
+def test_runway_zones_follow_the_segments_runway_ids(kmdw):
+    zones = airfield_zones(kmdw)
     seg = kmdw.segments
-    a, b = _on_runway(kmdw, 0), _on_runway(kmdw, 2)
-    taxi = int(np.flatnonzero(seg.seg_type == 0)[0])
-    normal = np.array([-np.sin(seg.heading[b]), np.cos(seg.heading[b])])
-    pos = np.stack([seg.center[a], seg.center[b] + (ON_RUNWAY_M + 30.0) * normal, seg.center[taxi], seg.center[a]])
-    cur = np.array([a, b, taxi, a])
-    speed = np.array([60.0, 30.0, 8.0, 5.0])
-    valid = np.array([True, True, True, True])
-    state = runway_occupancy(seg, cur, pos, speed, valid, exclude=3)
-    assert state.shape == (int(seg.runway_id.max()) + 1, CHANNELS)
-    assert state[0, 0] == 1.0 and state[0, 1] == pytest.approx(60.0 / SPEED_SCALE_MPS)  # agent 0 rolls on runway 0
-    assert state[2, 0] == 0.0  # agent 1 is off the centreline beyond ON_RUNWAY_M
-    assert state[1].sum() == state[3].sum() == 0.0
-    alone = runway_occupancy(seg, cur[3:], pos[3:], speed[3:], valid[3:], exclude=0)
-    assert alone.sum() == 0.0  # the focal agent does not occupy its own runway
-    gone = runway_occupancy(seg, cur, pos, speed, np.array([False, True, True, True]), exclude=3)
+    assert len(zones) == int(seg.runway_id.max()) + 1 == len(kmdw.runways)
+    for k in range(len(zones)):  # runway k of the zones is the line of the segments with runway_id k
+        on = seg.runway_id == k
+        axis, origin = zones.axis[k], zones.origin[k]
+        rel = seg.center[on] - origin
+        assert np.abs(rel[:, 0] * axis[1] - rel[:, 1] * axis[0]).max() < 5.0
+    assert airfield_zones(kmdw) is zones  # built once per airfield
+
+
+def _along(zones, k: int, arc: float, cross: float = 0.0) -> np.ndarray:
+    normal = np.array([-zones.axis[k][1], zones.axis[k][0]])
+    return zones.origin[k] + arc * zones.axis[k] + cross * normal
+
+
+def test_state_counts_users_of_the_runway_and_not_the_focal(kmdw):
+    zones = airfield_zones(kmdw)
+    start = lambda k: zones.paved[k, 0] + 200.0  # noqa: E731  200 m into the paved runway, before its crossings
+    assert all(np.nanmin(zones.cross_at[k]) > start(k) + 300.0 for k in range(3))
+    roll = np.stack([_along(zones, 0, start(0)), _along(zones, 0, start(0) + 60.0)])  # rolling at 60 m/s on runway 0
+    beside = np.stack([_along(zones, 1, start(1), 120.0)] * 2)  # standing 120 m off runway 1 (beyond a hold line)
+    focal = np.stack([_along(zones, 2, start(2))] * 2)  # the focal agent itself on runway 2
+    last = np.stack([roll, beside, focal])
+    speed, valid = np.array([60.0, 0.0, 5.0]), np.ones(3, dtype=bool)
+    state = runway_state(zones, last, speed, valid, exclude=2)
+    assert state.shape == (len(zones), CHANNELS)
+    assert state[0, 0] == 1.0 and state[0, 1] == 1.0 and state[0, 2] == pytest.approx(60.0 / SPEED_SCALE_MPS)
+    assert state[1].sum() == 0.0  # 120 m off runway 1's centreline: not on its strip
+    assert state[2, 1] == 0.0  # the excluded focal agent does not occupy its own runway
+    crossing = np.isfinite(zones.cross_at[:, 0])  # runways that runway 0's roll runs through
+    assert crossing.any()
+    for j in np.flatnonzero(crossing):  # in use through the crossing ahead of the roll, not occupied
+        assert state[j, 0] == 1.0 and state[j, 1] == 0.0
+    gone = runway_state(zones, last, speed, np.array([False, True, True]), exclude=2)
     assert gone[0].sum() == 0.0  # an agent without a current position is not counted
+
+
+def test_last_positions_are_world_points_and_standing_without_a_previous_step():
+    hist = np.zeros((2, 3, 6))
+    hist[:, :, 0] = [-10.0, -5.0, 0.0]  # moving +5 m/s along its own x
+    mask = np.array([[True, True, True], [True, False, True]])
+    pos, yaw = np.array([[100.0, 50.0], [0.0, 0.0]]), np.array([np.pi / 2, 0.0])
+    last = last_positions(hist, mask, pos, yaw)
+    np.testing.assert_allclose(last[0], [[100.0, 45.0], [100.0, 50.0]], atol=1e-9)  # rotated into the world
+    np.testing.assert_allclose(last[1], [[0.0, 0.0], [0.0, 0.0]], atol=1e-9)
 
 
 def test_route_points_on_an_occupied_runway_get_its_state():
     runways = np.array([[-1, 0, 0, 1], [2, 2, -1, -1]])
-    occupancy = np.zeros((3, CHANNELS), dtype=np.float32)
-    occupancy[0] = [1.0, 0.4]
-    out = route_runway_state(runways, occupancy)
+    state = np.zeros((3, CHANNELS), dtype=np.float32)
+    state[0] = [1.0, 1.0, 0.4]
+    out = route_runway_state(runways, state)
     assert out.shape == (2, 4, CHANNELS) and out.dtype == np.float32
-    np.testing.assert_allclose(out[0, 1:3], [[1.0, 0.4], [1.0, 0.4]])
+    np.testing.assert_allclose(out[0, 1:3], [[1.0, 1.0, 0.4], [1.0, 1.0, 0.4]])
     assert out[0, 0].sum() == out[0, 3].sum() == out[1].sum() == 0.0
 
 

@@ -26,7 +26,7 @@ from descent_pyg.data.splits import make_splits
 from descent_pyg.maps.airfield import Airfield, load_airfield
 from descent_pyg.sampling.association import current_segments
 from descent_pyg.sampling.routes import candidate_routes, route_table
-from descent_pyg.sampling.runway_state import route_runway_state, runway_occupancy
+from descent_pyg.sampling.runway_state import airfield_zones, last_positions, route_runway_state, runway_state
 from descent_pyg.sampling.samplers import ContextSampler, build_sampler
 
 log = logging.getLogger(__name__)
@@ -126,7 +126,7 @@ def build_items(part: AirportScenes, sids: Sequence[int], focals: Sequence[int],
 
 def focal_routes(part: AirportScenes, agents: dict, focal: int, cur: np.ndarray, cfg: Config) -> Optional[tuple]:
     """Candidate routes of the focal agent for the route decoder (``None`` for the other decoders):
-    ``(points [C, M, 2], kinds [C, M], runway_state [C, M, 2] or None)``
+    ``(points [C, M, 2], kinds [C, M], runway_state [C, M, RUNWAY_STATE_CHANNELS] or None)``
     (:func:`~descent_pyg.sampling.routes.candidate_routes`; the runway state with ``routes.runway_state``,
     :mod:`~descent_pyg.sampling.runway_state`). ``cur [A]`` is every agent's current segment."""
     if cfg.model.decoder != "route":
@@ -138,8 +138,8 @@ def focal_routes(part: AirportScenes, agents: dict, focal: int, cur: np.ndarray,
                               float(agents["yaw"][focal]), float(speed[focal]), float(cfg.scenes.fut_len))
     state = None
     if cfg.routes.runway_state:
-        occupancy = runway_occupancy(table, cur, agents["pos"], speed, now, exclude=focal)
-        state = route_runway_state(routes.runways, occupancy)
+        last = last_positions(agents["hist"], agents["hist_mask"], agents["pos"], agents["yaw"])
+        state = route_runway_state(routes.runways, runway_state(airfield_zones(part.airfield), last, speed, now, focal))
     return routes.points, routes.kinds, state
 
 

@@ -117,7 +117,7 @@ def build_scene_graph(
         segments: the airfield's ``SegmentTable`` (sliced through its cached :func:`segment_arrays`).
         cfg: scene parameters (``segment_neighbors``, ``agent_radius_m``).
         meta: graph-level metadata (airport, file, frame, agent_id).
-        routes: the focal agent's candidate routes ``(points [C, M, 2], kinds [C, M], runway_state [C, M, 2] or None)``
+        routes: the focal agent's candidate routes ``(points [C, M, 2], kinds [C, M], runway_state [C, M, 3] or None)``
             in its frame (:func:`~descent_pyg.data.dataset.focal_routes`), stored as ``route`` nodes.
 
     Returns:

@@ -34,6 +34,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from descent_pyg.live.tracks import DEFAULT_SILENCE_S
+from descent_pyg.maps.runway_zones import ZoneGeometry
+
+_ZONES = ZoneGeometry()  # the runway-zone defaults live with the geometry (maps/runway_zones.py)
 
 
 @dataclass(frozen=True)
@@ -46,10 +49,10 @@ class LiveConfig:
     sep_mixed_m: float = 30.0
     sep_vehicle_m: float = 10.0
     moving_mps: float = 1.0
-    runway_half_width_m: float = 30.0
-    final_zone_m: float = 900.0
-    final_half_width_m: float = 60.0
-    final_min_speed_mps: float = 20.0
+    runway_half_width_m: float = _ZONES.runway_half_width_m
+    final_zone_m: float = _ZONES.final_zone_m
+    final_half_width_m: float = _ZONES.final_half_width_m
+    final_min_speed_mps: float = _ZONES.final_min_speed_mps
     min_probability: float = 0.5
     confirm_ticks: int = 2
     max_lead_s: float = 35.0

@@ -2,75 +2,93 @@
 
 An aircraft holding short of a runway waits while the runway is in use (a take-off roll, a landing, a crossing,
 an arrival on short final) and enters when it is free; surface safety logic such as the FAA's Runway Status
-Lights switches its entrance lights on the same state ("a target on the runway or an arrival on final"). The
-scene graph holds the other agents, but the route decoder scores each route from its own points, so it cannot
-see that the runway its route enters is occupied. :func:`runway_occupancy` derives that state from the agents'
-current positions only (no future information), and :func:`route_runway_state` marks every route point that
-lies on a runway with it, as extra per-point channels of the route tokens (``routes.runway_state``).
+Lights switches its entrance lights on the same state. The scene graph holds the other agents, but the route
+decoder builds each route's token from the route's own points, so nothing tells it that the runway a route
+enters is in use. :func:`runway_state` derives that state from the other agents' last two positions (no future
+information), with the geometry the live alerts and the true events use (:mod:`descent_pyg.maps.runway_zones`:
+paved strip, short final, use through a crossing runway), and :func:`route_runway_state` gives every route point
+on a runway that runway's state, as extra per-point channels of the route tokens (``routes.runway_state``).
 
-A runway counts as occupied by an agent whose current segment (the association of
-:mod:`descent_pyg.sampling.association`) belongs to it and who is within ``ON_RUNWAY_M`` of that segment's
-centreline. The runway lines include AmeliaMaps' 1609 m extensions past both ends, so an arrival within about
-one nautical mile of the threshold occupies the runway it is landing on. The channels are the occupancy
-(0 / 1) and the fastest occupant's speed over ``SPEED_SCALE_MPS``, since a landing at 60 m/s clears the
-intersection sooner and is a different hazard than a crossing at 5 m/s.
+Channels (``RUNWAY_STATE_CHANNELS``): in use by another agent (0 / 1), occupied by another agent (0 / 1; in use
+but not occupied means a roll or landing on a crossing runway that will run through it), and the fastest such
+agent's speed over ``SPEED_SCALE_MPS`` (a landing at 60 m/s clears an intersection sooner, and is another hazard,
+than a crossing at 5 m/s).
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Dict, Tuple
 
 import numpy as np
 
-from descent_pyg.core.geometry import piece_distance
+from descent_pyg.core.geometry import to_world
 from descent_pyg.core.keys import RUNWAY_STATE_CHANNELS as CHANNELS
+from descent_pyg.maps.airfield import Airfield
+from descent_pyg.maps.runway_zones import RunwayZones, ZoneGeometry, runway_use
+from descent_pyg.sampling.index import per_table
 
-ON_RUNWAY_M = 40.0  # lateral distance from a runway centreline that counts as on it (hold lines lie ~75-90 m off)
-SPEED_SCALE_MPS = 50.0  # speed scale of the occupant-speed channel (a landing roll starts near 60-70 m/s)
+SPEED_SCALE_MPS = 50.0  # speed scale of the fastest-user channel (a landing roll starts near 60-70 m/s)
+GEOMETRY = ZoneGeometry()  # the live alerts' default zones
+_ZONES: Dict[int, Tuple[Any, RunwayZones]] = {}
 
 
-def runway_occupancy(table: Any, cur: np.ndarray, pos: np.ndarray, speed_mps: np.ndarray, valid: np.ndarray,
-                     exclude: int) -> np.ndarray:
+def airfield_zones(af: Airfield) -> RunwayZones:
+    """The runway zones of ``af`` (built once per segment table); runway ``k`` is segment ``runway_id`` ``k``."""
+    return per_table(_ZONES, af.segments, lambda _t: RunwayZones.from_airfield(af))
+
+
+def last_positions(hist: np.ndarray, hist_mask: np.ndarray, pos: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+    """Every agent's last two history positions in the world frame (the last one twice where the one before is
+    missing: standing).
+
+    Shapes:
+        hist ``[A, H, >=2]`` (x, y in each agent's frame), hist_mask ``[A, H]``, pos ``[A, 2]``, yaw ``[A]`` ->
+        ``[A, 2, 2]``.
+    """
+    last = np.asarray(hist[:, -2:, :2], dtype=np.float64).copy()  # [A, 2, 2]
+    last[~np.asarray(hist_mask[:, -2], dtype=bool), 0] = last[~np.asarray(hist_mask[:, -2], dtype=bool), 1]
+    return to_world(last, np.asarray(pos, dtype=np.float64), np.asarray(yaw, dtype=np.float64))
+
+
+def runway_state(zones: RunwayZones, last: np.ndarray, speed_mps: np.ndarray, valid: np.ndarray, exclude: int,
+                 geometry: ZoneGeometry = GEOMETRY) -> np.ndarray:
     """The state of every runway from the agents present now, without agent ``exclude`` (the focal agent).
 
     Args:
-        table: The airfield's segment table (``points``, ``runway_id``).
-        cur: Current segment of each agent.
-        pos: Agent positions (m, internal frame).
+        zones: The airfield's runway zones.
+        last: Each agent's last two positions, world frame (m), 1 s apart (:func:`last_positions`).
         speed_mps: Current speeds (m/s).
         valid: Agents with a position at the current step.
         exclude: Agent row left out.
+        geometry: Strip and final-approach widths.
 
     Returns:
-        ``[num_runways, CHANNELS]`` float32: occupied (0 / 1) and the fastest occupant's speed / ``SPEED_SCALE_MPS``.
+        ``[R, CHANNELS]`` float32: in use, occupied, fastest user's speed / ``SPEED_SCALE_MPS``.
 
     Shapes:
-        cur / speed_mps / valid ``[A]``, pos ``[A, 2]``.
+        last ``[A, 2, 2]``, speed_mps / valid ``[A]``.
     """
-    runway_id = np.asarray(table.runway_id, dtype=np.int64)
-    state = np.zeros((int(runway_id.max(initial=-1)) + 1, CHANNELS), dtype=np.float32)
-    cur = np.asarray(cur, dtype=np.int64)
-    rid = runway_id[cur]  # [A]
-    cand = np.flatnonzero((rid >= 0) & np.asarray(valid, dtype=bool) & (np.arange(len(cur)) != exclude))
-    if len(cand) == 0:
+    state = np.zeros((len(zones), CHANNELS), dtype=np.float32)
+    keep = np.asarray(valid, dtype=bool).copy()
+    if 0 <= exclude < len(keep):
+        keep[exclude] = False
+    if not keep.any() or len(zones) == 0:
         return state
-    seg = np.asarray(table.points, dtype=np.float64)[cur[cand]]  # [A', P, 2]
-    vec = seg[:, 1:] - seg[:, :-1]
-    norm2 = np.maximum(vec[..., 0] ** 2 + vec[..., 1] ** 2, 1e-12)
-    dist = piece_distance(np.asarray(pos, dtype=np.float64)[cand, None], seg[:, :-1], vec, norm2).min(-1)  # [A']
-    on = cand[dist <= ON_RUNWAY_M]
-    for r, v in zip(rid[on], np.abs(np.asarray(speed_mps, dtype=np.float64)[on])):
-        state[r, 0] = 1.0
-        state[r, 1] = max(state[r, 1], float(v) / SPEED_SCALE_MPS)
+    occupied, used = runway_use(last[keep], zones, geometry)  # [A', R, 2]
+    occupied, used = occupied[..., -1], used[..., -1]  # [A', R] now
+    speed = np.abs(np.asarray(speed_mps, dtype=np.float64)[keep])[:, None] / SPEED_SCALE_MPS  # [A', 1]
+    state[:, 0] = used.any(0)
+    state[:, 1] = occupied.any(0)
+    state[:, 2] = np.where(used, speed, 0.0).max(0)
     return state
 
 
-def route_runway_state(runways: np.ndarray, occupancy: np.ndarray) -> np.ndarray:
-    """Each route point's runway state: the occupancy channels of the runway under it, zeros off runways.
+def route_runway_state(runways: np.ndarray, state: np.ndarray) -> np.ndarray:
+    """Each route point's runway state: the channels of the runway under it, zeros off runways.
 
     Shapes:
-        runways ``[C, M]`` int (-1: no runway), occupancy ``[num_runways, CHANNELS]`` -> ``[C, M, CHANNELS]`` float32.
+        runways ``[C, M]`` int (-1: no runway), state ``[R, CHANNELS]`` -> ``[C, M, CHANNELS]`` float32.
     """
     runways = np.asarray(runways, dtype=np.int64)
-    padded = np.concatenate([occupancy.astype(np.float32), np.zeros((1, occupancy.shape[1]), np.float32)])
-    return padded[np.where(runways >= 0, runways, len(occupancy))]
+    padded = np.concatenate([state.astype(np.float32), np.zeros((1, state.shape[1]), np.float32)])
+    return padded[np.where(runways >= 0, runways, len(state))]

@@ -41,7 +41,6 @@ from descent_pyg.core.keys import KNOTS_TO_MPS
 FT = 0.3048
 KNOT = KNOTS_TO_MPS  # m/s per knot
 NM = 1852.0
-EXTENSION_M = 1609.0  # AmeliaMaps extends each runway line by this much past both paved ends
 
 Range = Tuple[float, float]
 

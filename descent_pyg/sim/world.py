@@ -1,7 +1,7 @@
 """Airfield-derived topology the simulator needs: runway usage, lock groups, stands, routing weights.
 
 Runway lines from :mod:`descent_pyg.maps.airfield` include AmeliaMaps' 1609 m extension past both real
-ends; the paved runway is the middle part (``EXTENSION_M`` in from each end, kept to the middle half of
+ends; the paved runway is the middle part (:func:`~descent_pyg.maps.runway_zones.paved_extent`: 1609 m in from each end, kept to the middle half of
 lines shorter than that). A ground point is *on* a runway when it is within ``runway_half_width_m`` of
 the paved centreline. Runways whose paved parts cross or touch (within ``runway_group_tol_m``) share
 one *crossing set* (used only to prefer parallel operations). Each runway has its own lock: an agent
@@ -20,7 +20,8 @@ import numpy as np
 
 from descent_pyg.core import keys
 from descent_pyg.core.geometry import point_segment_distance
-from descent_pyg.sim.params import EXTENSION_M, SimParams
+from descent_pyg.maps.runway_zones import paved_extent
+from descent_pyg.sim.params import SimParams
 
 log = logging.getLogger(__name__)
 
@@ -32,7 +33,6 @@ CROSSING_COST_M = 600.0
 EDGE_SAMPLE_M = 10.0
 HOLD_LINE_CODE = 1
 TAXIWAY_CODE = 4
-MIN_PAVED_M = 300.0
 STAND_TARGET = 120
 STAND_SPACING_M = 60.0
 MIN_STANDS = 20
@@ -107,8 +107,7 @@ class World:
         a, b = pts[0], pts[-1]
         length = float(np.linalg.norm(b - a))
         direction = (b - a) / max(length, 1e-9)
-        ext = EXTENSION_M if length - 2 * EXTENSION_M >= MIN_PAVED_M else 0.25 * length
-        t_a, t_b = ext, length - ext
+        t_a, t_b = paved_extent(length)
         node_t = (pts - a) @ direction
         side = np.array([any(self.graph.edges[n, m].get("seg_type", 0) != keys.RUNWAY for m in self.graph.neighbors(n)) for n in nodes.tolist()])
         return RunwayUse(index, str(getattr(rw, "name", index)), a, b, direction, length, (t_a, t_b), nodes, node_t, side)

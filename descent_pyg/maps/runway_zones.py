@@ -1,0 +1,166 @@
+"""Runway zones of an airfield: where a runway is occupied and when it is in use, from positions alone.
+
+The runway lines of the map include AmeliaMaps' ``EXTENSION_M`` (1609 m) extensions past both ends; the paved
+runway is the middle part (:func:`paved_extent`, the simulator's rule as well). A runway is *occupied*
+(:func:`occupancy`) by a point inside its paved strip (``runway_half_width_m`` of the centreline) or on short
+final (within ``final_zone_m`` of a paved end on the extended centreline, moving towards the runway faster than
+``final_min_speed_mps``). It is *in use* (:func:`runway_use`) by an agent that occupies it, or that occupies a
+runway crossing it and has not yet passed the intersection: a take-off roll or a landing on a crossing runway
+will run through it. That is the clearance rule ATC applies to intersecting runways, and the simulator's: a
+take-off owns every runway its roll crosses from its hold line until it has passed it, and a landing takes the
+runways it crosses when it reaches them (:mod:`descent_pyg.sim.locks`).
+
+One geometry serves the live alerts and the true events (:mod:`descent_pyg.live.zones`, settings in
+``LiveConfig``) and the runway state the route decoder can read (:mod:`descent_pyg.sampling.runway_state`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import List, Tuple
+
+import numpy as np
+
+from descent_pyg.maps.airfield import Airfield
+
+EXTENSION_M = 1609.0  # AmeliaMaps extends each runway line by this much past both paved ends
+MIN_PAVED_M = 300.0  # a runway line shorter than this plus both extensions is taken as paved over its middle half
+
+
+def paved_extent(length_m: float) -> Tuple[float, float]:
+    """Arc positions (m from the line's first end) of the paved runway's two ends on a runway line of ``length_m``."""
+    ext = EXTENSION_M if length_m - 2 * EXTENSION_M >= MIN_PAVED_M else 0.25 * length_m
+    return ext, length_m - ext
+
+
+@dataclass(frozen=True)
+class ZoneGeometry:
+    """How wide a runway's strip and its final-approach zone are (m, m/s); the defaults of ``LiveConfig``."""
+
+    runway_half_width_m: float = 30.0
+    final_zone_m: float = 900.0
+    final_half_width_m: float = 60.0
+    final_min_speed_mps: float = 20.0
+
+
+@dataclass
+class RunwayZones:
+    """Runway axes. Shapes: ``origin [R, 2]``, ``axis [R, 2]`` unit vectors, ``paved [R, 2]`` arc positions.
+
+    ``cross_at [R, R]`` (derived): arc position along runway ``i`` of the point where runway ``j``'s paved
+    centreline crosses or comes within ``TOUCH_M`` of runway ``i``'s, NaN where they do not meet (and on
+    the diagonal).
+    """
+
+    names: List[str]
+    origin: np.ndarray
+    axis: np.ndarray
+    paved: np.ndarray
+    cross_at: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        n = len(self.names)
+        self.cross_at = np.full((n, n), np.nan)
+        for i in range(n):
+            for j in range(n):
+                if i != j:
+                    self.cross_at[i, j] = self.paved[i, 0] + _meeting_arc(self._paved_ends(i), self._paved_ends(j))
+
+    def _paved_ends(self, i: int) -> Tuple[np.ndarray, np.ndarray]:
+        return self.origin[i] + self.axis[i] * self.paved[i, 0], self.origin[i] + self.axis[i] * self.paved[i, 1]
+
+    @classmethod
+    def from_airfield(cls, af: Airfield) -> "RunwayZones":
+        names, origin, axis, paved = [], [], [], []
+        for rw in af.runways:
+            a, b = np.asarray(rw.end_a, dtype=np.float64), np.asarray(rw.end_b, dtype=np.float64)
+            length = float(np.linalg.norm(b - a))
+            names.append(rw.name)
+            origin.append(a)
+            axis.append((b - a) / max(length, 1e-9))
+            paved.append(paved_extent(length))
+        return cls(names, np.array(origin).reshape(-1, 2), np.array(axis).reshape(-1, 2), np.array(paved).reshape(-1, 2))
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+
+# Paved centrelines that end within this distance of each other meet (a runway end on another's edge).
+TOUCH_M = 60.0
+# Slower than this along its runway, an agent has no direction of travel: it may still roll either way.
+STANDING_MPS = 1.0
+
+
+def _meeting_arc(a: Tuple[np.ndarray, np.ndarray], b: Tuple[np.ndarray, np.ndarray]) -> float:
+    """Arc position along segment ``a`` (from its first end, m) where segment ``b`` crosses it, or its point
+    nearest to ``b`` when the two come within ``TOUCH_M``; NaN otherwise."""
+    p, r = a[0], a[1] - a[0]
+    q, s = b[0], b[1] - b[0]
+    den = r[0] * s[1] - r[1] * s[0]
+    if abs(den) > 1e-9:
+        t = ((q - p)[0] * s[1] - (q - p)[1] * s[0]) / den
+        u = ((q - p)[0] * r[1] - (q - p)[1] * r[0]) / den
+        if 0.0 <= t <= 1.0 and 0.0 <= u <= 1.0:
+            return float(t * np.linalg.norm(r))
+    samples = b[0] + np.linspace(0.0, 1.0, 201)[:, None] * s  # [201, 2] along b
+    t = np.clip(((samples - p) @ r) / max(float(r @ r), 1e-9), 0.0, 1.0)
+    d = np.linalg.norm(p + t[:, None] * r - samples, axis=1)
+    k = int(np.argmin(d))
+    return float(t[k] * np.linalg.norm(r)) if d[k] <= TOUCH_M else float("nan")
+
+
+def axis_coords(points: np.ndarray, zones: RunwayZones) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Arc position, distance from the centreline and speed along each runway's axis.
+
+    Velocities are the differences of consecutive points (1 s apart); the first point uses the next one's.
+
+    Shapes:
+        points ``[..., T, 2]`` (T >= 2) -> three ``[..., R, T]`` arrays (m, m, m/s).
+    """
+    d = np.diff(points, axis=-2)
+    vel = np.concatenate([d[..., :1, :], d], axis=-2)  # [..., T, 2]
+    rel = points[..., None, :, :] - zones.origin[:, None, :]  # [..., R, T, 2]
+    u = zones.axis[:, None, :]
+    along = (rel * u).sum(-1)
+    cross = np.abs(rel[..., 0] * u[..., 1] - rel[..., 1] * u[..., 0])
+    return along, cross, (vel[..., None, :, :] * u).sum(-1)
+
+
+def occupancy(points: np.ndarray, zones: RunwayZones, geometry: ZoneGeometry) -> np.ndarray:
+    """Which runway each point occupies (strip, or short final moving towards the runway).
+
+    Shapes:
+        points ``[..., T, 2]`` (T >= 2) -> ``[..., R, T]`` bool.
+    """
+    return _occupancy(*axis_coords(points, zones), zones, geometry)
+
+
+def _occupancy(along: np.ndarray, cross: np.ndarray, v_along: np.ndarray, zones: RunwayZones,
+               cfg: ZoneGeometry) -> np.ndarray:
+    lo, hi = zones.paved[:, 0, None], zones.paved[:, 1, None]
+    strip = (along >= lo) & (along <= hi) & (cross <= cfg.runway_half_width_m)
+    near = cross <= cfg.final_half_width_m
+    final_a = near & (along < lo) & (along >= lo - cfg.final_zone_m) & (v_along > cfg.final_min_speed_mps)
+    final_b = near & (along > hi) & (along <= hi + cfg.final_zone_m) & (v_along < -cfg.final_min_speed_mps)
+    return strip | final_a | final_b
+
+
+def runway_use(points: np.ndarray, zones: RunwayZones, cfg: ZoneGeometry) -> Tuple[np.ndarray, np.ndarray]:
+    """Which runway each point occupies, and which it uses (see the module docstring).
+
+    An agent on runway ``j`` uses a runway ``i`` that crosses ``j`` while the intersection lies ahead of it
+    along ``j`` (or within ``runway_half_width_m`` behind it), or while it stands on ``j``
+    (slower than ``STANDING_MPS`` along it: a lined-up aircraft may roll either way).
+
+    Shapes:
+        points ``[..., T, 2]`` (T >= 2) -> occupied, used: ``[..., R, T]`` bool (used includes occupied).
+    """
+    along, cross, v_along = axis_coords(points, zones)
+    occ = _occupancy(along, cross, v_along, zones, cfg)
+    used = occ.copy()
+    for i, j in zip(*np.nonzero(np.isfinite(zones.cross_at))):
+        # i's intersection with j, as an arc position along j: cross_at[j, i]
+        ahead = (zones.cross_at[j, i] - along[..., j, :]) * np.sign(v_along[..., j, :])
+        through = (np.abs(v_along[..., j, :]) < STANDING_MPS) | (ahead >= -cfg.runway_half_width_m)
+        used[..., i, :] |= occ[..., j, :] & through
+    return occ, used
