@@ -13,6 +13,7 @@ from descent_pyg.core.config import Config, RouteConfig
 from descent_pyg.core.keys import ROUTE
 from descent_pyg.data.dataset import AmeliaSceneDataset
 from descent_pyg.maps.airfield import load_airfield
+from descent_pyg.model.route_runway import AHEAD_SCALE_M, runway_ahead
 from descent_pyg.sampling.routes import OFF_GRAPH, candidate_routes, route_table
 from descent_pyg.core.keys import RUNWAY_STATE_CHANNELS as CHANNELS
 from descent_pyg.sampling.runway_state import (SPEED_SCALE_MPS, airfield_zones, last_positions, route_runway_state,
@@ -100,6 +101,18 @@ def test_route_points_on_an_occupied_runway_get_its_state():
     assert out.shape == (2, 4, CHANNELS) and out.dtype == np.float32
     np.testing.assert_allclose(out[0, 1:3], [[1.0, 1.0, 0.4], [1.0, 1.0, 0.4]])
     assert out[0, 0].sum() == out[0, 3].sum() == out[1].sum() == 0.0
+
+
+def test_runway_ahead_summarises_the_first_runway_in_use_along_each_route():
+    state = torch.zeros(1, 3, 10, CHANNELS)
+    state[0, 0, 4:7] = torch.tensor([1.0, 1.0, 0.8])  # route 0: an occupied runway from its 5th point
+    state[0, 1, 2:4] = torch.tensor([0.0, 0.0, 0.0])  # route 1: a free runway (all zeros)
+    state[0, 2, 8:] = torch.tensor([1.0, 0.0, 1.2])  # route 2: in use through a crossing roll, from its 9th point
+    out = runway_ahead(state, spacing_m=10.0)
+    assert out.shape == (1, 3, 4)
+    torch.testing.assert_close(out[0, 0], torch.tensor([1.0, 40.0 / AHEAD_SCALE_M, 1.0, 0.8]))
+    torch.testing.assert_close(out[0, 1], torch.tensor([0.0, 100.0 / AHEAD_SCALE_M, 0.0, 0.0]))
+    torch.testing.assert_close(out[0, 2], torch.tensor([1.0, 80.0 / AHEAD_SCALE_M, 0.0, 1.2]))
 
 
 def _config(root, runway_state: bool) -> Config:

@@ -31,13 +31,14 @@ from torch_geometric.data import HeteroData
 from torch_geometric.utils import to_dense_batch
 
 from descent_pyg.core.errors import DescentInputError
-from descent_pyg.core.keys import ROUTE, RUNWAY_STATE_CHANNELS
+from descent_pyg.core.keys import ROUTE
 from descent_pyg.model.decoder import ModeDecoder
 from descent_pyg.model.heads import OUT_DIMS
 from descent_pyg.model.layers import POS_SCALE_M, SPEED_SCALE_MPS, mlp, reset_module
 from descent_pyg.model.route_flow import RouteFlowEncoder
 from descent_pyg.model.route_goals import goal_arcs, nearest_slot, prune_goals, rescaled_arcs
 from descent_pyg.model.route_kinematics import SpeedAnchors, anchor_arcs
+from descent_pyg.model.route_runway import RunwayAheadEncoder
 from descent_pyg.model.tokens import batch_vector, num_graphs
 
 ROUTE_KINDS = 4  # taxiway, runway, hold line, off graph (sampling.routes.NUM_KINDS)
@@ -64,7 +65,7 @@ def routes_dense(data: HeteroData) -> Tuple[torch.Tensor, torch.Tensor]:
 
 
 def runway_state_dense(data: HeteroData) -> torch.Tensor:
-    """The runway state of every route point per scene, ``[B, C, M, 2]`` (``data['route'].runway_state``).
+    """The runway state of every route point per scene, ``[B, C, M, 3]`` (``data['route'].runway_state``).
 
     Raises:
         ValueError: when the routes carry no runway state.
@@ -182,9 +183,9 @@ class RouteDecoder(nn.Module):
         goals: Score end points along the routes (``A`` arc bins per route, :mod:`~descent_pyg.model.route_goals`)
             and choose the ``k`` modes by coverage of that distribution; each mode runs along its goal's route with
             the nearest slot's speed profile stretched to the goal. ``False``: the modes are selected candidates.
-        runway_state: Each route point also carries the state now of the runway under it (``data['route'].runway_state``,
-            :mod:`~descent_pyg.sampling.runway_state`: occupied by another agent, the fastest occupant's speed), so a
-            route onto a runway in use can score differently from one onto a free runway.
+        runway_state: Add to each route's token what it runs into: the first runway in use ahead along it and its
+            state (:class:`~descent_pyg.model.route_runway.RunwayAheadEncoder` on ``data['route'].runway_state``), so
+            a route onto a runway in use can score differently from one onto a free runway.
 
     Shapes:
         ``forward(focal [B, D], scene [B, N, D], scene_valid [B, N], data, speed [B])`` ->
@@ -213,9 +214,8 @@ class RouteDecoder(nn.Module):
         self.anchors = anchors
         self.num_routes, self.speed_modes, self.route_points, self.spacing_m = num_routes, speed_modes, route_points, spacing_m
         self.fut_len, self.num_modes, self.min_gap_m = fut_len, num_modes, min_gap_m
-        self.runway_state = runway_state
-        point_features = 2 + ROUTE_KINDS + (RUNWAY_STATE_CHANNELS if runway_state else 0)
-        self.route_mlp = mlp(route_points * point_features, [2 * dim], dim)
+        self.runway = RunwayAheadEncoder(dim, spacing_m) if runway_state else None
+        self.route_mlp = mlp(route_points * (2 + ROUTE_KINDS), [2 * dim], dim)
         self.decoder = ModeDecoder(dim, heads, depth, num_routes * speed_modes, dropout)
         self.speed = mlp(dim, [dim, 2 * dim], fut_len)
         self.lateral = mlp(dim, [dim, 2 * dim], fut_len)
@@ -245,13 +245,10 @@ class RouteDecoder(nn.Module):
         first[0] = True
         return (speed < STANDING_MPS)[:, None] & (first[:, None] & keep[None]).flatten()[None]
 
-    def embed_routes(self, pts: torch.Tensor, kind: torch.Tensor, state: Optional[torch.Tensor] = None) -> torch.Tensor:
-        """``pts [B, C, M, 2]``, ``kind [B, C, M]``, optional runway ``state [B, C, M, RUNWAY_STATE_CHANNELS]``
-        -> route tokens ``[B, C, D]``."""
-        parts = [pts / POS_SCALE_M, F.one_hot(kind.clamp(0, ROUTE_KINDS - 1), ROUTE_KINDS).to(pts.dtype)]
-        if state is not None:
-            parts.append(state.to(pts.dtype))
-        return self.route_mlp(torch.cat(parts, -1).flatten(2))
+    def embed_routes(self, pts: torch.Tensor, kind: torch.Tensor) -> torch.Tensor:
+        """``pts [B, C, M, 2]``, ``kind [B, C, M]`` -> route tokens ``[B, C, D]``."""
+        feats = torch.cat([pts / POS_SCALE_M, F.one_hot(kind.clamp(0, ROUTE_KINDS - 1), ROUTE_KINDS).to(pts.dtype)], -1)
+        return self.route_mlp(feats.flatten(2))
 
     def forward(self, focal: torch.Tensor, scene: torch.Tensor, scene_valid: torch.Tensor, data: HeteroData,
                 speed: torch.Tensor) -> Dict[str, torch.Tensor]:
@@ -259,7 +256,9 @@ class RouteDecoder(nn.Module):
         if pts.shape[1:3] != (self.num_routes, self.route_points):
             raise ValueError(f"routes of shape {tuple(pts.shape[1:3])}, the decoder was built for "
                              f"({self.num_routes}, {self.route_points})")
-        route_tok = self.embed_routes(pts, kind, runway_state_dense(data) if self.runway_state else None)  # [B, R, D]
+        route_tok = self.embed_routes(pts, kind)  # [B, R, D]
+        if self.runway is not None:
+            route_tok = route_tok + self.runway(runway_state_dense(data))
         if self.flow is not None:
             route_tok = route_tok + self.flow(pts, data)
         route_tok = route_tok.repeat_interleave(self.speed_modes, dim=1)  # [B, C, D]
