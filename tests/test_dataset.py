@@ -162,7 +162,7 @@ def _reference_item(part, sid, focal, cfg):
     edges = {K.SUCC: (local[seg.succ[:, inside]], sp, sy, sp, sy), K.SEG_TO_AGENT: (s2a, sp, sy, pos, yaw),
              K.AGENT_TO_AGENT: (a2a, pos, yaw, pos, yaw)}
     speed = float(agents["hist"][focal, -1, 3]) if agents["hist_mask"][focal, -1] else 0.0
-    pts, kind, _ = candidate_routes(route_table(seg, cfg.routes), int(cur[focal]), pos[focal], float(yaw[focal]), speed,
+    pts, kind = candidate_routes(route_table(seg, cfg.routes), int(cur[focal]), pos[focal], float(yaw[focal]), speed,
                                  float(cfg.scenes.fut_len))
     out = {K.AGENT: agent, K.SEGMENT: segment, K.ROUTE: {"pts": pts, "kind": kind, "num_nodes": len(pts)}}
     for et, (ei, p0, y0, p1, y1) in edges.items():

@@ -49,7 +49,7 @@ def _junction(af, min_branches=2):
 def test_shapes_heading_line_and_start_at_the_agent(kmdw, routes):
     s, _ = _junction(kmdw)
     pos, yaw = kmdw.segments.points[s][3], float(kmdw.segments.heading[s])
-    pts, kind, _ = candidate_routes(routes, s, pos, yaw, 6.0, 50.0)
+    pts, kind = candidate_routes(routes, s, pos, yaw, 6.0, 50.0)
     assert pts.shape == (CFG.num_routes + 1, CFG.num_points, 2) and kind.shape == pts.shape[:2]
     arcs = np.arange(CFG.num_points) * CFG.spacing_m
     np.testing.assert_allclose(pts[0, :, 0], arcs, atol=1e-3)  # row 0: the heading line, in the agent frame
@@ -63,7 +63,7 @@ def test_shapes_heading_line_and_start_at_the_agent(kmdw, routes):
 def test_graph_routes_lie_on_the_graph_and_take_every_branch(kmdw, routes):
     s, nxt = _junction(kmdw)
     pos, yaw = kmdw.segments.points[s][0], float(kmdw.segments.heading[s])
-    pts, kind, _ = candidate_routes(routes, s, pos, yaw, 6.0, 50.0)
+    pts, kind = candidate_routes(routes, s, pos, yaw, 6.0, 50.0)
     world = to_world(pts[1:], pos[None], np.array([yaw]))  # [C-1, M, 2]
     on_graph = world[kind[1:] != OFF_GRAPH]
     a, b = kmdw.segments.points[:, :-1].reshape(-1, 2), kmdw.segments.points[:, 1:].reshape(-1, 2)
@@ -78,7 +78,7 @@ def test_graph_routes_lie_on_the_graph_and_take_every_branch(kmdw, routes):
 def test_far_from_the_graph_only_the_heading_line(kmdw, routes):
     s, _ = _junction(kmdw)
     pos = kmdw.segments.points[s][0] + np.array([2000.0, 2000.0])
-    pts, kind, _ = candidate_routes(routes, s, pos, 0.3, 60.0, 50.0)
+    pts, kind = candidate_routes(routes, s, pos, 0.3, 60.0, 50.0)
     assert np.allclose(pts, pts[:1]) and (kind == OFF_GRAPH).all()
 
 
@@ -117,7 +117,7 @@ def test_a_fast_roll_gets_the_far_exits_instead_of_the_ones_it_passes(kmdw):
         pos, yaw = seg.points[s][0], float(seg.heading[s])
         kinds = {}
         for name, table in (("pruned", pruned), ("full", full)):
-            pts, kind, _ = candidate_routes(table, int(s), pos, yaw, speed, 50.0)
+            pts, kind = candidate_routes(table, int(s), pos, yaw, speed, 50.0)
             kinds[name] = kind[1:]
         exits = [_first_exit_m(k, 10.0) for k in kinds["pruned"]]
         assert min(exits) >= 200.0, f"segment {s}: a route leaves the runway {min(exits)} m ahead at {speed} m/s"

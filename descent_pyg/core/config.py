@@ -90,9 +90,6 @@ class RouteConfig:
     # where it is" candidate). Off by default: in single quickstarts it fixed standing aircraft but not the rest
     # (BENCHMARKS.md, "Round 2").
     stay_candidate: bool = False
-    # Each route point on a runway also carries that runway's state now (sampling/runway_state.py: occupied by
-    # another agent, the fastest occupant's speed), so the route decoder can tell a runway in use from a free one.
-    runway_state: bool = False
 
 
 @dataclass

@@ -28,9 +28,6 @@ Scene ``HeteroData`` schema (one scene = one focal agent at the last history ste
     - ``pts``        float ``[C, M, 2]`` route points every ``routes.spacing_m`` of arc length, focal frame (m);
       route 0 is the heading line
     - ``kind``       long  ``[C, M]``    segment type under each point (0 taxiway, 1 runway, 2 hold line, 3 off graph)
-    - ``runway_state`` float ``[C, M, 3]`` optional (``routes.runway_state``): the state now of the runway under each
-      point (in use by another agent, occupied by another agent, the fastest such agent's speed / 50 m/s; zeros off
-      runways), see :mod:`descent_pyg.sampling.runway_state`
 Edges (``edge_index`` [2, E], ``edge_attr`` [E, 4] = relative pose of src seen from dst,
 see :func:`descent_pyg.core.geometry.relative_pose_t`):
     - ``(segment, succ, segment)``   b follows a (a -> b)
@@ -47,7 +44,6 @@ last history step), ``agent_id`` (ints, collated to ``[B]`` tensors).
 AGENT = "agent"
 SEGMENT = "segment"
 ROUTE = "route"
-RUNWAY_STATE_CHANNELS = 3  # data[ROUTE].runway_state: in use, occupied, fastest user's speed (sampling/runway_state.py)
 
 SUCC = (SEGMENT, "succ", SEGMENT)
 SEG_TO_AGENT = (SEGMENT, "to", AGENT)

@@ -26,7 +26,6 @@ from descent_pyg.data.splits import make_splits
 from descent_pyg.maps.airfield import Airfield, load_airfield
 from descent_pyg.sampling.association import current_segments
 from descent_pyg.sampling.routes import candidate_routes, route_table
-from descent_pyg.sampling.runway_state import airfield_zones, last_positions, route_runway_state, runway_state
 from descent_pyg.sampling.samplers import ContextSampler, build_sampler
 
 log = logging.getLogger(__name__)
@@ -118,29 +117,20 @@ def build_items(part: AirportScenes, sids: Sequence[int], focals: Sequence[int],
         agents = {name: value[rows] for name, value in agents_all.items()}
         cur = cur_all[rows]
         seg_ids = (sampler or part.sampler).sample(pos_all[rows], yaw_all[rows], int(focal), cur=cur)
-        routes = focal_routes(part, agents, int(focal), cur, cfg)
+        routes = focal_routes(part, agents, int(focal), int(cur[focal]), cfg)
         items.append(build_scene_graph(agents, int(focal), seg_ids, cur, part.airfield.segments, cfg.scenes, meta,
                                        routes))
     return items
 
 
-def focal_routes(part: AirportScenes, agents: dict, focal: int, cur: np.ndarray, cfg: Config) -> Optional[tuple]:
-    """Candidate routes of the focal agent for the route decoder (``None`` for the other decoders):
-    ``(points [C, M, 2], kinds [C, M], runway_state [C, M, RUNWAY_STATE_CHANNELS] or None)``
-    (:func:`~descent_pyg.sampling.routes.candidate_routes`; the runway state with ``routes.runway_state``,
-    :mod:`~descent_pyg.sampling.runway_state`). ``cur [A]`` is every agent's current segment."""
+def focal_routes(part: AirportScenes, agents: dict, focal: int, cur: int, cfg: Config) -> Optional[tuple]:
+    """Candidate routes of the focal agent (:func:`~descent_pyg.sampling.routes.candidate_routes`) for the
+    route decoder; ``None`` for the other decoders."""
     if cfg.model.decoder != "route":
         return None
-    table = part.airfield.segments
-    now = agents["hist_mask"][:, -1]
-    speed = np.where(now, agents["hist"][:, -1, 3], 0.0)  # [A] m/s
-    routes = candidate_routes(route_table(table, cfg.routes), int(cur[focal]), agents["pos"][focal].astype(np.float64),
-                              float(agents["yaw"][focal]), float(speed[focal]), float(cfg.scenes.fut_len))
-    state = None
-    if cfg.routes.runway_state:
-        last = last_positions(agents["hist"], agents["hist_mask"], agents["pos"], agents["yaw"])
-        state = route_runway_state(routes.runways, runway_state(airfield_zones(part.airfield), last, speed, now, focal))
-    return routes.points, routes.kinds, state
+    speed = float(agents["hist"][focal, -1, 3]) if agents["hist_mask"][focal, -1] else 0.0
+    return candidate_routes(route_table(part.airfield.segments, cfg.routes), cur, agents["pos"][focal].astype(np.float64),
+                            float(agents["yaw"][focal]), speed, float(cfg.scenes.fut_len))
 
 
 class AmeliaSceneDataset(Dataset):

@@ -105,7 +105,7 @@ def build_scene_graph(
     segments,
     cfg: SceneConfig,
     meta: Optional[dict] = None,
-    routes: Optional[Tuple[np.ndarray, np.ndarray, Optional[np.ndarray]]] = None,
+    routes: Optional[Tuple[np.ndarray, np.ndarray]] = None,
 ) -> HeteroData:
     """Assemble the heterograph of one scene.
 
@@ -117,8 +117,8 @@ def build_scene_graph(
         segments: the airfield's ``SegmentTable`` (sliced through its cached :func:`segment_arrays`).
         cfg: scene parameters (``segment_neighbors``, ``agent_radius_m``).
         meta: graph-level metadata (airport, file, frame, agent_id).
-        routes: the focal agent's candidate routes ``(points [C, M, 2], kinds [C, M], runway_state [C, M, 3] or None)``
-            in its frame (:func:`~descent_pyg.data.dataset.focal_routes`), stored as ``route`` nodes.
+        routes: the focal agent's candidate routes ``(points [C, M, 2], kinds [C, M])`` in its frame
+            (:func:`~descent_pyg.sampling.routes.candidate_routes`), stored as ``route`` nodes.
 
     Returns:
         ``HeteroData`` following :mod:`descent_pyg.core.keys`.
@@ -163,8 +163,6 @@ def build_scene_graph(
         store = data[K.ROUTE]
         store.pts = torch.from_numpy(np.ascontiguousarray(routes[0], dtype=np.float32))
         store.kind = torch.from_numpy(np.ascontiguousarray(routes[1], dtype=np.int64))
-        if routes[2] is not None:
-            store.runway_state = torch.from_numpy(np.ascontiguousarray(routes[2], dtype=np.float32))
         store.num_nodes = len(routes[0])
     for key, value in (meta or {}).items():
         data[key] = value

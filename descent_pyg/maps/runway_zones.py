@@ -10,8 +10,9 @@ will run through it. That is the clearance rule ATC applies to intersecting runw
 take-off owns every runway its roll crosses from its hold line until it has passed it, and a landing takes the
 runways it crosses when it reaches them (:mod:`descent_pyg.sim.locks`).
 
-One geometry serves the live alerts and the true events (:mod:`descent_pyg.live.zones`, settings in
-``LiveConfig``) and the runway state the route decoder can read (:mod:`descent_pyg.sampling.runway_state`).
+One geometry serves the simulator's runway locks (:mod:`descent_pyg.sim.world` takes its paved extent from here),
+the live alerts and the true events (:mod:`descent_pyg.live.zones`, with the settings of ``LiveConfig``); it
+depends on the map alone, so lower layers can use it too.
 """
 
 from __future__ import annotations

@@ -38,7 +38,6 @@ from descent_pyg.model.layers import POS_SCALE_M, SPEED_SCALE_MPS, mlp, reset_mo
 from descent_pyg.model.route_flow import RouteFlowEncoder
 from descent_pyg.model.route_goals import goal_arcs, nearest_slot, prune_goals, rescaled_arcs
 from descent_pyg.model.route_kinematics import SpeedAnchors, anchor_arcs
-from descent_pyg.model.route_runway import RunwayAheadEncoder
 from descent_pyg.model.tokens import batch_vector, num_graphs
 
 ROUTE_KINDS = 4  # taxiway, runway, hold line, off graph (sampling.routes.NUM_KINDS)
@@ -62,20 +61,6 @@ def routes_dense(data: HeteroData) -> Tuple[torch.Tensor, torch.Tensor]:
         raise ValueError("every scene must hold the same number of routes")
     kind, _ = to_dense_batch(store.kind, batch, batch_size=b)
     return pts, kind
-
-
-def runway_state_dense(data: HeteroData) -> torch.Tensor:
-    """The runway state of every route point per scene, ``[B, C, M, 3]`` (``data['route'].runway_state``).
-
-    Raises:
-        ValueError: when the routes carry no runway state.
-    """
-    store = data[ROUTE]
-    if "runway_state" not in store:
-        raise ValueError("the decoder was built with routes.runway_state but the scenes carry no route runway state "
-                         "(build them with the same config)")
-    state, _ = to_dense_batch(store.runway_state, batch_vector(data, ROUTE), batch_size=num_graphs(data))
-    return state
 
 
 def along_route(pts: torch.Tensor, arc: torch.Tensor, lateral: torch.Tensor, spacing_m: float) -> torch.Tensor:
@@ -183,9 +168,6 @@ class RouteDecoder(nn.Module):
         goals: Score end points along the routes (``A`` arc bins per route, :mod:`~descent_pyg.model.route_goals`)
             and choose the ``k`` modes by coverage of that distribution; each mode runs along its goal's route with
             the nearest slot's speed profile stretched to the goal. ``False``: the modes are selected candidates.
-        runway_state: Add to each route's token what it runs into: the first runway in use ahead along it and its
-            state (:class:`~descent_pyg.model.route_runway.RunwayAheadEncoder` on ``data['route'].runway_state``), so
-            a route onto a runway in use can score differently from one onto a free runway.
 
     Shapes:
         ``forward(focal [B, D], scene [B, N, D], scene_valid [B, N], data, speed [B])`` ->
@@ -199,8 +181,7 @@ class RouteDecoder(nn.Module):
     def __init__(self, dim: int, heads: int, depth: int, num_routes: int, speed_modes: int, route_points: int,
                  spacing_m: float, fut_len: int, num_modes: int, min_std: float, min_std_z: float, dropout: float,
                  min_gap_m: float = 10.0, anchors: Optional[SpeedAnchors] = None, selection: str = "nms",
-                 stay_candidate: bool = False, route_flow: bool = False, goals: bool = False,
-                 runway_state: bool = False) -> None:
+                 stay_candidate: bool = False, route_flow: bool = False, goals: bool = False) -> None:
         super().__init__()
         self.flow = RouteFlowEncoder(dim) if route_flow else None
         self.stay_candidate = stay_candidate and anchors is not None
@@ -214,7 +195,6 @@ class RouteDecoder(nn.Module):
         self.anchors = anchors
         self.num_routes, self.speed_modes, self.route_points, self.spacing_m = num_routes, speed_modes, route_points, spacing_m
         self.fut_len, self.num_modes, self.min_gap_m = fut_len, num_modes, min_gap_m
-        self.runway = RunwayAheadEncoder(dim, spacing_m) if runway_state else None
         self.route_mlp = mlp(route_points * (2 + ROUTE_KINDS), [2 * dim], dim)
         self.decoder = ModeDecoder(dim, heads, depth, num_routes * speed_modes, dropout)
         self.speed = mlp(dim, [dim, 2 * dim], fut_len)
@@ -257,8 +237,6 @@ class RouteDecoder(nn.Module):
             raise ValueError(f"routes of shape {tuple(pts.shape[1:3])}, the decoder was built for "
                              f"({self.num_routes}, {self.route_points})")
         route_tok = self.embed_routes(pts, kind)  # [B, R, D]
-        if self.runway is not None:
-            route_tok = route_tok + self.runway(runway_state_dense(data))
         if self.flow is not None:
             route_tok = route_tok + self.flow(pts, data)
         route_tok = route_tok.repeat_interleave(self.speed_modes, dim=1)  # [B, C, D]

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import heapq
 from dataclasses import dataclass
-from typing import Any, Dict, List, NamedTuple, Tuple
+from typing import Any, Dict, List, Tuple
 
 import numpy as np
 
@@ -44,12 +44,11 @@ _CACHE: Dict[int, Tuple[Any, "RouteTable"]] = {}
 @dataclass
 class Polyline:
     """A path's centreline from the start of its first segment: ``xy [n, 2]`` world m, ``cum [n]`` arc
-    length (m), ``kind [n - 1]`` segment type and ``runway [n - 1]`` runway id (-1: none) of each piece."""
+    length (m), ``kind [n - 1]`` segment type of each piece."""
 
     xy: np.ndarray
     cum: np.ndarray
     kind: np.ndarray
-    runway: np.ndarray
 
 
 class RouteTable:
@@ -79,7 +78,6 @@ class RouteTable:
         ends = np.concatenate([self._coarse, pts[:, -1:]], axis=1)  # [N, _COARSE + 1, 2]
         self._piece_len = np.linalg.norm(np.diff(ends, axis=1), axis=-1)  # [N, _COARSE]
         self._seg_kind = np.asarray(table.seg_type, dtype=np.int64)
-        self._seg_runway = np.asarray(table.runway_id, dtype=np.int64)
 
     def bucket(self, speed_mps: float, horizon_s: float) -> int:
         """Index of the smallest branch length in ``cfg.branch_lengths_m`` that covers the distance the
@@ -96,21 +94,20 @@ class RouteTable:
             return 0
         return int(abs(speed_mps) // self.cfg.reach_band_mps)
 
-    def paths(self, seg: int, bucket: int, band: int = 0) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def paths(self, seg: int, bucket: int, band: int = 0) -> Tuple[np.ndarray, np.ndarray]:
         """The kept paths from segment ``seg`` (straightest first), cached per ``(seg, bucket, band)``.
 
         Returns:
-            ``(points [R, G, 2] float32 world m, kinds [R, G] int8, runways [R, G] int16)``: each path sampled every
-            ``spacing_m`` from the start of ``seg``, ``G = num_points + 1 + ceil(length(seg) / spacing_m)`` (enough for
-            any start on ``seg``); ``runways`` is the runway id under each point (-1: none).
+            ``(points [R, G, 2] float32 world m, kinds [R, G] int8)``: each path sampled every ``spacing_m`` from the start of
+            ``seg``, ``G = num_points + 1 + ceil(length(seg) / spacing_m)`` (enough for any start on ``seg``).
         """
         key = (int(seg), int(bucket), int(band))
         if key not in self._paths:
             lines = self._build(int(seg), float(self.cfg.branch_lengths_m[bucket]), band * self.cfg.reach_band_mps)
             extra = int(np.ceil(float(self.table.length[seg]) / self.cfg.spacing_m)) + 1
             arcs = np.arange(self.cfg.num_points + extra) * self.cfg.spacing_m
-            pts, kinds, runways = resample(lines, arcs)
-            self._paths[key] = (pts.astype(np.float32), kinds.astype(np.int8), runways.astype(np.int16))  # ~33 kB an entry
+            pts, kinds = resample(lines, arcs)
+            self._paths[key] = (pts.astype(np.float32), kinds.astype(np.int8))  # ~27 kB an entry
         return self._paths[key]
 
     def _turn(self, path: List[int]) -> float:
@@ -191,7 +188,7 @@ class RouteTable:
         xy = np.concatenate([self._coarse[path].reshape(-1, 2), self.table.points[path[-1], -1:]])  # [n, 2]
         kind = np.repeat(self._seg_kind[path], _COARSE)  # [n - 1]
         cum = np.concatenate([[0.0], np.cumsum(self._piece_len[path].reshape(-1))])
-        return Polyline(xy, cum, kind, np.repeat(self._seg_runway[path], _COARSE))
+        return Polyline(xy, cum, kind)
 
     def _coarse_positions(self, path: List[int], arcs: np.ndarray) -> np.ndarray:
         """Positions ``[A, 2]`` at arc lengths ``arcs`` interpolated between the path's segment ends (clamped
@@ -232,24 +229,21 @@ def reachable_turn(speed_mps: float, turn_rad: float, dist_m: float, brake_mps2:
     return speed_mps * speed_mps - v_turn_sq <= 2.0 * brake_mps2 * max(dist_m, 0.0)
 
 
-def resample(lines: List[Polyline], arcs: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Points ``[L, A, 2]``, kinds ``[L, A]`` and runway ids ``[L, A]`` of every polyline at arc lengths ``arcs [A]``.
+def resample(lines: List[Polyline], arcs: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """Points ``[L, A, 2]`` and kinds ``[L, A]`` of every polyline at arc lengths ``arcs [A]``.
 
     Linear extrapolation past both ends (backwards along the first piece, forwards along the last); those
-    points have kind ``OFF_GRAPH`` and runway id -1.
+    points have kind ``OFF_GRAPH``.
     """
     pts = np.empty((len(lines), len(arcs), 2))
     kinds = np.empty((len(lines), len(arcs)), dtype=np.int64)
-    runways = np.empty((len(lines), len(arcs)), dtype=np.int64)
     for i, line in enumerate(lines):
         cum, xy = line.cum, line.xy
         piece = np.clip(np.searchsorted(cum, arcs, side="right") - 1, 0, len(cum) - 2)  # [A]
         frac = (arcs - cum[piece]) / np.maximum(cum[piece + 1] - cum[piece], 1e-9)
         pts[i] = xy[piece] + frac[:, None] * (xy[piece + 1] - xy[piece])
-        outside = (arcs < 0.0) | (arcs > cum[-1])
-        kinds[i] = np.where(outside, OFF_GRAPH, line.kind[piece])
-        runways[i] = np.where(outside, -1, line.runway[piece])
-    return pts, kinds, runways
+        kinds[i] = np.where((arcs < 0.0) | (arcs > cum[-1]), OFF_GRAPH, line.kind[piece])
+    return pts, kinds
 
 
 def route_table(table: Any, cfg: RouteConfig) -> RouteTable:
@@ -261,16 +255,8 @@ def route_table(table: Any, cfg: RouteConfig) -> RouteTable:
     return table_routes[key]
 
 
-class CandidateRoutes(NamedTuple):
-    """One agent's candidate routes (:func:`candidate_routes`), ``C = num_routes + 1`` rows of ``M`` points."""
-
-    points: np.ndarray  # [C, M, 2] float32, the agent's frame (m)
-    kinds: np.ndarray  # [C, M] int64: segment type under each point, OFF_GRAPH past the graph
-    runways: np.ndarray  # [C, M] int64: runway id under each point, -1 where none
-
-
 def candidate_routes(routes: RouteTable, cur: int, pos: np.ndarray, yaw: float, speed_mps: float,
-                     horizon_s: float) -> CandidateRoutes:
+                     horizon_s: float) -> Tuple[np.ndarray, np.ndarray]:
     """The ``num_routes + 1`` candidate routes of one agent, in its own frame.
 
     Args:
@@ -282,29 +268,28 @@ def candidate_routes(routes: RouteTable, cur: int, pos: np.ndarray, yaw: float, 
         horizon_s: Prediction horizon (s).
 
     Returns:
-        :class:`CandidateRoutes`. Row 0 is the heading line; the graph paths follow, repeated cyclically when fewer
-        exist.
+        ``(points [C, M, 2] float32 in the agent's frame, kinds [C, M] int64)``, ``C = num_routes + 1``.
+        Row 0 is the heading line; the graph paths follow, repeated cyclically when fewer exist.
     """
     cfg, table = routes.cfg, routes.table
     m = cfg.num_points
     arcs = np.arange(m) * cfg.spacing_m  # [M]
     pos = np.asarray(pos, dtype=np.float64)
     heading = pos + arcs[:, None] * np.array([np.cos(yaw), np.sin(yaw)])  # [M, 2]
-    pts, kinds, runways = heading[None], np.full((1, m), OFF_GRAPH), np.full((1, m), -1)
+    pts, kinds = heading[None], np.full((1, m), OFF_GRAPH)
     seg_pts = table.points[cur]
     if np.linalg.norm(seg_pts - pos, axis=-1).min() <= cfg.max_graph_distance_m:
         band = routes.speed_band(speed_mps)
-        grid, grid_kind, grid_runway = routes.paths(cur, routes.bucket(speed_mps, horizon_s), band)  # [R, G, ...]
+        grid, grid_kind = routes.paths(cur, routes.bucket(speed_mps, horizon_s), band)  # [R, G, 2], [R, G]
         j, frac = divmod(_projection_arc(seg_pts, pos) / cfg.spacing_m, 1.0)
         j = int(j)
         xy = grid[:, j:j + m] + frac * (grid[:, j + 1:j + m + 1] - grid[:, j:j + m])  # [R, M, 2]
         blend = np.clip(1.0 - arcs / cfg.blend_m, 0.0, 1.0)[None, :, None]  # [1, M, 1]
         pts = np.concatenate([pts, xy + blend * (pos - xy[:, :1])])
         kinds = np.concatenate([kinds, grid_kind[:, j:j + m]])
-        runways = np.concatenate([runways, grid_runway[:, j:j + m]])
     rows = np.r_[0, 1 + np.arange(cfg.num_routes) % (len(pts) - 1)] if len(pts) > 1 else np.zeros(cfg.num_routes + 1, int)
     local = to_local(pts[rows], pos[None], np.array([yaw]))
-    return CandidateRoutes(local.astype(np.float32), kinds[rows].astype(np.int64), runways[rows].astype(np.int64))
+    return local.astype(np.float32), kinds[rows].astype(np.int64)
 
 
 def _projection_arc(seg_pts: np.ndarray, pos: np.ndarray) -> float:
