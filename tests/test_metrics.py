@@ -1,11 +1,11 @@
-"""Metrics: hand-computed minADE/minFDE, variants, miss rate, accumulator."""
+"""Metrics: hand-computed minADE/minFDE, variants, miss rate, accumulator, mode confidences."""
 
 import math
 
 import pytest
 import torch
 
-from descent_pyg.metrics import MetricAccumulator, compute_metrics, min_ade, min_fde, miss_rate
+from descent_pyg.metrics import MetricAccumulator, compute_metrics, confidence_measures, min_ade, min_fde, miss_rate
 
 
 def _case() -> tuple:
@@ -56,3 +56,29 @@ def test_horizons_and_accumulator() -> None:
     assert res["KBOS"]["random"]["xy_2d/fde@50"] == 49.0 and res["KBOS"]["random"]["count"] == 2
     assert res["KBOS"]["random"]["nan_excluded"]["xy_2d/fde@50"] == 1
     assert res["all"]["random"]["xy_2d/ade@20"] == pytest.approx(9.5) and res["all"]["random"]["count"] == 3
+
+
+def test_confidence_measures_name_the_best_mode_and_its_probability():
+    gt = torch.zeros(3, 4, 3)
+    gt[..., 0] = torch.arange(1.0, 5.0) * 10.0  # 40 m straight ahead at the last step
+    pred = torch.zeros(3, 2, 4, 3)
+    pred[:, 0, :, 0] = gt[0, :, 0]  # mode 0 follows the ground truth
+    pred[:, 1, :, 0] = gt[0, :, 0] * 2.0  # mode 1 runs twice as far
+    probs = torch.tensor([[0.7, 0.3], [0.2, 0.8], [0.5, 0.5]])
+    mask = torch.ones(3, 4, dtype=torch.bool)
+    mask[2] = False  # no valid step: NaN
+    out = confidence_measures(pred, probs, gt, mask)
+    torch.testing.assert_close(out["best_mode_prob"][:2], torch.tensor([0.7, 0.2]))
+    torch.testing.assert_close(out["top1_is_best"][:2], torch.tensor([1.0, 0.0]))
+    torch.testing.assert_close(out["top1_prob"][:2], torch.tensor([0.7, 0.8]))
+    assert all(torch.isnan(v[2]) for v in out.values())
+    mask[1, 2:] = False  # the best mode is judged at the last valid step (step 1): there mode 1 is exact
+    pred[1, 0, 1, 0] = gt[1, 1, 0] + 5.0
+    pred[1, 1, 1, 0] = gt[1, 1, 0]
+    assert float(confidence_measures(pred, probs, gt, mask)["top1_is_best"][1]) == 1.0
+
+    same = pred.clone()
+    same[:, 1] = same[:, 0] + 0.5  # two modes that end 0.5 m apart are both best: their probabilities add up
+    tied = confidence_measures(same, probs, gt, torch.ones(3, 4, dtype=torch.bool))
+    torch.testing.assert_close(tied["best_mode_prob"], torch.ones(3))
+    torch.testing.assert_close(tied["top1_is_best"], torch.ones(3))

@@ -1,12 +1,13 @@
 """Trajectory metrics (AMELIA_FORMAT.md §6): minADE / minFDE at 20 s and 50 s, miss rate, accumulator,
-manoeuvre classes and the lateral hit."""
+manoeuvre classes, the lateral hit and the mode confidences' ranking and calibration."""
 
 from descent_pyg.metrics.accumulator import BY_CLASS, MetricAccumulator
+from descent_pyg.metrics.confidence import confidence_measures
 from descent_pyg.metrics.displacement import (
     DEFAULT_MISS_THRESHOLD_M, VARIANTS, compute_metrics, last_valid_step, min_ade, min_fde, miss_rate, step_errors,
 )
 from descent_pyg.metrics.manoeuvre import MANOEUVRES, classify_manoeuvre, lateral_hit, manoeuvre_names
 
 __all__ = ["BY_CLASS", "MANOEUVRES", "MetricAccumulator", "DEFAULT_MISS_THRESHOLD_M", "VARIANTS", "classify_manoeuvre",
-           "compute_metrics", "last_valid_step", "lateral_hit", "manoeuvre_names", "min_ade", "min_fde", "miss_rate",
+           "compute_metrics", "confidence_measures", "last_valid_step", "lateral_hit", "manoeuvre_names", "min_ade", "min_fde", "miss_rate",
            "step_errors"]

@@ -25,7 +25,8 @@ from descent_pyg.core.geometry import to_world_t
 from descent_pyg.data.dataset import AmeliaSceneDataset
 from descent_pyg.losses import RasterSet
 from descent_pyg.metrics import (
-    BY_CLASS, MANOEUVRES, MetricAccumulator, classify_manoeuvre, compute_metrics, lateral_hit, manoeuvre_names,
+    BY_CLASS, MANOEUVRES, MetricAccumulator, classify_manoeuvre, compute_metrics, confidence_measures, lateral_hit,
+    manoeuvre_names,
 )
 from descent_pyg.training.checkpoints import load_checkpoint
 from descent_pyg.training.run import build_model, raster_set
@@ -114,6 +115,7 @@ def score_all(predictors: Mapping[str, Predictor], dataset: AmeliaSceneDataset, 
             values = compute_metrics(out["loc"], gt, mask)
             values["off_map"] = off_map_fraction(out, rasters, airport_idx)
             values["lateral_hit"] = lateral_hit(out["loc"], gt, mask)
+            values.update(confidence_measures(out["loc"], torch.softmax(out["logits"], -1), gt, mask))
             values.update(topology(out, gt, mask, airports))
             accs[name].update(values, airports, strategy, classes)
             if collect is not None and collect.get(name) is not None:
@@ -192,8 +194,9 @@ def evaluate_predictors(predictors: Mapping[str, Predictor], cfg: Config, data_r
 HEADLINE = (("xy_2d/ade@20", "mADE@20"), ("xy_2d/fde@20", "mFDE@20"), ("xy_2d/ade@50", "mADE@50"),
             ("xy_2d/fde@50", "mFDE@50"), ("amelia_xyz/ade@50", "mADE@50 (xyz)"), ("amelia_xyz/fde@50", "mFDE@50 (xyz)"),
             ("miss@50", "miss@50"), ("off_map", "off-map"), ("lateral_hit", "lateral hit"), ("branch_hit", "branch hit"),
-            ("mode_diversity", "mode diversity"))
-RATES = ("miss@50", "off_map", "lateral_hit", "branch_hit", "mode_diversity")
+            ("mode_diversity", "mode diversity"), ("best_mode_prob", "P(best mode)"), ("top1_is_best", "top-1 is best"),
+            ("top1_prob", "top-1 probability"))
+RATES = ("miss@50", "off_map", "lateral_hit", "branch_hit", "mode_diversity", "best_mode_prob", "top1_is_best", "top1_prob")
 
 
 def _cell(node: Mapping, key: str) -> str:

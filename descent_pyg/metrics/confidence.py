@@ -1,0 +1,41 @@
+"""How well the mode probabilities rank and are calibrated, per sample (the alerts threshold on them).
+
+The *best* modes are those whose error at the last mask-True step is within ``TIE_M`` of the lowest (the mode
+minFDE scores, and any that coincide with it: a standing aircraft's modes that all stay put are equally right).
+Per sample:
+    - ``best_mode_prob``: the probability given to the best modes together (1 / k for uniform distinct modes);
+    - ``top1_is_best``: 1.0 where the most probable mode is a best one (top-1 accuracy of the confidences);
+    - ``top1_prob``: the most probable mode's probability.
+Averaged, ``top1_prob - top1_is_best`` is the confidence gap of the most probable mode (positive: over-confident),
+a one-bin expected calibration error in the sense of Guo et al. (2017). Argoverse 2's brier-minFDE adds
+``(1 - best_mode_prob)^2`` to minFDE in metres; on airfields, where minFDE is around 100 m, that term would vanish, so
+the three figures are reported on their own.
+"""
+
+from __future__ import annotations
+
+from typing import Dict
+
+import torch
+
+from descent_pyg.metrics.displacement import last_valid_step, step_errors
+
+MEASURES = ("best_mode_prob", "top1_is_best", "top1_prob")
+TIE_M = 1.0  # modes ending within this of the best one count as best too
+
+
+def confidence_measures(pred: torch.Tensor, probs: torch.Tensor, gt: torch.Tensor, mask: torch.Tensor) -> Dict[str, torch.Tensor]:
+    """The per-sample measures of the module docstring; NaN for samples without a valid step.
+
+    Shapes:
+        pred ``[B, K, T, D]``, probs ``[B, K]`` (summing to 1), gt ``[B, T, D]``, mask ``[B, T]`` -> each ``[B]``.
+    """
+    err = step_errors(pred, gt)  # [B, K, T]
+    idx = last_valid_step(mask)[:, None, None].expand(-1, err.shape[1], 1)
+    fde = err.gather(-1, idx).squeeze(-1)  # [B, K]
+    best = fde <= fde.amin(-1, keepdim=True) + TIE_M  # [B, K]
+    top = probs.argmax(-1, keepdim=True)  # [B, 1]
+    out = {"best_mode_prob": (probs * best.to(probs.dtype)).sum(-1),
+           "top1_is_best": best.gather(-1, top).squeeze(-1).to(probs.dtype), "top1_prob": probs.gather(-1, top).squeeze(-1)}
+    valid = mask.any(-1)
+    return {k: torch.where(valid, v, torch.full_like(v, float("nan"))) for k, v in out.items()}
