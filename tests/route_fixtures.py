@@ -13,6 +13,7 @@ from torch_geometric.loader import DataLoader
 from descent_pyg.core.config import Config
 from descent_pyg.core.keys import AGENT
 from descent_pyg.losses import compute_losses
+from descent_pyg.metrics import last_valid_step, lateral_hit
 from descent_pyg.training.run import build_model
 from descent_pyg.training.step import focal_targets
 
@@ -57,8 +58,7 @@ def overfit_turn_hits(cfg: Config, turning: List[HeteroData], steps: int = 120) 
     net.eval()
     with torch.no_grad():
         loc = net(batch)["loc"][..., :2]  # [B, k, F, 2]
-    last = mask.float().cumsum(-1).argmax(-1)  # [B] last valid step
+    last = last_valid_step(mask)  # [B]
     rows = torch.arange(len(turning))
     gt_y, pred_y = gt[rows, last, 1], loc[rows, :, last, 1]
-    hit = ((pred_y - gt_y[:, None]).abs() <= torch.clamp(0.3 * gt_y.abs(), min=25.0)[:, None]).any(-1)
-    return hit, gt_y, pred_y
+    return lateral_hit(loc, gt, mask) == 1.0, gt_y, pred_y

@@ -18,7 +18,7 @@ from typing import Dict
 
 import torch
 
-from descent_pyg.metrics.displacement import last_valid_step, step_errors
+from descent_pyg.metrics.displacement import final_errors
 
 MEASURES = ("best_mode_prob", "top1_is_best", "top1_prob")
 TIE_M = 1.0  # modes ending within this of the best one count as best too
@@ -30,9 +30,7 @@ def confidence_measures(pred: torch.Tensor, probs: torch.Tensor, gt: torch.Tenso
     Shapes:
         pred ``[B, K, T, D]``, probs ``[B, K]`` (summing to 1), gt ``[B, T, D]``, mask ``[B, T]`` -> each ``[B]``.
     """
-    err = step_errors(pred, gt)  # [B, K, T]
-    idx = last_valid_step(mask)[:, None, None].expand(-1, err.shape[1], 1)
-    fde = err.gather(-1, idx).squeeze(-1)  # [B, K]
+    fde = final_errors(pred, gt, mask)  # [B, K]
     best = fde <= fde.amin(-1, keepdim=True) + TIE_M  # [B, K]
     top = probs.argmax(-1, keepdim=True)  # [B, 1]
     out = {"best_mode_prob": (probs * best.to(probs.dtype)).sum(-1),

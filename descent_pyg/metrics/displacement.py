@@ -50,11 +50,16 @@ def last_valid_step(mask: torch.Tensor) -> torch.Tensor:
     return torch.cumsum(mask.long(), dim=-1).argmax(dim=-1)
 
 
-def min_fde(pred: torch.Tensor, gt: torch.Tensor, mask: torch.Tensor, variant: str = "xy_2d") -> torch.Tensor:
-    """Minimum over modes of the error at the last mask-True step. Shapes as :func:`min_ade` -> ``[B]``."""
+def final_errors(pred: torch.Tensor, gt: torch.Tensor, mask: torch.Tensor, variant: str = "xy_2d") -> torch.Tensor:
+    """Every mode's error at the last mask-True step. Shapes as :func:`min_ade` -> ``[B, K]``."""
     err = step_errors(pred, gt, variant)  # [B, K, T]
     idx = last_valid_step(mask)[:, None, None].expand(-1, err.shape[1], 1)
-    fde = err.gather(-1, idx).squeeze(-1).min(dim=1).values
+    return err.gather(-1, idx).squeeze(-1)
+
+
+def min_fde(pred: torch.Tensor, gt: torch.Tensor, mask: torch.Tensor, variant: str = "xy_2d") -> torch.Tensor:
+    """Minimum over modes of the error at the last mask-True step. Shapes as :func:`min_ade` -> ``[B]``."""
+    fde = final_errors(pred, gt, mask, variant).min(dim=1).values
     return torch.where(mask.any(-1), fde, torch.full_like(fde, float("nan")))
 
 

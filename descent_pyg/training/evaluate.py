@@ -28,6 +28,7 @@ from descent_pyg.metrics import (
     BY_CLASS, MANOEUVRES, MetricAccumulator, classify_manoeuvre, compute_metrics, confidence_measures, lateral_hit,
     manoeuvre_names,
 )
+from descent_pyg.metrics.confidence import MEASURES as CONFIDENCE_MEASURES
 from descent_pyg.training.checkpoints import load_checkpoint
 from descent_pyg.training.run import build_model, raster_set
 from descent_pyg.training.step import batch_airport_index, focal_targets
@@ -196,7 +197,7 @@ HEADLINE = (("xy_2d/ade@20", "mADE@20"), ("xy_2d/fde@20", "mFDE@20"), ("xy_2d/ad
             ("miss@50", "miss@50"), ("off_map", "off-map"), ("lateral_hit", "lateral hit"), ("branch_hit", "branch hit"),
             ("mode_diversity", "mode diversity"), ("best_mode_prob", "P(best mode)"), ("top1_is_best", "top-1 is best"),
             ("top1_prob", "top-1 probability"))
-RATES = ("miss@50", "off_map", "lateral_hit", "branch_hit", "mode_diversity", "best_mode_prob", "top1_is_best", "top1_prob")
+RATES = ("miss@50", "off_map", "lateral_hit", "branch_hit", "mode_diversity") + CONFIDENCE_MEASURES
 
 
 def _cell(node: Mapping, key: str) -> str:
