@@ -71,6 +71,7 @@ def test_confidence_measures_name_the_best_mode_and_its_probability():
     torch.testing.assert_close(out["best_mode_prob"][:2], torch.tensor([0.7, 0.2]))
     torch.testing.assert_close(out["top1_is_best"][:2], torch.tensor([1.0, 0.0]))
     torch.testing.assert_close(out["top1_prob"][:2], torch.tensor([0.7, 0.8]))
+    torch.testing.assert_close(out["best_mode_nll"][:2], -torch.tensor([0.7, 0.2]).log())
     assert all(torch.isnan(v[2]) for v in out.values())
     mask[1, 2:] = False  # the best mode is judged at the last valid step (step 1): there mode 1 is exact
     pred[1, 0, 1, 0] = gt[1, 1, 0] + 5.0
@@ -82,3 +83,6 @@ def test_confidence_measures_name_the_best_mode_and_its_probability():
     tied = confidence_measures(same, probs, gt, torch.ones(3, 4, dtype=torch.bool))
     torch.testing.assert_close(tied["best_mode_prob"], torch.ones(3))
     torch.testing.assert_close(tied["top1_is_best"], torch.ones(3))
+    torch.testing.assert_close(tied["best_mode_nll"], torch.zeros(3))
+    zero = confidence_measures(pred, torch.tensor([[0.0, 1.0]] * 3), gt, torch.ones(3, 4, dtype=torch.bool))
+    assert torch.isfinite(zero["best_mode_nll"]).all()  # floored: a best mode at probability 0 scores -log 1e-6

@@ -29,6 +29,7 @@ def test_quickstart_cli_end_to_end(tmp_path):
     report = out / "report"
     text = (report / "report.md").read_text()
     assert "simulated" in text and "constant velocity" in text
+    assert "Mode probabilities calibrated on the validation split (< 1 m/s: T " in text and "best-mode NLL" in text
     assert (report / "learning_curve.png").stat().st_size > 1000
     assert (report / "map_kmdw.png").is_file()
     assert (report / "prs_example.png").stat().st_size > 1000 and "prs_example.png" in text

@@ -185,3 +185,76 @@ def test_monitor_min_fde_picks_the_best_checkpoint_by_displacement(sim_root_4day
     assert float(fresh.nanmean()) == pytest.approx(min(fdes), rel=1e-4)
     with pytest.raises(DescentInputError, match="train.monitor"):
         Config.from_dict({**d, "train": {**d["train"], "monitor": "fde"}})
+
+
+def test_training_fits_the_confidence_calibration_into_best_pt(trained):
+    """After training, best.pt holds the calibration fitted on the validation split (last.pt, for resuming, keeps
+    the identity); the calibrated model gives the same modes with other probabilities, and a better best-mode NLL on the
+    scenes it was fitted on."""
+    from torch_geometric.loader import DataLoader
+
+    from descent_pyg.data.dataset import AmeliaSceneDataset
+    from descent_pyg.metrics.confidence import best_modes
+    from descent_pyg.training.calibration import best_mode_nll
+    from descent_pyg.training.step import focal_targets
+
+    _, out, _ = trained
+    ckpt = load_checkpoint(out / "best.pt")
+    record = ckpt["calibration"]
+    assert record["speed_edges_mps"] == Config().model.calibration_speeds_mps
+    assert len(record["temperature"]) == len(record["scenes"]) == 3 and sum(record["scenes"]) > 0
+    assert record["nll_after"] <= record["nll_before"]
+    assert ckpt["model"]["calibration.temperature"].tolist() == pytest.approx(record["temperature"])
+    assert ckpt["model"]["calibration.distance_bias"].tolist() == pytest.approx(record["distance_bias"])
+    last = load_checkpoint(out / "last.pt")["model"]
+    assert torch.equal(last["calibration.temperature"], torch.ones(3)) and not last["calibration.distance_bias"].any()
+    model, cfg = model_from_checkpoint(out / "best.pt")
+    batch = next(iter(DataLoader(AmeliaSceneDataset(cfg, "val"), batch_size=64)))
+    with torch.no_grad():
+        calibrated = model(batch)
+        model.calibration.reset()
+        raw = model(batch)
+    assert torch.equal(calibrated["loc"], raw["loc"])
+    gt, mask = focal_targets(batch)  # the tiny validation split fits in one batch: the scenes of the fit
+    keep = mask.any(-1)
+    best = best_modes(raw["loc"], gt, mask)[keep]
+    assert float(best_mode_nll(raw["logits"][keep], best)) == pytest.approx(record["nll_before"], rel=1e-4)
+    assert float(best_mode_nll(calibrated["logits"][keep], best)) == pytest.approx(record["nll_after"], rel=1e-4)
+    if any(abs(x - 1.0) > 1e-3 for x in record["temperature"]) or any(record["distance_bias"]):
+        assert not torch.allclose(calibrated["logits"], raw["logits"])
+
+
+def test_calibrate_cli_adds_the_calibration_to_a_checkpoint_from_before_it(trained, sim_root_4days, tmp_path):
+    """``descent calibrate`` on a checkpoint without calibration (config key and buffers absent, as written before
+    it existed): the output holds fitted temperatures, evaluates with the same modes, and the input is untouched."""
+    from torch_geometric.loader import DataLoader
+
+    from descent_pyg.data.dataset import AmeliaSceneDataset
+    from descent_pyg.training.checkpoints import save_checkpoint
+
+    _, out, _ = trained
+    ckpt = load_checkpoint(out / "best.pt")
+    ckpt["config"]["model"].pop("calibration_speeds_mps")
+    ckpt["model"] = {k: v for k, v in ckpt["model"].items() if not k.startswith("calibration.")}
+    ckpt.pop("calibration")
+    old = tmp_path / "old.pt"
+    save_checkpoint(old, ckpt)
+    plain, cfg = model_from_checkpoint(old)
+    assert plain.calibration is None
+    cmd = [sys.executable, "-m", "descent_pyg.cli.main", "calibrate", "--checkpoint", str(old), "--data-root",
+           str(sim_root_4days), "--out", str(tmp_path / "new.pt")]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    record = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert record["speed_edges_mps"] == Config().model.calibration_speeds_mps and record["split"] == "val"
+    assert record["nll_after"] <= record["nll_before"]
+    model, _ = model_from_checkpoint(tmp_path / "new.pt")
+    assert model.calibration.temperature.tolist() == pytest.approx(record["temperature"])
+    assert "calibration" not in load_checkpoint(old)
+    batch = next(iter(DataLoader(AmeliaSceneDataset(cfg, "val", data_root=sim_root_4days), batch_size=8)))
+    with torch.no_grad():
+        assert torch.equal(model(batch)["loc"], plain(batch)["loc"])
+    ckpt["model"] = {k: v for k, v in ckpt["model"].items() if not k.startswith("decoder.")}
+    save_checkpoint(tmp_path / "broken.pt", ckpt)
+    bad = subprocess.run(cmd[:5] + [str(tmp_path / "broken.pt")] + cmd[6:], capture_output=True, text=True, timeout=300)
+    assert bad.returncode != 0 and "broken.pt" in bad.stderr and "model" in bad.stderr

@@ -22,6 +22,7 @@ COMMANDS = (
     "descent_pyg.cli.simulate_cmd",
     "descent_pyg.cli.train_cmd",
     "descent_pyg.cli.evaluate_cmd",
+    "descent_pyg.cli.calibrate_cmd",
     "descent_pyg.cli.fuzz_cmd",
     "descent_pyg.cli.inspect_cmd",
     "descent_pyg.cli.quickstart_cmd",

@@ -165,6 +165,11 @@ class ModelConfig:
     # (a goal distribution over routes x arc-length bins, model/route_goals.py, TNT/DenseTNT-style) and takes the k
     # modes by coverage of it, each following its route to its goal; false: the modes are selected candidates.
     route_goals: bool = False
+    # Not in the paper (README "Deviations from the paper"): after training, the mode confidences are divided by a
+    # temperature per band of the focal agent's current speed, fitted on the validation split
+    # (model/mode_calibration.py, training/calibration.py); the band edges in m/s (standing < 1, taxi < 15, runway
+    # speeds). None: no calibration, the network's own probabilities.
+    calibration_speeds_mps: Optional[List[float]] = field(default_factory=lambda: [1.0, 15.0])
 
 
 @dataclass
@@ -251,6 +256,7 @@ class Config:
         _check_training_ranges(cfg.train, source)
         _check_route_ranges(cfg.routes, source)
         _check_goal_training(cfg, source)
+        _check_calibration_speeds(cfg.model.calibration_speeds_mps, source)
         return cfg
 
 
@@ -297,6 +303,15 @@ def _check_goal_training(cfg: "Config", source: str) -> None:
         raise DescentInputError("model.route_goals needs loss.route_assign_tol_m (the goal head learns the goals on the "
                                 "routes the ground truth follows; without it the goal loss is zero)", file=source,
                                 field="loss.route_assign_tol_m")
+
+
+def _check_calibration_speeds(edges: Optional[List[float]], source: str) -> None:
+    """The calibration's speed-band edges must be finite, >= 0 and strictly ascending (or None: no calibration)."""
+    if edges is None:
+        return
+    if not all(math.isfinite(e) and e >= 0.0 for e in edges) or any(b <= a for a, b in zip(edges, edges[1:])):
+        raise DescentInputError(f"must be finite, >= 0 and strictly ascending (m/s), got {edges!r}", file=source,
+                                field="model.calibration_speeds_mps")
 
 
 def _check_airports(codes: List[str], source: str) -> None:

@@ -11,6 +11,7 @@ from torch_geometric.data import HeteroData
 from descent_pyg.core.config import ModelConfig, RouteConfig
 from descent_pyg.core.keys import AGENT, HIST_LEN, SEGMENT
 from descent_pyg.model.embeddings import TokenEmbedding
+from descent_pyg.model.mode_calibration import ModeCalibration
 from descent_pyg.model.motion_encoder import MotionEncoder, focal_speed
 from descent_pyg.model.registry import build_decoder, build_scene_encoder
 from descent_pyg.model.segment_encoder import SegmentEncoder
@@ -36,7 +37,8 @@ class Descent(nn.Module):
     Shapes:
         ``forward(data)`` with ``B`` scenes returns, in graph order:
         ``loc [B, k, F, 3]`` (x, y metres and z normalised, focal frame), ``var [B, k, F, 3]`` (> 0),
-        ``logits [B, k]`` (the route decoder adds its ``C`` candidates: ``cand_loc``, ``cand_var``,
+        ``logits [B, k]`` (calibrated in eval mode, see ``model/mode_calibration.py``;
+        the route decoder adds its ``C`` candidates: ``cand_loc``, ``cand_var``,
         ``cand_logits`` and the chosen ``mode_index [B, k]``), plus ``focal_index [B]`` (into ``data['agent']``), ``focal_pos [B, 2]`` and
         ``focal_yaw [B]`` for the loss (targets are ``data['agent'].fut[focal_index]``).
     """
@@ -53,6 +55,8 @@ class Descent(nn.Module):
         # The decoder reads agent and segment tokens, so both are outputs of the scene encoder.
         self.scene = build_scene_encoder(cfg, output_types=(AGENT, SEGMENT))
         self.decoder = build_decoder(cfg, routes or RouteConfig(), fut_len)
+        speeds = cfg.calibration_speeds_mps
+        self.calibration = ModeCalibration(speeds) if speeds is not None else None
 
     def reset_parameters(self) -> None:
         for module in (self.motion, self.segments, self.embed, self.scene, self.decoder):
@@ -71,6 +75,8 @@ class Descent(nn.Module):
         dense, valid, _ = scene_tokens(x[AGENT], x[SEGMENT], data)  # [B, N, D], [B, N]
         speed = focal_speed(agent.hist, agent.hist_mask, focal)  # [B] m/s
         out = self.decoder(x[AGENT][focal], dense, valid, data, speed)
+        if self.calibration is not None:  # eval mode only; the identity until fitted after training
+            out["logits"] = self.calibration(out["logits"], speed, out["loc"])
         out.update(focal_index=focal, focal_pos=agent.pos[focal], focal_yaw=agent.yaw[focal])
         return out
 

@@ -19,6 +19,7 @@ from descent_pyg.baselines import ConstantVelocity, MapFollowing
 from descent_pyg.core.config import Config, load_config
 from descent_pyg.data.dataset import AmeliaSceneDataset
 from descent_pyg.sim.simulate import simulate
+from descent_pyg.training.checkpoints import load_checkpoint
 from descent_pyg.training.evaluate import (
     Collected, evaluate_predictors, manoeuvre_table, markdown_table, model_from_checkpoint,
 )
@@ -105,6 +106,18 @@ def run_quickstart(out_dir: Path, airports: Sequence[str] = ("KMDW",), days: int
     return summary
 
 
+def calibration_line(record: Optional[Dict]) -> str:
+    """One report sentence on the checkpoint's confidence calibration (``training/calibration.py``)."""
+    if not record:
+        return "Mode probabilities: not calibrated (model.calibration_speeds_mps: null)."
+    edges = record["speed_edges_mps"]
+    bands = [f"< {edges[0]:g}"] + [f"{a:g}-{b:g}" for a, b in zip(edges, edges[1:])] + [f">= {edges[-1]:g}"]
+    parts = [f"{band} m/s: T {t:.2f}, b {b:+.2f} ({n} scenes)"
+             for band, t, b, n in zip(bands, record["temperature"], record["distance_bias"], record["scenes"])]
+    return (f"Mode probabilities calibrated on the validation split ({'; '.join(parts)}): best-mode NLL "
+            f"{record['nll_before']:.3f} -> {record['nll_after']:.3f} nats on those scenes.")
+
+
 def turning_rows(collect: Collected, strategy: str = "critical", num: int = OVERVIEW_SCENES) -> List[int]:
     """Rows of ``collect`` for ``num`` turning scenes of ``strategy``, spread evenly over the test set."""
     rows = [i for i, (f, m) in enumerate(zip(collect.meta["focal"], collect.meta["manoeuvre"]))
@@ -121,7 +134,8 @@ def _write_report(report: Path, results: Dict, record: Dict, collect: Collected,
     for name, res in results.items():
         md.append(markdown_table(res, STRATEGIES, title=name))
         md.append(manoeuvre_table(res, STRATEGIES, title=f"{name} by manoeuvre (turning: ends > 50 m aside)"))
-    md += ["", f"Training: {record.get('epoch')} epochs, last val loss {record.get('val/loss', float('nan')):.3f}.", "",
+    md += ["", f"Training: {record.get('epoch')} epochs, last val loss {record.get('val/loss', float('nan')):.3f}."]
+    md += [calibration_line(load_checkpoint(Path(cfg.train.out_dir) / "best.pt").get("calibration")), "",
            "![learning curve](learning_curve.png)", ""]
     learning_curve_png(Path(cfg.train.out_dir) / "log.jsonl", report / "learning_curve.png")
     try:

@@ -129,6 +129,7 @@ BEFORE_KEYS = {
     ("routes", "reach_brake_mps2"): None,  # before branch reachability: every branch enumerated
     ("routes", "branch_speed_floor_mps"): 0.0,  # before the branch speed floor: branch lengths by the agent's own speed
     ("model", "route_flow"): False,  # before the route-flow embedding
+    ("model", "calibration_speeds_mps"): None,  # before the confidence calibration
 }
 
 
@@ -196,7 +197,7 @@ HEADLINE = (("xy_2d/ade@20", "mADE@20"), ("xy_2d/fde@20", "mFDE@20"), ("xy_2d/ad
             ("xy_2d/fde@50", "mFDE@50"), ("amelia_xyz/ade@50", "mADE@50 (xyz)"), ("amelia_xyz/fde@50", "mFDE@50 (xyz)"),
             ("miss@50", "miss@50"), ("off_map", "off-map"), ("lateral_hit", "lateral hit"), ("branch_hit", "branch hit"),
             ("mode_diversity", "mode diversity"), ("best_mode_prob", "P(best mode)"), ("top1_is_best", "top-1 is best"),
-            ("top1_prob", "top-1 probability"))
+            ("top1_prob", "top-1 probability"), ("best_mode_nll", "best-mode NLL"))
 RATES = ("miss@50", "off_map", "lateral_hit", "branch_hit", "mode_diversity") + CONFIDENCE_MEASURES
 
 

@@ -17,6 +17,7 @@ from descent_pyg.data.scene_cache import CachedScenes
 from descent_pyg.losses import RasterSet
 from descent_pyg.maps.airfield import Airfield
 from descent_pyg.model.descent import Descent
+from descent_pyg.training.calibration import calibrate_checkpoint
 from descent_pyg.training.distributed import cleanup_distributed, init_distributed
 from descent_pyg.training.trainer import Trainer
 
@@ -81,6 +82,9 @@ def run_training(cfg: Config, out_dir: Optional[Path] = None, resume: bool = Fal
         trainer = Trainer(cfg, model, rasters, train_ds.airports, out, ctx)
         if resume and (out / "last.pt").is_file():
             trainer.resume(out / "last.pt")
-        return trainer.fit(train_ds, val_ds)
+        record = trainer.fit(train_ds, val_ds)
+        if model.calibration is not None and ctx.is_main and (out / "best.pt").is_file():
+            calibrate_checkpoint(out / "best.pt", model, val_ds, cfg.train.batch_size)
+        return record
     finally:
         cleanup_distributed(ctx)
