@@ -18,6 +18,7 @@ def test_quickstart_cli_end_to_end(tmp_path):
     cfg = tiny_config_dict(tmp_path / "unused", tmp_path / "unused_run")
     del cfg["data"]["data_root"], cfg["train"]["out_dir"]
     cfg["train"]["max_epochs"] = 1
+    cfg["model"]["calibration_speeds_mps"] = [1.0, 15.0]
     path = tmp_path / "qs.yaml"
     path.write_text(yaml.safe_dump(cfg))
     out = tmp_path / "qs"

@@ -25,6 +25,7 @@ def trained(sim_root_4days, tmp_path_factory):
     out = tmp_path_factory.mktemp("run")
     d = tiny_config_dict(sim_root_4days, out)
     d["train"]["cache_scenes"] = 1000  # the second epoch reads the cached graphs
+    d["model"]["calibration_speeds_mps"] = [1.0, 15.0]  # off by default: fitted after training when set
     cfg = Config.from_dict(d)
     record = run_training(cfg)
     return cfg, out, record
@@ -177,6 +178,7 @@ def test_monitor_min_fde_picks_the_best_checkpoint_by_displacement(sim_root_4day
     ckpt = load_checkpoint(tmp_path / "best.pt")
     assert ckpt["epoch"] == 1 + min(range(len(fdes)), key=fdes.__getitem__)
     model, cfg2 = model_from_checkpoint(tmp_path / "best.pt")
+    assert "calibration" not in ckpt and model.calibration is None  # the default: the network's own probabilities
     errors = []
     with torch.no_grad():
         for batch in DataLoader(AmeliaSceneDataset(cfg2, "val"), batch_size=8):
@@ -201,7 +203,7 @@ def test_training_fits_the_confidence_calibration_into_best_pt(trained):
     _, out, _ = trained
     ckpt = load_checkpoint(out / "best.pt")
     record = ckpt["calibration"]
-    assert record["speed_edges_mps"] == Config().model.calibration_speeds_mps
+    assert record["speed_edges_mps"] == [1.0, 15.0] and Config().model.calibration_speeds_mps is None
     assert len(record["temperature"]) == len(record["scenes"]) == 3 and sum(record["scenes"]) > 0
     assert record["nll_after"] <= record["nll_before"]
     assert ckpt["model"]["calibration.temperature"].tolist() == pytest.approx(record["temperature"])
@@ -246,7 +248,7 @@ def test_calibrate_cli_adds_the_calibration_to_a_checkpoint_from_before_it(train
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
     record = json.loads(proc.stdout.strip().splitlines()[-1])
-    assert record["speed_edges_mps"] == Config().model.calibration_speeds_mps and record["split"] == "val"
+    assert record["speed_edges_mps"] == [1.0, 15.0] and record["split"] == "val"
     assert record["nll_after"] <= record["nll_before"]
     model, _ = model_from_checkpoint(tmp_path / "new.pt")
     assert model.calibration.temperature.tolist() == pytest.approx(record["temperature"])
@@ -258,3 +260,8 @@ def test_calibrate_cli_adds_the_calibration_to_a_checkpoint_from_before_it(train
     save_checkpoint(tmp_path / "broken.pt", ckpt)
     bad = subprocess.run(cmd[:5] + [str(tmp_path / "broken.pt")] + cmd[6:], capture_output=True, text=True, timeout=300)
     assert bad.returncode != 0 and "broken.pt" in bad.stderr and "model" in bad.stderr
+    refit = subprocess.run(cmd[:5] + [str(out / "best.pt")] + cmd[6:-1] + [str(tmp_path / "one.pt"), "--speeds"],
+                           capture_output=True, text=True, timeout=300)  # other bands than the checkpoint's: one band
+    assert refit.returncode == 0, refit.stderr[-2000:]
+    one = json.loads(refit.stdout.strip().splitlines()[-1])
+    assert one["speed_edges_mps"] == [] and len(one["temperature"]) == 1

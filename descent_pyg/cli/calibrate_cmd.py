@@ -2,8 +2,9 @@
 
 Fits the mode-confidence temperatures of a checkpoint (one per speed band of the focal agent,
 ``model/mode_calibration.py``) on a split of a data root and writes the checkpoint with them. ``descent train``
-already does this on its own validation split; this command re-fits on other data (another airport's
-validation days, the real Amelia-10 download) or adds the calibration to a checkpoint trained before it existed.
+does this on its own validation split when ``model.calibration_speeds_mps`` is set (off by default); this command
+adds the calibration to any checkpoint, or re-fits it on other data (another airport's validation days, the real
+Amelia-10 download).
 The modes, and so every displacement metric, are unchanged; only the probabilities move.
 """
 
@@ -25,13 +26,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--split", default="val", choices=("train", "val", "test"),
                    help="the scenes to fit on (default val; test would score the figures on the fitting scenes)")
     p.add_argument("--speeds", type=float, nargs="*", default=None, metavar="MPS",
-                   help="speed-band edges in m/s for a checkpoint without a calibration (default: the config default)")
+                   help="speed-band edges in m/s (default: the checkpoint's, or 1 15 where it has none)")
     p.add_argument("--batch-size", type=int, default=64)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from descent_pyg.data.dataset import AmeliaSceneDataset
+    from descent_pyg.model.mode_calibration import DEFAULT_SPEED_EDGES_MPS
     from descent_pyg.training.calibration import calibrate_into, load_for_calibration
     from descent_pyg.training.checkpoints import load_checkpoint, save_checkpoint
     from descent_pyg.training.evaluate import checkpoint_config
@@ -43,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
     ckpt = load_checkpoint(path)
     cfg = checkpoint_config(ckpt["config"], source=str(path))
     if cfg.model.calibration_speeds_mps is None or args.speeds is not None:
-        speeds = list(args.speeds) if args.speeds is not None else Config().model.calibration_speeds_mps
+        speeds = list(args.speeds) if args.speeds is not None else list(DEFAULT_SPEED_EDGES_MPS)
         raw = cfg.to_dict()
         cfg = Config.from_dict({**raw, "model": {**raw["model"], "calibration_speeds_mps": speeds}}, source="--speeds")
     model = build_model(cfg)

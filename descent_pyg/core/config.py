@@ -165,11 +165,12 @@ class ModelConfig:
     # (a goal distribution over routes x arc-length bins, model/route_goals.py, TNT/DenseTNT-style) and takes the k
     # modes by coverage of it, each following its route to its goal; false: the modes are selected candidates.
     route_goals: bool = False
-    # Not in the paper (README "Deviations from the paper"): after training, the mode confidences are divided by a
-    # temperature per band of the focal agent's current speed, fitted on the validation split
-    # (model/mode_calibration.py, training/calibration.py); the band edges in m/s (standing < 1, taxi < 15, runway
-    # speeds). None: no calibration, the network's own probabilities.
-    calibration_speeds_mps: Optional[List[float]] = field(default_factory=lambda: [1.0, 15.0])
+    # Not in the paper, off by default (README "Deviations from the paper"): band edges in m/s of the focal agent's
+    # current speed, e.g. [1.0, 15.0] (standing, taxi, runway speeds); after training, a temperature and a bias
+    # toward shorter modes per band are fitted on the validation split (model/mode_calibration.py,
+    # training/calibration.py). It improves the best-mode NLL but not the live alerts (BENCHMARKS.md "Calibration
+    # of the mode probabilities"). None: the network's own probabilities.
+    calibration_speeds_mps: Optional[List[float]] = None
 
 
 @dataclass

@@ -24,6 +24,7 @@ import torch
 from torch import nn
 
 DISTANCE_SCALE_M = 10.0
+DEFAULT_SPEED_EDGES_MPS = (1.0, 15.0)  # standing, taxi and runway speeds (``descent calibrate``'s default)
 
 
 def shortness(loc: torch.Tensor) -> torch.Tensor:

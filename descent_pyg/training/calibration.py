@@ -5,8 +5,9 @@ minimise the negative log of the probability the calibrated confidences give to 
 error at the last valid step is within ``metrics.confidence.TIE_M`` of the lowest, as ``best_mode_prob`` counts
 them): a Nelder-Mead search on ``(log T, b)`` from the identity, with ``log T`` kept in ``[-LOG_T_BOUND,
 LOG_T_BOUND]`` and ``|b| <= BIAS_BOUND``. A class with fewer than ``MIN_SCENES`` scenes takes the parameters
-fitted on all scenes; the identity is kept where the search does not beat it. ``descent train`` fits on its
-validation split, whose focal agents are random ones, as in the live path, which predicts every agent.
+fitted on all scenes; the identity is kept where the search does not beat it. With
+``model.calibration_speeds_mps`` set, ``descent train`` fits on its validation split, whose focal agents are random
+ones, as in the live path, which predicts every agent; ``descent calibrate`` fits any checkpoint.
 """
 
 from __future__ import annotations
@@ -172,8 +173,9 @@ def calibrate_checkpoint(path: Path, model: nn.Module, ds: Dataset, batch_size: 
 
 
 def load_for_calibration(model: nn.Module, weights: Dict[str, torch.Tensor], path: Path) -> None:
-    """Load a checkpoint's ``weights`` into ``model``; only the calibration's buffers may be missing (a checkpoint
-    from before the calibration, or trained with ``model.calibration_speeds_mps: null``)."""
+    """Load a checkpoint's ``weights`` into ``model`` except its calibration (which is fitted afresh, possibly on
+    other speed bands); a checkpoint without one (``model.calibration_speeds_mps: null``) loads too."""
+    weights = {k: v for k, v in weights.items() if not k.startswith("calibration.")} if isinstance(weights, dict) else weights
     try:
         missing, unexpected = model.load_state_dict(weights, strict=False)
     except (RuntimeError, TypeError, AttributeError) as exc:
