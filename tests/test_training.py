@@ -265,3 +265,5 @@ def test_calibrate_cli_adds_the_calibration_to_a_checkpoint_from_before_it(train
     assert refit.returncode == 0, refit.stderr[-2000:]
     one = json.loads(refit.stdout.strip().splitlines()[-1])
     assert one["speed_edges_mps"] == [] and len(one["temperature"]) == 1
+    descending = subprocess.run(cmd + ["--speeds", "5", "1"], capture_output=True, text=True, timeout=300)
+    assert descending.returncode != 0 and "'--speeds'" in descending.stderr and "ascending" in descending.stderr

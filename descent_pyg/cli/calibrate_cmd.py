@@ -47,7 +47,10 @@ def run(args: argparse.Namespace) -> int:
     if cfg.model.calibration_speeds_mps is None or args.speeds is not None:
         speeds = list(args.speeds) if args.speeds is not None else list(DEFAULT_SPEED_EDGES_MPS)
         raw = cfg.to_dict()
-        cfg = Config.from_dict({**raw, "model": {**raw["model"], "calibration_speeds_mps": speeds}}, source="--speeds")
+        try:
+            cfg = Config.from_dict({**raw, "model": {**raw["model"], "calibration_speeds_mps": speeds}})
+        except DescentInputError as exc:
+            raise DescentInputError(exc.message, field="--speeds") from None
     model = build_model(cfg)
     load_for_calibration(model, ckpt["model"], path)
     ds = AmeliaSceneDataset(cfg, args.split, data_root=Path(args.data_root))
