@@ -256,6 +256,11 @@ def test_calibrate_cli_adds_the_calibration_to_a_checkpoint_from_before_it(train
     batch = next(iter(DataLoader(AmeliaSceneDataset(cfg, "val", data_root=sim_root_4days), batch_size=8)))
     with torch.no_grad():
         assert torch.equal(model(batch)["loc"], plain(batch)["loc"])
+    first = next(k for k, v in ckpt["model"].items() if v.is_floating_point())
+    nan = {**ckpt, "model": {**ckpt["model"], first: torch.full_like(ckpt["model"][first], float("nan"))}}
+    save_checkpoint(tmp_path / "nan.pt", nan)
+    bad_nan = subprocess.run(cmd[:5] + [str(tmp_path / "nan.pt")] + cmd[6:], capture_output=True, text=True, timeout=300)
+    assert bad_nan.returncode != 0 and "NaN" in bad_nan.stderr and first in bad_nan.stderr
     ckpt["model"] = {k: v for k, v in ckpt["model"].items() if not k.startswith("decoder.")}
     save_checkpoint(tmp_path / "broken.pt", ckpt)
     bad = subprocess.run(cmd[:5] + [str(tmp_path / "broken.pt")] + cmd[6:], capture_output=True, text=True, timeout=300)
