@@ -6,8 +6,8 @@ import torch
 
 from descent_pyg.core.config import Config
 from descent_pyg.core.errors import DescentInputError
-from descent_pyg.model.mode_calibration import DISTANCE_SCALE_M, ModeCalibration, shortness
-from descent_pyg.training.calibration import MIN_SCENES, best_mode_nll, calibrated, fit_calibration
+from descent_pyg.model.mode_calibration import DISTANCE_SCALE_M, ModeCalibration, calibrated_logits, shortness
+from descent_pyg.training.calibration import MIN_SCENES, best_mode_nll, fit_calibration
 
 
 def test_calibration_module_by_speed_class_in_eval_mode_only():
@@ -40,7 +40,7 @@ def _draws(n: int, temperature: float, bias: float, gen: torch.Generator) -> tup
     """Logits and shortness of 4 modes, and one best mode per row drawn from softmax(logits / T + b * s)."""
     logits = 2.0 * torch.randn(n, 4, generator=gen, dtype=torch.float64)
     short = -torch.log1p(30.0 * torch.rand(n, 4, generator=gen, dtype=torch.float64))
-    p = torch.softmax(calibrated(logits, short, torch.tensor(temperature), torch.tensor(bias)), -1)
+    p = torch.softmax(calibrated_logits(logits, short, torch.tensor(temperature), torch.tensor(bias)), -1)
     label = torch.multinomial(p, 1, generator=gen).squeeze(-1)
     return logits, short, torch.nn.functional.one_hot(label, 4).bool()
 

@@ -37,6 +37,18 @@ def shortness(loc: torch.Tensor) -> torch.Tensor:
     return -torch.log1p(loc[:, :, -1, :2].norm(dim=-1) / DISTANCE_SCALE_M)
 
 
+def calibrated_logits(logits: torch.Tensor, short: torch.Tensor, temperature: torch.Tensor,
+                      bias: torch.Tensor) -> torch.Tensor:
+    """``logits / T + b * s``, the formula of the module docstring.
+
+    Shapes:
+        logits, short ``[N, k]``; temperature, bias ``[N]`` or scalars -> ``[N, k]``.
+    """
+    t = temperature.unsqueeze(-1) if temperature.dim() else temperature
+    b = bias.unsqueeze(-1) if bias.dim() else bias
+    return logits / t + b * short
+
+
 class ModeCalibration(nn.Module):
     """Calibrates mode logits by the focal agent's speed class (eval mode only; see the module docstring).
 
@@ -74,9 +86,8 @@ class ModeCalibration(nn.Module):
         if self.training:
             return logits
         cls = self.speed_class(speed)
-        t = self.temperature[cls].to(logits.dtype).unsqueeze(-1)
-        b = self.distance_bias[cls].to(logits.dtype).unsqueeze(-1)
-        return logits / t + b * shortness(loc.detach()).to(logits.dtype)
+        return calibrated_logits(logits, shortness(loc.detach()).to(logits.dtype),
+                                 self.temperature[cls].to(logits.dtype), self.distance_bias[cls].to(logits.dtype))
 
     def extra_repr(self) -> str:
         return (f"speed_edges_mps={self.speed_edges_mps.tolist()}, "

@@ -28,7 +28,7 @@ from torch_geometric.loader import DataLoader
 from descent_pyg.core import keys as K
 from descent_pyg.core.errors import DescentInputError
 from descent_pyg.metrics.confidence import best_modes
-from descent_pyg.model.mode_calibration import ModeCalibration, shortness
+from descent_pyg.model.mode_calibration import ModeCalibration, calibrated_logits, shortness
 from descent_pyg.model.motion_encoder import focal_speed
 from descent_pyg.training.checkpoints import load_checkpoint, save_checkpoint
 from descent_pyg.training.step import focal_targets
@@ -62,23 +62,12 @@ def best_mode_nll(logits: torch.Tensor, best: torch.Tensor) -> torch.Tensor:
     return -torch.logsumexp(logp.masked_fill(~best, float("-inf")), -1).mean()
 
 
-def calibrated(logits: torch.Tensor, short: torch.Tensor, temperature: torch.Tensor, bias: torch.Tensor) -> torch.Tensor:
-    """``logits / T + b * s`` (the formula of ``model/mode_calibration.py``, for the fit).
-
-    Shapes:
-        logits, short ``[N, k]``; temperature, bias ``[N]`` or scalars -> ``[N, k]``.
-    """
-    t = temperature.unsqueeze(-1) if temperature.dim() else temperature
-    b = bias.unsqueeze(-1) if bias.dim() else bias
-    return logits / t + b * short
-
-
 def _fit_one(logits: torch.Tensor, short: torch.Tensor, best: torch.Tensor) -> Tuple[float, float]:
     def loss(u: np.ndarray) -> float:
         log_t = float(np.clip(u[0], -LOG_T_BOUND, LOG_T_BOUND))
         b = float(np.clip(u[1], -BIAS_BOUND, BIAS_BOUND))
         t = torch.tensor(math.exp(log_t), dtype=logits.dtype)
-        return float(best_mode_nll(calibrated(logits, short, t, torch.tensor(b, dtype=logits.dtype)), best))
+        return float(best_mode_nll(calibrated_logits(logits, short, t, torch.tensor(b, dtype=logits.dtype)), best))
 
     res = minimize(loss, np.zeros(2), method="Nelder-Mead", options={"xatol": 1e-4, "fatol": 1e-7})
     u = np.clip(res.x, [-LOG_T_BOUND, -BIAS_BOUND], [LOG_T_BOUND, BIAS_BOUND])
@@ -106,7 +95,7 @@ def fit_calibration(logits: torch.Tensor, short: torch.Tensor, best: torch.Tenso
     t = torch.tensor([p[0] for p in params], dtype=logits.dtype)[speed_class]
     b = torch.tensor([p[1] for p in params], dtype=logits.dtype)[speed_class]
     return CalibrationFit([p[0] for p in params], [p[1] for p in params], counts, float(best_mode_nll(logits, best)),
-                          float(best_mode_nll(calibrated(logits, short, t, b), best)))
+                          float(best_mode_nll(calibrated_logits(logits, short, t, b), best)))
 
 
 @torch.no_grad()
