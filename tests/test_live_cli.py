@@ -24,6 +24,11 @@ def _records(path: Path) -> list:
     return [json.loads(line) for line in path.read_text().splitlines()]
 
 
+def _complete_seconds(path: Path) -> set:
+    """The ``t`` of every finished line of a JSON-lines file that is still being written."""
+    return {json.loads(line)["t"] for line in path.read_text().split("\n")[:-1]}
+
+
 def test_live_replay_of_a_damaged_feed(tmp_path: Path, live_ckpt: Path, live_root: Path) -> None:  # noqa: F811
     lines = csv_head(live_root, 25).splitlines()
     body = lines[1:]
@@ -54,9 +59,14 @@ def test_follow_then_sigterm_closes_outputs(tmp_path: Path, live_ckpt: Path, liv
     deadline = time.time() + 180
     while time.time() < deadline and (not out.exists() or not out.read_text().strip()):
         time.sleep(0.5)
+    # Two more seconds of rows and an unfinished last line in one write. Once the tick of the first of them is
+    # out, the reader has read past it and holds the unfinished line (no sleep that a loaded machine outlasts).
+    more = csv_head(live_root, 14)[len(text):]
     with open(feed, "a") as fh:
-        fh.write("11,999,0.00,1.0")  # an unfinished last line
-    time.sleep(1.0)
+        fh.write(more + "13,999,0.00,1.0")
+    while time.time() < deadline and max(_complete_seconds(out)) < 12:  # t: the feed's Frame (no time in its name)
+        time.sleep(0.2)
+    assert max(_complete_seconds(out)) >= 12, "the loop never predicted the appended seconds"
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 0, err[-2000:]

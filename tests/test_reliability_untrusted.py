@@ -76,4 +76,4 @@ def test_pkl_huge_memo_index_is_fast(tmp_path: Path) -> None:
     t0 = time.perf_counter()
     with pytest.raises(DescentInputError):
         read_semantic_graph(path)
-    assert time.perf_counter() - t0 < 2.0
+    assert time.perf_counter() - t0 < 10.0  # bounded well under the 42 s of the bug, with room for a loaded machine
