@@ -14,7 +14,7 @@ import pytest
 from descent_pyg.core import keys as K
 from descent_pyg.core.config import Config
 from descent_pyg.data.amelia_csv import airport_limits, list_track_files, read_track_file
-from descent_pyg.live.alert_eval import Replay, incursion_causes, metrics, warning_time
+from descent_pyg.live.alert_eval import Replay, decision_leads, incursion_causes, metrics, warning_time
 from descent_pyg.live.alerts import INCURSION, SEPARATION, Alert
 from descent_pyg.live.config import LiveConfig
 from descent_pyg.live.events import TrueEvent, merge_side_file, track_events
@@ -85,8 +85,25 @@ def test_incursion_recall_split_by_side_file_cause() -> None:
     assert set(by_cause) == {"missed_hold", "held_then_entered", "none"}
     assert by_cause["missed_hold"]["recall_at_20s"] == 1.0 and by_cause["missed_hold"]["median_warning_s"] == 25
     assert by_cause["held_then_entered"]["caught"] == 0 and by_cause["none"]["recall_at_10s"] == 1.0
+    assert decision_leads([Replay(Path("x"), None, events, {"m": alerts}, {"m": {}}, 3600)]) == {}  # no decided_t
     plain = [TrueEvent(INCURSION, (1, 2), "r", 1000, np.zeros(2))]  # no side file: no split
     assert incursion_causes([Replay(Path("x"), None, plain, {"m": alerts}, {"m": {}}, 3600)], 50) == {}
+
+
+def test_decision_leads_bound_the_warning_of_a_causal_predictor() -> None:
+    side = [{"kind": INCURSION, "agents": [2, 1], "t": 1003, "cause": "missed_hold", "decided_t": 995},
+            {"kind": INCURSION, "agents": [3, 4], "t": 2000, "cause": "held_then_entered", "decided_t": 1975},
+            {"kind": INCURSION, "agents": [7, 8], "t": 2500, "cause": "held_then_entered", "decided_t": 2496}]
+    tracks = [TrueEvent(INCURSION, (1, 2), "r", 1000, np.zeros(2)), TrueEvent(INCURSION, (5, 6), "r", 3000, np.zeros(2))]
+    events = merge_side_file(tracks, side, (0, 5000))
+    assert [e.decided_t for e in events] == [995, 1975, 2496, None]  # a merged track event takes the side file's
+    events[2].warnable = False  # not scored: left out of the bound too
+    leads = decision_leads([Replay(Path("x"), None, events, {}, {}, 3600)])
+    assert set(leads) == {"missed_hold", "held_then_entered", "all"}
+    assert leads["missed_hold"] == {"events": 1, "share_decided_10s_ahead": 0.0, "share_decided_20s_ahead": 0.0,
+                                    "share_decided_30s_ahead": 0.0, "median_decision_lead_s": 5.0}  # 1000 - 995
+    assert leads["held_then_entered"]["share_decided_20s_ahead"] == 1.0 and leads["all"]["events"] == 2
+    assert leads["all"]["share_decided_10s_ahead"] == 0.5 and leads["all"]["median_decision_lead_s"] == 15.0
 
 
 def test_alerts_eval_cli(tmp_path: Path, live_root: Path, live_ckpt: Path) -> None:  # noqa: F811

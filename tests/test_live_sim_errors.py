@@ -73,9 +73,13 @@ def test_zero_missed_hold_rate_changes_nothing(tmp_path: Path) -> None:
     events = read_events(tmp_path / "r", "KMDW")
     incursions = [e for e in events if e["kind"] == "runway_incursion"]
     assert incursions and all(e["cause"] == HELD_THEN_ENTERED for e in incursions)
-    old = "".join(json.dumps({k: v for k, v in e.items() if k != "cause"}, sort_keys=True) + "\n" for e in events)
+    old = "".join(json.dumps({k: v for k, v in e.items() if k not in ("cause", "decided_t")}, sort_keys=True) + "\n" for e in events)
     assert hashlib.sha256(old.encode()).hexdigest() == INJECTED_EVENTS_SHA256
     assert res.counts["KMDW"]["injected_missed_holds"] == 0
+    # each held entry was decided while the agent stood at its hold line, shortly before it entered
+    assert all(0 <= e["t"] - e["decided_t"] <= 60 for e in incursions)
+    held = res.counts["KMDW"]["injected_held_opportunities"]
+    assert held >= res.counts["KMDW"]["injected_incursions"] and res.counts["KMDW"]["injected_missed_hold_opportunities"] == 0
 
 
 def _owns(lock_events: Sequence[tuple], groups: set, t: int) -> bool:
@@ -92,6 +96,7 @@ def test_missed_hold_drives_on_onto_an_owned_runway(tmp_path: Path) -> None:
     res = simulate(["KMDW"], 1, 1, "2023-01-01", 3, tmp_path / "r", keep_truth=True, errors=ErrorParams(missed_hold_p=1.0))
     events = [e for e in read_events(tmp_path / "r", "KMDW") if e["kind"] == "runway_incursion"]
     assert events and all(e["cause"] == MISSED_HOLD for e in events)  # (a); incursion_p = 0: no held entries
+    assert res.counts["KMDW"]["injected_missed_hold_opportunities"] >= res.counts["KMDW"]["injected_missed_holds"]
     truths = {tr.track_id: tr for tr in res.truth["KMDW"][0]}
     lock = {rw.name: rw.index for rw in res.worlds["KMDW"].runways}
     for ev in events:
@@ -99,6 +104,8 @@ def test_missed_hold_drives_on_onto_an_owned_runway(tmp_path: Path) -> None:
         me, other = truths[ev["agents"][0]], truths[ev["agents"][1]]
         before = me.speed[(me.t >= t - 10) & (me.t <= t)]
         assert len(before) == 11 and before.min() > 2.0, (ev, before)  # (b) it never stopped for the hold line
+        # (d) decided when the hold line would first have slowed it (moving, within a braking distance of it)
+        assert 0 < ev["t"] - ev["decided_t"] <= 30 and me.speed[me.t == ev["decided_t"] - DAY_UNIX][0] > 2.0, ev
         groups = {lock[name] for name in ev["runway"].split(",")}
         assert _owns(other.events, groups, t) and other.t[0] <= t <= other.t[-1], ev  # (c) the other owns the runway
         assert not _owns(me.events, groups, t), ev  # ... and the errant agent never took it
@@ -109,3 +116,14 @@ def test_error_rates_must_be_probabilities(name: str) -> None:
     with pytest.raises(DescentInputError) as err:
         ErrorParams(**{name: 1.5})
     assert err.value.field == name
+
+
+@pytest.mark.parametrize("line, field", [("{not json", None), ("[1, 2]", None), ('{"t": "soon"}', "t"),
+                                         ('{"t": 5, "decided_t": NaN}', "decided_t")])
+def test_a_bad_side_file_line_is_named(tmp_path: Path, line: str, field: str) -> None:
+    path = tmp_path / "injected_events" / "kmdw.jsonl"
+    path.parent.mkdir()
+    path.write_text('{"kind": "separation", "t": 1, "agents": [1, 2]}\n\n' + line + "\n")
+    with pytest.raises(DescentInputError) as err:
+        read_events(tmp_path, "KMDW")
+    assert err.value.row == 3 and err.value.field == field and "kmdw.jsonl" in str(err.value)

@@ -20,7 +20,9 @@ Recall at lead L: the share of warnable events with a warning >= L; the median w
 events warned before their onset. Precision: the share of alert
 episodes matching an event; the others are false alerts, counted per replayed hour. Where the side
 file names the cause of injected incursions, their recall and warning are also split by cause
-(:func:`incursion_causes`).
+(:func:`incursion_causes`), and where it says when each error was decided, :func:`decision_leads` gives the
+share of incursions decided at least L s before their onset: the bound on recall at lead L of any predictor
+that sees only the past and does not alert on the compliant traffic that looks the same.
 """
 
 from __future__ import annotations
@@ -302,6 +304,29 @@ def incursion_causes(replays: Sequence[Replay], horizon: int, leads: Sequence[in
         return {}
     return {name: {c or "none": _recall_row([m for m in ms if m.event.cause == c], name, leads) for c in causes + [""]}
             for name in replays[0].alerts}
+
+
+def decision_leads(replays: Sequence[Replay], leads: Sequence[int] = LEADS_S) -> Dict[str, Dict[str, object]]:
+    """``{cause: {events, share_decided_<L>s_ahead, median_decision_lead_s}}`` of the warnable incursions whose
+    side-file record says when the error was decided (``decided_t``); ``{}`` when none does.
+
+    Before that second the errant agent moves as compliant traffic in the same place does (the simulator
+    draws the error then), so ``share_decided_<L>s_ahead`` (events decided at least ``L`` s before their
+    onset) is the most that any predictor seeing only the past can catch ``L`` s ahead without alerting on
+    that compliant traffic too. It is a property of the events, not of a predictor.
+    """
+    events = [e for r in replays for e in r.events if e.kind == INCURSION and e.warnable and e.decided_t is not None]
+    if not events:
+        return {}
+    out: Dict[str, Dict[str, object]] = {}
+    for cause in sorted({e.cause or "none" for e in events}) + ["all"]:
+        lead = np.array([e.t - e.decided_t for e in events if cause in ("all", e.cause or "none")], dtype=float)
+        row: Dict[str, object] = {"events": int(lead.size)}
+        for L in leads:
+            row[f"share_decided_{L}s_ahead"] = float((lead >= L).mean())
+        row["median_decision_lead_s"] = float(np.median(lead))
+        out[cause] = row
+    return out
 
 
 def point_metrics(replays: Sequence[Replay], horizon: int, leads: Sequence[int] = LEADS_S) -> Dict[str, Dict]:

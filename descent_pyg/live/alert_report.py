@@ -8,7 +8,8 @@ from typing import Dict, List, Mapping, Optional, Sequence
 
 import numpy as np
 
-from descent_pyg.live.alert_eval import LEADS_S, RECORDED_FUTURE, Replay, incursion_causes, metrics, point_metrics
+from descent_pyg.live.alert_eval import (LEADS_S, RECORDED_FUTURE, Replay, decision_leads, incursion_causes, metrics,
+                                         point_metrics)
 from descent_pyg.live.alert_plots import all_pngs
 from descent_pyg.live.alerts import KINDS
 from descent_pyg.live.runtime import MODEL_NAME, Runtime
@@ -41,6 +42,21 @@ def _cause_lines(causes: Mapping[str, Mapping[str, Mapping]]) -> List[str]:
     return lines
 
 
+def _decision_lines(decided: Mapping[str, Mapping[str, object]]) -> List[str]:
+    """How long before its onset each injected incursion was decided (no lines when the side file does not say)."""
+    if not decided:
+        return []
+    leads = " | ".join(f"decided ≥ {lead} s ahead" for lead in LEADS_S)
+    lines = ["", "When the injected incursions were decided (side file `decided_t`). Before that second the errant agent "
+             "moves as compliant traffic in its place does, so a share here bounds the recall at that lead of any predictor "
+             "that sees only the past and does not also alert on that compliant traffic:", "",
+             f"| cause | events | {leads} | median |", "|---|---|" + "---|" * len(LEADS_S) + "---|"]
+    for cause, r in decided.items():
+        cells = " | ".join(_cell(r[f"share_decided_{lead}s_ahead"], ".2f") for lead in LEADS_S)
+        lines.append(f"| {cause} | {r['events']} | {cells} | {_cell(r['median_decision_lead_s'], '.0f')} s |")
+    return lines
+
+
 def _points_lines(points: Mapping[str, Mapping[str, Mapping[str, Mapping]]]) -> List[str]:
     """Recall and false alerts per extra operating point, kind and predictor (no lines when there is none)."""
     if not points:
@@ -63,9 +79,10 @@ def _name(name: str) -> str:
 
 def markdown(table: Mapping[str, Mapping[str, Mapping]], info: Mapping[str, object],
              causes: Optional[Mapping[str, Mapping[str, Mapping]]] = None,
-             points: Optional[Mapping[str, Mapping[str, Mapping[str, Mapping]]]] = None) -> str:
-    """The alert table, one row per kind and predictor (then the incursions by cause and the other operating
-    points, where given). The recorded future's rows are a reference (:class:`~descent_pyg.live.alert_eval.RecordedFuture`)."""
+             points: Optional[Mapping[str, Mapping[str, Mapping[str, Mapping]]]] = None,
+             decided: Optional[Mapping[str, Mapping[str, object]]] = None) -> str:
+    """The alert table, one row per kind and predictor (then the incursions by cause, when they were decided
+    and the other operating points, where given). The recorded future's rows are a reference (:class:`~descent_pyg.live.alert_eval.RecordedFuture`)."""
     lines = [f"# alerts-eval {info['airport']}: {info['hours']:.2f} h replayed, {info['files']} file(s)", "",
              f"| kind | predictor | events | alerts | {_leads_header()} | precision | median warning | false alerts / h |",
              "|---|---|---|---|" + "---|" * len(LEADS_S) + "---|---|---|"]
@@ -75,6 +92,7 @@ def markdown(table: Mapping[str, Mapping[str, Mapping]], info: Mapping[str, obje
             lines.append(f"| {kind} | {_name(name)} | {r['events']} | {r['alerts']} | {_recall_cells(r)} | {_cell(r['precision'], '.2f')} | "
                          f"{_cell(r['median_warning_s'], '.0f')} s | {_cell(r['false_alerts_per_hour'], '.1f')} |")
     lines += _cause_lines(causes or {})
+    lines += _decision_lines(decided or {})
     lines += _points_lines(points or {})
     lines += ["", f"Recorded future: each tick's agents with their recorded next {info['horizon_s']} s as one certain mode, "
               "through the same alert logic; what it misses or raises falsely is the alert logic's and the event "
@@ -92,6 +110,7 @@ def write_report(rt: Runtime, replays: Sequence[Replay], out_dir: Path, figures:
     table = metrics(replays, horizon)
     causes = incursion_causes(replays, horizon)
     points = point_metrics(replays, horizon)
+    decided = decision_leads(replays)
     ticks = np.array([s for r in replays for s in r.tick_s]) if replays else np.zeros(1)
     info = {"airport": rt.icao, "files": len(replays), "hours": sum(r.seconds for r in replays) / 3600.0,
             "horizon_s": horizon, "min_history_s": rt.cfg.scenes.min_valid_points,
@@ -99,10 +118,11 @@ def write_report(rt: Runtime, replays: Sequence[Replay], out_dir: Path, figures:
             "tick_median_s": float(np.median(ticks)), "tick_p95_s": float(np.quantile(ticks, 0.95)),
             "event_sources": {s: sum(e.source == s for r in replays for e in r.events)
                               for s in ("tracks", "both", "side_file")}}
-    report = {"info": info, "metrics": table, "incursions_by_cause": causes, "operating_points": points,
+    report = {"info": info, "metrics": table, "incursions_by_cause": causes, "incursion_decision_leads": decided,
+              "operating_points": points,
               "events": [e.record() for r in replays for e in r.events]}
     if figures and replays:
         report["figures"] = all_pngs(replays, rt.airfield, out_dir, MODEL_NAME, horizon)
     (out_dir / "alerts_eval.json").write_text(json.dumps(report, indent=1, sort_keys=True))
-    (out_dir / "alerts_eval.md").write_text(markdown(table, info, causes, points))
+    (out_dir / "alerts_eval.md").write_text(markdown(table, info, causes, points, decided))
     return report

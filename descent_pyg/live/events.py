@@ -42,7 +42,8 @@ MATCH_S = 10
 class TrueEvent:
     """One true conflict (``t``: unix s of its first second; ``xy``: place, m north / east).
 
-    ``cause``: the side file's cause of an injected incursion, or ``""``.
+    ``cause``: the side file's cause of an injected incursion, or ``""``; ``decided_t``: the side file's unix
+    second at which the injected error was decided (``None`` elsewhere; see :mod:`descent_pyg.sim.errors`).
     """
 
     kind: str
@@ -53,11 +54,12 @@ class TrueEvent:
     source: str = "tracks"
     warnable: bool = True
     cause: str = ""
+    decided_t: Optional[int] = None
 
     def record(self) -> Dict[str, object]:
         return {"kind": self.kind, "agents": list(self.agents), "runway": self.runway or None, "t": int(self.t),
                 "x_m": round(float(self.xy[0]), 1), "y_m": round(float(self.xy[1]), 1), "source": self.source,
-                "warnable": self.warnable, "cause": self.cause or None}
+                "warnable": self.warnable, "cause": self.cause or None, "decided_t": self.decided_t}
 
 
 def _onsets(active: np.ndarray, gap: int) -> np.ndarray:
@@ -124,14 +126,16 @@ def merge_side_file(events: List[TrueEvent], side: Optional[Sequence[Dict]], t_r
         pair = tuple(sorted(int(a) for a in ev["agents"]))
         near = [e for e in out if e.kind == ev["kind"] and e.agents == pair and abs(e.t - ev["t"]) <= match_s]
         cause = str(ev.get("cause") or "")
+        decided = int(ev["decided_t"]) if "decided_t" in ev else None
         if near:
             for e in near:
                 e.source = "both" if e.source == "tracks" else e.source
                 e.cause = e.cause or cause
+                e.decided_t = e.decided_t if e.decided_t is not None else decided
         else:
             out.append(TrueEvent(ev["kind"], pair, ev.get("runway") or "", int(ev["t"]),
                                  np.array([ev.get("x_m", np.nan), ev.get("y_m", np.nan)], dtype=float), "side_file",
-                                 cause=cause))
+                                 cause=cause, decided_t=decided))
     return sorted(out, key=lambda e: (e.t, e.kind, e.agents))
 
 

@@ -31,8 +31,12 @@ nothing: ``missed_hold_p=0`` gives the tracks and events of the two older kinds 
 existed (the events then gained only their ``cause``).
 
 Events go to ``ROOT/injected_events/<icao>.jsonl``: ``kind``, ``t`` (unix s), ``agents`` [errant, other],
-``runway`` (incursions), ``cause`` (incursions, see above), ``x_m`` / ``y_m`` (metres north / east of the
-reference point).
+``runway`` (incursions), ``cause`` (incursions, see above), ``decided_t`` (incursions: the unix second of the
+draw that made the agent errant; before it the errant agent moves exactly as compliant traffic does, so
+``t - decided_t`` is the longest warning that a predictor seeing only the past can give without also
+alerting on the compliant agents in the same situation), ``x_m`` / ``y_m`` (metres north / east of the
+reference point). :attr:`ErrorInjector.opportunities` counts the draws per cause (the held crossings of an
+owned runway and the approaches to one), i.e. how often compliant traffic looks like the errant agents.
 """
 
 from __future__ import annotations
@@ -79,6 +83,7 @@ class _Entry:
     gate: object
     cause: str
     owners: List[int]
+    decided_t: int
 
 
 def _other_owners(gate: object, agent: object, locks: object) -> List[int]:
@@ -101,6 +106,7 @@ class ErrorInjector:
         self.pending: Dict[int, _Entry] = {}  # agent id -> its runway entry to record
         self.errant: List[int] = []
         self.missed_no_owner = 0  # missed hold-shorts whose runway had no other owner at entry
+        self.opportunities = {cause: 0 for cause in INCURSION_CAUSES}  # draws made per cause
 
     def assign(self, agent: object) -> None:
         """At spawn: maybe make a departure / arrival close on the one ahead."""
@@ -113,9 +119,10 @@ class ErrorInjector:
         if gate.role != "crossing" or getattr(gate, "error_drawn", False) or locks.is_free(gate.groups, agent.id):
             return False
         gate.error_drawn = True  # one draw per held crossing, not one per second of waiting
+        self.opportunities[HELD_THEN_ENTERED] += 1
         if self.rng.random() >= self.p.incursion_p:
             return False
-        self.pending[agent.id] = _Entry(gate, HELD_THEN_ENTERED, _other_owners(gate, agent, locks))
+        self.pending[agent.id] = _Entry(gate, HELD_THEN_ENTERED, _other_owners(gate, agent, locks), int(t))
         return True
 
     def missed_hold(self, agent: object, gate: object, t: int, locks: object) -> bool:
@@ -128,9 +135,12 @@ class ErrorInjector:
         if self.p.missed_hold_p <= 0.0 or gate.role != "crossing" or gate.miss_drawn:
             return False
         gate.miss_drawn = True
-        if locks.is_free(gate.groups, agent.id) or self.rng.random() >= self.p.missed_hold_p:
+        if locks.is_free(gate.groups, agent.id):
             return False
-        self.pending[agent.id] = _Entry(gate, MISSED_HOLD, _other_owners(gate, agent, locks))
+        self.opportunities[MISSED_HOLD] += 1
+        if self.rng.random() >= self.p.missed_hold_p:
+            return False
+        self.pending[agent.id] = _Entry(gate, MISSED_HOLD, _other_owners(gate, agent, locks), int(t))
         return True
 
     def after_step(self, agent: object, t: int, locks: object) -> None:
@@ -146,7 +156,8 @@ class ErrorInjector:
         x, y, _ = agent.plan.path.pose(agent.s)
         runway = ",".join(self.names[g] for g in sorted(entry.gate.groups))
         self.events.append({"kind": "runway_incursion", "t": int(t), "agents": [int(agent.id), int(owners[0])],
-                            "runway": runway, "cause": entry.cause, "x_m": round(float(x), 1), "y_m": round(float(y), 1)})
+                            "runway": runway, "cause": entry.cause, "decided_t": entry.decided_t,
+                            "x_m": round(float(x), 1), "y_m": round(float(y), 1)})
 
     def separation_events(self, truths: Sequence[object]) -> None:
         """Each first approach of an errant follower within ``AIRCRAFT_SEPARATION_M`` of a ground agent."""
@@ -177,21 +188,35 @@ def write_events(root: Path, icao: str, events: Sequence[Dict], day_unix: int, h
     with open(path, "a", encoding="utf-8") as fh:
         for ev in sorted(events, key=lambda e: e["t"]):
             if 0 <= ev["t"] < hours * 3600:
-                fh.write(json.dumps({**ev, "t": day_unix + ev["t"]}, sort_keys=True) + "\n")
+                times = {key: day_unix + ev[key] for key in ("t", "decided_t") if key in ev}
+                fh.write(json.dumps({**ev, **times}, sort_keys=True) + "\n")
     return path
 
 
 def read_events(root: Path, icao: str) -> Optional[List[Dict]]:
-    """The side file's events (``None`` when the root has none)."""
+    """The side file's events (``None`` when the root has none; blank lines are skipped).
+
+    Raises:
+        DescentInputError: naming the file, the line and the field, for a line that is not a JSON object
+            with a finite ``t`` (and, where present, a finite ``decided_t``): an event is never dropped silently.
+    """
     path = Path(root) / EVENTS_DIR / f"{icao.lower()}.jsonl"
     if not path.is_file():
         return None
     out = []
-    for line in path.read_text().splitlines():
+    for row, line in enumerate(path.read_text().splitlines(), start=1):
+        if not line.strip():
+            continue
         try:
             ev = json.loads(line)
         except ValueError:
-            continue
-        if isinstance(ev, dict) and isinstance(ev.get("t"), (int, float)) and math.isfinite(ev["t"]):
-            out.append(ev)
+            raise DescentInputError("not a JSON line", file=path, row=row) from None
+        if not isinstance(ev, dict):
+            raise DescentInputError("not a JSON object", file=path, row=row)
+        for key in ("t", "decided_t"):
+            value = ev.get(key, 0.0 if key == "decided_t" else None)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise DescentInputError(f"{key} must be a finite number of unix seconds, got {value!r}", file=path,
+                                        row=row, field=key)
+        out.append(ev)
     return out

@@ -21,7 +21,7 @@ from descent_pyg.core.airports import get_airport, parse_airports
 from descent_pyg.maps.airfield import load_airfield
 from descent_pyg.sim import writer
 from descent_pyg.sim.engine import Engine
-from descent_pyg.sim.errors import MISSED_HOLD, STREAM_ERRORS, ErrorInjector, ErrorParams, write_events
+from descent_pyg.sim.errors import HELD_THEN_ENTERED, MISSED_HOLD, STREAM_ERRORS, ErrorInjector, ErrorParams, write_events
 from descent_pyg.sim.params import STREAM_AGENTS, STREAM_SCHEDULE, STREAM_SENSOR, STREAM_WIND, SimParams, rng_stream
 from descent_pyg.sim.scheduler import choose_config, hour_events, initial_parked, wind_series
 from descent_pyg.sim.sensor import SensorParams, Truth, process_tracks
@@ -98,6 +98,8 @@ def run_day(world: World, icao: str, day: int, hours: int, seed: int, params: Si
         counts["injected_separations"] = sum(e["kind"] == "separation" for e in injector.events)
         counts["injected_missed_holds"] = sum(e.get("cause") == MISSED_HOLD for e in injector.events)
         counts["injected_missed_holds_no_owner"] = injector.missed_no_owner
+        counts["injected_held_opportunities"] = injector.opportunities[HELD_THEN_ENTERED]
+        counts["injected_missed_hold_opportunities"] = injector.opportunities[MISSED_HOLD]
     return truths, counts
 
 
