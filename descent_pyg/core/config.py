@@ -86,11 +86,6 @@ class RouteConfig:
     anchor_lat_accel_mps2: float = 1.0
     anchor_accel_mps2: float = 0.8
     anchor_brake_mps2: float = 1.2
-    # Take-off rolls (model/route_kinematics.py): where a route runs along a runway, the moving slots of an agent that
-    # may depart accelerate at anchor_takeoff_accel_mps2 towards anchor_takeoff_mps (the simulator's rotation speeds
-    # are 70-85 m/s at 1.8-2.4 m/s²). null: the plain profile everywhere.
-    anchor_takeoff_mps: Optional[float] = None
-    anchor_takeoff_accel_mps2: float = 2.0
     # With the anchors: for an agent slower than 0.5 m/s the heading line's keep-speed slot holds still (a "stays
     # where it is" candidate). Off by default: in single quickstarts it fixed standing aircraft but not the rest
     # (BENCHMARKS.md, "Round 2").
@@ -290,11 +285,10 @@ def _check_training_ranges(train: "TrainConfig", source: str) -> None:
 
 def _check_route_ranges(routes: "RouteConfig", source: str) -> None:
     """Reachability settings must be positive and finite (a zero band would divide by zero in every scene), the branch
-    speed floor finite and non-negative, the take-off anchor's speed (where set) and acceleration positive and finite."""
-    checks = [("reach_band_mps", routes.reach_band_mps), ("anchor_takeoff_accel_mps2", routes.anchor_takeoff_accel_mps2)]
-    for name in ("reach_brake_mps2", "anchor_takeoff_mps"):
-        if getattr(routes, name) is not None:
-            checks.append((name, getattr(routes, name)))
+    speed floor finite and non-negative."""
+    checks = [("reach_band_mps", routes.reach_band_mps)]
+    if routes.reach_brake_mps2 is not None:
+        checks.append(("reach_brake_mps2", routes.reach_brake_mps2))
     for name, value in checks:
         if not math.isfinite(value) or value <= 0.0:
             raise DescentInputError(f"must be finite and > 0, got {value!r}", file=source, field=f"routes.{name}")

@@ -43,8 +43,7 @@ def speed_anchors(routes: RouteConfig) -> Optional[SpeedAnchors]:
     if not routes.kinematic_anchors:
         return None
     return SpeedAnchors(tuple(routes.anchor_speeds_mps), routes.anchor_lat_accel_mps2, routes.anchor_accel_mps2,
-                        routes.anchor_brake_mps2, takeoff_mps=routes.anchor_takeoff_mps,
-                        takeoff_accel=routes.anchor_takeoff_accel_mps2)
+                        routes.anchor_brake_mps2)
 
 
 def build_decoder(cfg: ModelConfig, routes: RouteConfig, fut_len: int) -> nn.Module:

@@ -248,7 +248,7 @@ class RouteDecoder(nn.Module):
         if self.anchors is None:
             arc = (residual + speed.view(b, 1, 1)).cumsum(dim=-1)
         else:
-            base = anchor_arcs(pts, speed, self.spacing_m, self.fut_len, self.anchors, kind=kind)  # [B, R, S, F]
+            base = anchor_arcs(pts, speed, self.spacing_m, self.fut_len, self.anchors)  # [B, R, S, F]
             if self.stay_candidate:
                 hold = self.holds(speed).unsqueeze(-1)  # [B, C, 1]: a standing agent's stay candidate
                 residual = residual.masked_fill(hold, 0.0)

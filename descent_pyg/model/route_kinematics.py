@@ -10,12 +10,6 @@ route's curvature limit. Longitudinal models of this kind are the usual speed pr
 movement (e.g. the curvature-limited profiles of taxi-time prediction); the constants are physical
 defaults, not fitted to any data set.
 
-With ``takeoff_mps`` set, the slots with a moving target become take-off rolls where a route runs along a
-runway (a run of runway points of at least ``TAKEOFF_STRETCH_M``; a crossing is far shorter): there they
-accelerate at ``takeoff_accel`` towards ``takeoff_mps``. This applies to agents that may be about to
-depart: slower than ``TAKEOFF_MAX_START_MPS``, and not already on that route's runway unless standing (lined
-up). A landing or an aircraft already rolling keeps the plain profile (its keep-speed slot covers it).
-
 Everything here runs without gradient: anchors are a fixed function of the route geometry and the
 current speed.
 """
@@ -28,12 +22,8 @@ from typing import Optional, Sequence
 import torch
 
 from descent_pyg.core.geometry import wrap_angle_t
-from descent_pyg.core.keys import RUNWAY
 
 MAX_GROUND_SPEED_MPS = 100.0  # above any take-off or landing roll; keeps straight pieces' caps finite
-TAKEOFF_STRETCH_M = 300.0  # runway points in a run this long are a take-off run (a crossing spans < 100 m)
-TAKEOFF_MAX_START_MPS = 30.0  # faster agents are landing or rolling already: no take-off anchor
-LINED_UP_MPS = 3.0  # an agent on the runway slower than this may be lined up, waiting to roll
 
 
 @dataclass(frozen=True)
@@ -47,8 +37,6 @@ class SpeedAnchors:
         brake: Braking towards a lower target or a turn ahead (m/s², positive).
         min_turn_speed: Floor of the curvature limit (m/s).
         window_m: Half-width of the arc window over which the heading change gives the curvature (m).
-        takeoff_mps: Target of the moving slots along a runway for an agent that may depart (``None``: off).
-        takeoff_accel: Their acceleration there (m/s²).
     """
 
     targets_mps: Sequence[Optional[float]]
@@ -57,8 +45,6 @@ class SpeedAnchors:
     brake: float = 1.2
     min_turn_speed: float = 2.0
     window_m: float = 20.0
-    takeoff_mps: Optional[float] = None
-    takeoff_accel: float = 2.0
 
 
 def curvature_speed_cap(pts: torch.Tensor, spacing_m: float, lat_accel: float, window_m: float,
@@ -96,31 +82,6 @@ def braking_envelope(cap: torch.Tensor, spacing_m: float, brake: float) -> torch
     return (ahead - 2.0 * brake * arc).clamp_min(0.0).sqrt()
 
 
-def takeoff_points(kind: torch.Tensor, spacing_m: float, stretch_m: float = TAKEOFF_STRETCH_M) -> torch.Tensor:
-    """Route points inside a run of consecutive runway points at least ``stretch_m`` long.
-
-    Shapes:
-        kind ``[..., M]`` (route point kinds) -> ``[..., M]`` bool.
-    """
-    rwy = kind == RUNWAY
-    start = rwy & ~torch.cat([torch.zeros_like(rwy[..., :1]), rwy[..., :-1]], -1)
-    run = start.long().cumsum(-1) * rwy  # [..., M]: 1-based index of the runway run, 0 off runway
-    count = torch.zeros(*run.shape[:-1], run.shape[-1] + 1, dtype=torch.long, device=kind.device)
-    count.scatter_add_(-1, run, torch.ones_like(run))
-    return rwy & (count.gather(-1, run) * spacing_m >= stretch_m)
-
-
-def may_take_off(kind: torch.Tensor, speed: torch.Tensor) -> torch.Tensor:
-    """Whether the take-off anchor applies per route: slower than ``TAKEOFF_MAX_START_MPS`` and not on a runway
-    at the route's start unless slower than ``LINED_UP_MPS``.
-
-    Shapes:
-        kind ``[B, R, M]``, speed ``[B]`` -> ``[B, R]`` bool.
-    """
-    v = speed.view(-1, 1)
-    return (v < TAKEOFF_MAX_START_MPS) & ((kind[..., 0] != RUNWAY) | (v < LINED_UP_MPS))
-
-
 def _at_arc(profile: torch.Tensor, arc: torch.Tensor, spacing_m: float) -> torch.Tensor:
     """Linear interpolation of ``profile [..., M]`` at one arc length per row, ``arc [...]`` (clamped to the
     route). ``-> [...]``."""
@@ -134,17 +95,15 @@ def _at_arc(profile: torch.Tensor, arc: torch.Tensor, spacing_m: float) -> torch
 
 @torch.no_grad()
 def anchor_arcs(pts: torch.Tensor, speed: torch.Tensor, spacing_m: float, fut_len: int, cfg: SpeedAnchors,
-                dt: float = 1.0, kind: Optional[torch.Tensor] = None) -> torch.Tensor:
+                dt: float = 1.0) -> torch.Tensor:
     """Arc length (m) reached at every future step along every route, per speed slot.
 
     Each slot starts at the current speed and moves towards its target speed (at most ``cfg.accel`` up,
     ``cfg.brake`` down per second), never above the route's braking envelope of its curvature limits;
-    speeds stay non-negative (a reversing agent is left to the learned residual). With ``cfg.takeoff_mps``
-    and the route point kinds, the moving slots of the routes :func:`may_take_off` allows aim for
-    ``cfg.takeoff_mps`` at ``cfg.takeoff_accel`` on :func:`takeoff_points`.
+    speeds stay non-negative (a reversing agent is left to the learned residual).
 
     Shapes:
-        pts ``[B, R, M, 2]``, speed ``[B]`` (m/s), kind ``[B, R, M]`` -> ``[B, R, S, F]``.
+        pts ``[B, R, M, 2]``, speed ``[B]`` (m/s) -> ``[B, R, S, F]``.
     """
     b, r = pts.shape[:2]
     s_slots = len(cfg.targets_mps)
@@ -154,21 +113,11 @@ def anchor_arcs(pts: torch.Tensor, speed: torch.Tensor, spacing_m: float, fut_le
     fixed = torch.tensor([float("nan") if t is None else float(t) for t in cfg.targets_mps], dtype=pts.dtype,
                          device=pts.device)
     target = torch.where(torch.isnan(fixed), v0, fixed.expand_as(v0))  # [B, R, S]
-    roll = None  # [B, R, S, M] float: 1 where a slot's profile is a take-off roll
-    if cfg.takeoff_mps is not None and kind is not None:
-        moving = torch.nan_to_num(fixed, nan=0.0) > 0  # [S]: slots with a moving target
-        roll = (takeoff_points(kind, spacing_m) & may_take_off(kind, speed)[..., None])[:, :, None, :] & moving[:, None]
-        roll = roll.to(pts.dtype)
     v, arc = v0.clone(), torch.zeros_like(v0)
     out = []
     for _ in range(fut_len):
-        goal, accel = target, torch.full_like(target, cfg.accel)
-        if roll is not None:
-            rolling = _at_arc(roll, arc, spacing_m) > 0.5  # [B, R, S]
-            goal = torch.where(rolling, torch.full_like(target, cfg.takeoff_mps), goal)
-            accel = torch.where(rolling, torch.full_like(target, cfg.takeoff_accel), accel)
-        goal = torch.minimum(goal, _at_arc(env, arc, spacing_m))
-        v_next = (v + torch.minimum((goal - v).clamp(min=-cfg.brake * dt), accel * dt)).clamp_min(0.0)
+        goal = torch.minimum(target, _at_arc(env, arc, spacing_m))
+        v_next = (v + (goal - v).clamp(-cfg.brake * dt, cfg.accel * dt)).clamp_min(0.0)
         arc = arc + 0.5 * (v + v_next) * dt
         v = v_next
         out.append(arc)
