@@ -134,9 +134,13 @@ def test_torchrun_ddp_two_processes(sim_root_4days, tmp_path):
     path = tmp_path / "tiny.yaml"
     path.write_text(yaml.safe_dump(cfg))
     env = dict(os.environ, OMP_NUM_THREADS="1")
-    proc = subprocess.run([sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node=2",
-                           str(REPO / "tools" / "train.py"), "--config", str(path)],
-                          capture_output=True, text=True, timeout=300, env=env)
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node=2",
+           str(REPO / "tools" / "train.py"), "--config", str(path)]
+    try:  # ~15 s alone; once it ran past 300 s inside a loaded full suite: keep what it printed if that recurs
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env)
+    except subprocess.TimeoutExpired as exc:
+        tail = lambda b: (b.decode(errors="replace") if isinstance(b, bytes) else (b or ""))[-3000:]  # noqa: E731
+        pytest.fail(f"torchrun still running after 300 s\nstdout:\n{tail(exc.stdout)}\nstderr:\n{tail(exc.stderr)}")
     assert proc.returncode == 0, proc.stderr[-3000:]
     ckpt = load_checkpoint(tmp_path / "ddp" / "last.pt")
     assert ckpt["epoch"] == 1
