@@ -82,6 +82,19 @@ def test_far_from_the_graph_only_the_heading_line(kmdw, routes):
     assert np.allclose(pts, pts[:1]) and (kind == OFF_GRAPH).all()
 
 
+def test_heading_line_only_away_from_the_graph_when_asked(kmdw, routes):
+    s, _ = _junction(kmdw)
+    pos, yaw = kmdw.segments.points[s][3], float(kmdw.segments.heading[s])
+    off = RouteTable(kmdw.segments, dataclasses.replace(CFG, heading_line_on_graph=False))
+    pts, kind = candidate_routes(off, s, pos, yaw, 6.0, 50.0)
+    ref_pts, ref_kind = candidate_routes(routes, s, pos, yaw, 6.0, 50.0)
+    assert np.array_equal(pts[1:], ref_pts[1:]) and np.array_equal(kind[1:], ref_kind[1:])  # the graph paths as before
+    assert np.array_equal(pts[0], pts[1]) and (kind[0] != OFF_GRAPH).any()  # row 0: the straightest graph path
+    far = kmdw.segments.points[s][0] + np.array([2000.0, 2000.0])
+    alone, alone_kind = candidate_routes(off, s, far, 0.3, 60.0, 50.0)  # away from the graph: the heading line stays
+    assert np.allclose(alone, alone[:1]) and (alone_kind == OFF_GRAPH).all()
+
+
 def test_faster_agents_branch_further(kmdw, routes):
     lengths = CFG.branch_lengths_m
     assert CFG.branch_speed_floor_mps == 0.0 and routes.bucket(0.0, 50.0) == 0  # by the agent's own speed

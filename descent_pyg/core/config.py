@@ -77,6 +77,9 @@ class RouteConfig:
     # aircraft may set off and turn past its 150 m branches. 5 m/s raised the turning scenes' route coverage (validation
     # 0.885 -> 0.904) but cost straight and starting scenes in training A/Bs, so it is off (BENCHMARKS.md "Round 6").
     branch_speed_floor_mps: float = 0.0
+    # Route 0 is the straight line along the agent's heading. false: only for agents away from the graph (elsewhere
+    # route 0 repeats the straightest graph path), since a straight line between two branches leaves the map.
+    heading_line_on_graph: bool = True
     # Kinematic speed anchors of the route decoder (model/route_kinematics.py): each candidate's arc length is a
     # curvature-limited profile towards its slot's target speed plus a learned residual. One target per speed
     # slot (``speed_modes`` of them): null keeps the current speed. ``kinematic_anchors: false`` integrates the

@@ -269,7 +269,9 @@ def candidate_routes(routes: RouteTable, cur: int, pos: np.ndarray, yaw: float, 
 
     Returns:
         ``(points [C, M, 2] float32 in the agent's frame, kinds [C, M] int64)``, ``C = num_routes + 1``.
-        Row 0 is the heading line; the graph paths follow, repeated cyclically when fewer exist.
+        Row 0 is the heading line; the graph paths follow, repeated cyclically when fewer exist. With
+        ``cfg.heading_line_on_graph`` false, row 0 repeats the straightest graph path where graph paths exist,
+        so the heading line is a candidate only of agents away from the graph.
     """
     cfg, table = routes.cfg, routes.table
     m = cfg.num_points
@@ -287,7 +289,11 @@ def candidate_routes(routes: RouteTable, cur: int, pos: np.ndarray, yaw: float, 
         blend = np.clip(1.0 - arcs / cfg.blend_m, 0.0, 1.0)[None, :, None]  # [1, M, 1]
         pts = np.concatenate([pts, xy + blend * (pos - xy[:, :1])])
         kinds = np.concatenate([kinds, grid_kind[:, j:j + m]])
-    rows = np.r_[0, 1 + np.arange(cfg.num_routes) % (len(pts) - 1)] if len(pts) > 1 else np.zeros(cfg.num_routes + 1, int)
+    if len(pts) > 1:
+        first = 0 if cfg.heading_line_on_graph else 1
+        rows = np.r_[first, 1 + np.arange(cfg.num_routes) % (len(pts) - 1)]
+    else:
+        rows = np.zeros(cfg.num_routes + 1, int)
     local = to_local(pts[rows], pos[None], np.array([yaw]))
     return local.astype(np.float32), kinds[rows].astype(np.int64)
 
