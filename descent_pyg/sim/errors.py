@@ -213,8 +213,8 @@ def read_events(root: Path, icao: str) -> Optional[List[Dict]]:
             raise DescentInputError("not a JSON line", file=path, row=row) from None
         if not isinstance(ev, dict):
             raise DescentInputError("not a JSON object", file=path, row=row)
-        for key in ("t", "decided_t"):
-            value = ev.get(key, 0.0 if key == "decided_t" else None)
+        for key in ("t", "decided_t") if "decided_t" in ev else ("t",):  # decided_t: incursions only
+            value = ev.get(key)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
                 raise DescentInputError(f"{key} must be a finite number of unix seconds, got {value!r}", file=path,
                                         row=row, field=key)
