@@ -28,7 +28,7 @@ def _config(root, **model) -> Config:
         "sampler": {"forward_depth": {"taxiway": 4, "runway": 4, "hold_line": 4}, "backward_depth": 1},
         "routes": {"num_routes": 6, "num_points": 60},
         "model": {"decoder": "route", "hidden_dim": 32, "num_heads": 2, "motion_layers": 1, "scene_layers": 1,
-                  "decoder_depth": 1, "dropout": 0.0, **model},
+                  "decoder_depth": 1, "dropout": 0.0, "route_goals": False, **model},  # modes from the candidates
     })
 
 

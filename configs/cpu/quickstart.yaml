@@ -1,5 +1,6 @@
-# CPU-scale config used by `descent quickstart`: the paper's architecture with the route-anchored decoder (the
-# default; configs/cpu/quickstart_query.yaml has the paper's learned-query decoder), narrower (hidden 64), a
+# CPU-scale config used by `descent quickstart`: the paper's architecture with the route-anchored decoder and its
+# goals along the routes (the defaults; configs/cpu/quickstart_query.yaml has the paper's learned-query decoder,
+# `model.route_goals: false` the modes as chosen candidates), narrower (hidden 64), a
 # shallower PRS (10 forward / 2 backward segments), a 600-scene validation split and a time-bounded run.
 # Simulated traffic only.
 name: quickstart

@@ -164,10 +164,11 @@ class ModelConfig:
     # this breaks the rigid-motion invariance of the predictions, and an airport absent from training has no
     # learned flows (the leave-one-airport-out runs switch it off). false: the relative-only route decoder.
     route_flow: bool = True
-    # Not in the paper (README "Deviations from the paper"): the route decoder scores end points along its routes
-    # (a goal distribution over routes x arc-length bins, model/route_goals.py, TNT/DenseTNT-style) and takes the k
-    # modes by coverage of it, each following its route to its goal; false: the modes are selected candidates.
-    route_goals: bool = False
+    # Not in the paper (README "Deviations from the paper"), on by default since BENCHMARKS.md issue 13 "Round 11": the
+    # route decoder scores end points along its routes (a goal distribution over routes x arc-length bins,
+    # model/route_goals.py, TNT/DenseTNT-style) and takes the k modes by coverage of it, each following its route to
+    # its goal; false: the modes are the candidates chosen by mode_selection.
+    route_goals: bool = True
     # Not in the paper, off by default (README "Deviations from the paper"): band edges in m/s of the focal agent's
     # current speed, e.g. [1.0, 15.0] (standing, taxi, runway speeds); after training, a temperature and a bias
     # toward shorter modes per band are fitted on the validation split (model/mode_calibration.py,
