@@ -161,6 +161,9 @@ def test_checkpoints_from_before_branch_reachability_keep_their_routes(trained):
     assert checkpoint_config(raw, "new").model.route_flow is Config().model.route_flow is True
     plain = {**raw, "model": {k: v for k, v in raw["model"].items() if k != "route_flow"}}
     assert checkpoint_config(plain, "plain").model.route_flow is False  # the modules such a checkpoint holds
+    assert checkpoint_config(raw, "new").model.route_goals is Config().model.route_goals is True
+    no_goals = {**raw, "model": {k: v for k, v in raw["model"].items() if k != "route_goals"}}
+    assert checkpoint_config(no_goals, "no_goals").model.route_goals is False  # written before the goal head existed
 
 
 def test_monitor_min_fde_picks_the_best_checkpoint_by_displacement(sim_root_4days, tmp_path):
