@@ -70,6 +70,19 @@ def test_select_coverage_takes_the_top_candidate_then_covers_the_other_branch():
     assert sorted(index[0].tolist()) == list(range(6))
 
 
+def test_lateral_weight_gives_a_side_branch_a_mode_before_another_distance():
+    """Most mass ends on the heading line at 200 / 300 / 400 m, a little on a branch 40 m to the side: with plain
+    distances the second mode goes further along the heading; with sideways distances weighted, to the branch."""
+    loc = torch.zeros(1, 4, 3, 2)
+    loc[0, :, -1] = torch.tensor([[300.0, 0.0], [200.0, 0.0], [400.0, 0.0], [280.0, -40.0]])
+    p = torch.tensor([[0.4, 0.2, 0.2, 0.2]])
+    plain, _ = select_coverage(loc, p.log(), 2)
+    weighted, mode_logits = select_coverage(loc, p.log(), 2, lateral_weight=3.0)
+    assert plain[0, 0] == weighted[0, 0] == 0
+    assert int(plain[0, 1]) in (1, 2) and int(weighted[0, 1]) == 3
+    assert torch.allclose(mode_logits.exp()[0], torch.tensor([0.8, 0.2]), atol=1e-5)
+
+
 def test_real_batch_candidates_modes_and_loss(val_ds):
     cfg = val_ds.cfg
     torch.manual_seed(0)

@@ -44,6 +44,12 @@ def test_goals_without_route_assignment_are_refused_at_config_load():
     assert Config.from_dict(raw).loss.route_assign_tol_m is None  # the candidates alone may still pick by displacement
 
 
+@pytest.mark.parametrize("value", [0.0, -1.0, float("nan"), float("inf")])
+def test_a_bad_lateral_weight_of_the_goal_selection_names_the_field(value):
+    with pytest.raises(DescentInputError, match="model.goal_lateral_weight"):
+        Config.from_dict({"model": {"goal_lateral_weight": value}}, source="w.yaml")
+
+
 def test_goal_arcs_are_fine_near_and_relative_far():
     c = goal_arcs(1590.0)
     width = c[1:] - c[:-1]

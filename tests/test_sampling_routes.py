@@ -139,8 +139,34 @@ def test_a_fast_roll_gets_the_far_exits_instead_of_the_ones_it_passes(kmdw):
     assert gained >= 1, "pruning never brought a far exit into the candidate routes"
 
 
+def _runway_exits(table: RouteTable, seg, speed: float) -> set:
+    """Distinct arc lengths (10 m bins) at which the routes of an agent at the start of runway segment ``seg`` leave
+    the runway."""
+    _, kind = candidate_routes(table, int(seg), table.table.points[seg][0], float(table.table.heading[seg]), speed, 50.0)
+    return {_first_exit_m(k, 10.0) for k in kind[1:]} - {float("inf")}
+
+
+def test_the_branch_cost_lets_the_runway_path_reach_the_far_exits(kmdw):
+    """On KMDW's runways at 45 m/s: expanded shortest first (``branch_cost_m: 0``), the paths behind the first exits
+    fill the enumeration budget before the runway path gets to the exits further on; charging each branch off the
+    straightest successor lets the main line run ahead, so the routes leave the runway at more distinct places, and
+    on some runway at places beyond 1000 m that the shortest-first routes never reach."""
+    base = dict(num_routes=12, num_points=160, branch_lengths_m=[150.0, 300.0, 500.0, 800.0, 1600.0])
+    cheap = route_table(kmdw.segments, RouteConfig(**base, branch_cost_m=0.0))
+    costly = route_table(kmdw.segments, RouteConfig(**base, branch_cost_m=300.0))
+    more = further = 0
+    runways = np.flatnonzero(kmdw.segments.seg_type == RUNWAY)[::3]
+    for s in runways:
+        a, b = _runway_exits(cheap, s, 45.0), _runway_exits(costly, s, 45.0)
+        more += len(b) > len(a)
+        further += max(b, default=0.0) >= 1000.0 > max(a, default=0.0)
+    assert more >= len(runways) // 4, f"{more} of {len(runways)} runway starts gained exits"
+    assert further >= len(runways) // 6, f"{further} of {len(runways)} runway starts reached exits beyond 1000 m"
+
+
 @pytest.mark.parametrize("field, value", [("reach_band_mps", 0.0), ("reach_brake_mps2", -1.0), ("reach_brake_mps2", float("nan")),
-                                          ("branch_speed_floor_mps", -1.0), ("branch_speed_floor_mps", float("inf"))])
+                                          ("branch_speed_floor_mps", -1.0), ("branch_speed_floor_mps", float("inf")),
+                                          ("branch_cost_m", -1.0), ("branch_cost_m", float("nan"))])
 def test_bad_reachability_settings_name_the_field(field, value):
     with pytest.raises(DescentInputError, match=f"routes.{field}"):
         Config.from_dict({"routes": {field: value}})

@@ -164,6 +164,9 @@ def test_checkpoints_from_before_branch_reachability_keep_their_routes(trained):
     assert checkpoint_config(raw, "new").model.route_goals is Config().model.route_goals is True
     no_goals = {**raw, "model": {k: v for k, v in raw["model"].items() if k != "route_goals"}}
     assert checkpoint_config(no_goals, "no_goals").model.route_goals is False  # written before the goal head existed
+    assert checkpoint_config(raw, "new").model.goal_lateral_weight == Config().model.goal_lateral_weight == 2.0
+    plain_sel = {**raw, "model": {k: v for k, v in raw["model"].items() if k != "goal_lateral_weight"}}
+    assert checkpoint_config(plain_sel, "plain_sel").model.goal_lateral_weight == 1.0  # its goals chosen as before
 
 
 def test_monitor_min_fde_picks_the_best_checkpoint_by_displacement(sim_root_4days, tmp_path):

@@ -67,6 +67,12 @@ class RouteConfig:
     blend_m: float = 30.0
     branch_lengths_m: List[float] = field(default_factory=lambda: [150.0, 300.0, 500.0, 800.0, 1600.0])
     max_paths: int = 48
+    # Enumeration cost (m of arc) of each junction where a path leaves the straightest successor; 0: paths grow
+    # shortest first. On a runway the fan-out behind the first exits uses up ``max_paths`` before the runway path
+    # reaches the exits a landing roll takes; 300 m raised the validation route coverage of turning scenes from 0.885
+    # to 0.913 (on a runway 0.754 -> 0.860), but in training A/Bs the turning lateral hit fell with both seeds
+    # (BENCHMARKS.md issue 13 "Round 12"), so it is off.
+    branch_cost_m: float = 0.0
     max_graph_distance_m: float = 50.0
     # Reachability of branches (sampling.routes.reachable_turn): a branch whose turn an agent could not slow down
     # for at this brake (m/s²) is not enumerated; speeds are taken at the lower edge of ``reach_band_mps`` bands.
@@ -169,6 +175,10 @@ class ModelConfig:
     # model/route_goals.py, TNT/DenseTNT-style) and takes the k modes by coverage of it, each following its route to
     # its goal; false: the modes are the candidates chosen by mode_selection.
     route_goals: bool = True
+    # With route_goals: the weight of sideways distances (agent frame) when the k goals are chosen by coverage, so a
+    # side branch with some probability gets a mode before another distance along the heading does. 2 was chosen on
+    # the validation split over 1-4 (BENCHMARKS.md issue 13 "Round 12"); 1: plain end-point distances (before).
+    goal_lateral_weight: float = 2.0
     # Not in the paper, off by default (README "Deviations from the paper"): band edges in m/s of the focal agent's
     # current speed, e.g. [1.0, 15.0] (standing, taxi, runway speeds); after training, a temperature and a bias
     # toward shorter modes per band are fitted on the validation split (model/mode_calibration.py,
@@ -289,21 +299,26 @@ def _check_training_ranges(train: "TrainConfig", source: str) -> None:
 
 def _check_route_ranges(routes: "RouteConfig", source: str) -> None:
     """Reachability settings must be positive and finite (a zero band would divide by zero in every scene), the branch
-    speed floor finite and non-negative."""
+    speed floor and the branch cost finite and non-negative."""
     checks = [("reach_band_mps", routes.reach_band_mps)]
     if routes.reach_brake_mps2 is not None:
         checks.append(("reach_brake_mps2", routes.reach_brake_mps2))
     for name, value in checks:
         if not math.isfinite(value) or value <= 0.0:
             raise DescentInputError(f"must be finite and > 0, got {value!r}", file=source, field=f"routes.{name}")
-    floor = routes.branch_speed_floor_mps
-    if not math.isfinite(floor) or floor < 0.0:
-        raise DescentInputError(f"must be finite and >= 0, got {floor!r}", file=source, field="routes.branch_speed_floor_mps")
+    for name in ("branch_speed_floor_mps", "branch_cost_m"):
+        value = getattr(routes, name)
+        if not math.isfinite(value) or value < 0.0:
+            raise DescentInputError(f"must be finite and >= 0, got {value!r}", file=source, field=f"routes.{name}")
 
 
 def _check_goal_training(cfg: "Config", source: str) -> None:
     """The route decoder's goal head is trained toward the goals on the routes the ground truth follows, which the
-    route assignment finds: without ``loss.route_assign_tol_m`` its loss would be zero and the head untrained."""
+    route assignment finds: without ``loss.route_assign_tol_m`` its loss would be zero and the head untrained. The
+    selection's lateral weight must be finite and positive."""
+    weight = cfg.model.goal_lateral_weight
+    if not math.isfinite(weight) or weight <= 0.0:
+        raise DescentInputError(f"must be finite and > 0, got {weight!r}", file=source, field="model.goal_lateral_weight")
     if cfg.model.decoder == "route" and cfg.model.route_goals and cfg.loss.route_assign_tol_m is None:
         raise DescentInputError("model.route_goals needs loss.route_assign_tol_m (the goal head learns the goals on the "
                                 "routes the ground truth follows; without it the goal loss is zero)", file=source,

@@ -106,20 +106,24 @@ def select_modes(loc: torch.Tensor, logits: torch.Tensor, k: int, min_gap_m: flo
     return score.topk(min(k, c), dim=-1).indices
 
 
-def select_coverage(loc: torch.Tensor, logits: torch.Tensor, k: int) -> Tuple[torch.Tensor, torch.Tensor]:
+def select_coverage(loc: torch.Tensor, logits: torch.Tensor, k: int,
+                    lateral_weight: float = 1.0) -> Tuple[torch.Tensor, torch.Tensor]:
     """Greedy coverage selection: the most confident candidate, then one at a time the candidate that most
     lowers the expected distance from a candidate's end point (weighted by its probability) to the
     nearest chosen one, i.e. a greedy k-medoids of the predicted end-point distribution. This targets
     minFDE directly where suppression only keeps modes apart (mixture reduction of the kind used for
     trajectory ensembles, e.g. MultiPath++'s aggregation). Each mode's log-probability is that of the
-    candidates nearest to it.
+    candidates nearest to it. ``lateral_weight`` scales the sideways (y, agent frame) part of the distances:
+    above 1 a side branch is worth a mode sooner than another distance along the heading.
 
     Shapes:
-        loc ``[B, C, F, >=2]``, logits ``[B, C]`` -> ``(index [B, k] long, mode logits [B, k])``.
+        loc ``[B, C, F, >=2]`` (agent frame), logits ``[B, C]`` -> ``(index [B, k] long, mode logits [B, k])``.
     """
     b, c = logits.shape
     k = min(k, c)
     end = loc[:, :, -1, :2]
+    if lateral_weight != 1.0:
+        end = end * end.new_tensor([1.0, lateral_weight])
     dist = torch.cdist(end, end)  # [B, C, C]
     p = logits.softmax(-1)
     rows = torch.arange(b, device=logits.device)
@@ -168,6 +172,8 @@ class RouteDecoder(nn.Module):
         goals: Score end points along the routes (``A`` arc bins per route, :mod:`~descent_pyg.model.route_goals`)
             and choose the ``k`` modes by coverage of that distribution; each mode runs along its goal's route with
             the nearest slot's speed profile stretched to the goal. ``False``: the modes are selected candidates.
+        goal_lateral_weight: With ``goals``, the weight of sideways distances in the coverage selection
+            (``lateral_weight`` of :func:`select_coverage`).
 
     Shapes:
         ``forward(focal [B, D], scene [B, N, D], scene_valid [B, N], data, speed [B])`` ->
@@ -181,8 +187,10 @@ class RouteDecoder(nn.Module):
     def __init__(self, dim: int, heads: int, depth: int, num_routes: int, speed_modes: int, route_points: int,
                  spacing_m: float, fut_len: int, num_modes: int, min_std: float, min_std_z: float, dropout: float,
                  min_gap_m: float = 10.0, anchors: Optional[SpeedAnchors] = None, selection: str = "nms",
-                 stay_candidate: bool = False, route_flow: bool = False, goals: bool = False) -> None:
+                 stay_candidate: bool = False, route_flow: bool = False, goals: bool = False,
+                 goal_lateral_weight: float = 1.0) -> None:
         super().__init__()
+        self.goal_lateral_weight = goal_lateral_weight
         self.flow = RouteFlowEncoder(dim) if route_flow else None
         self.stay_candidate = stay_candidate and anchors is not None
         if selection not in SELECTIONS:
@@ -290,7 +298,8 @@ class RouteDecoder(nn.Module):
             goal_xy = along_route(pts, centres.expand(b, r, a), torch.zeros(b, r, a, dtype=pts.dtype, device=pts.device),
                                   self.spacing_m)  # [B, R, A, 2]
             xy, kept_logits, kept = prune_goals(goal_xy.flatten(1, 2), goal_logits.detach().flatten(1))
-            pick, mode_logits = select_coverage(xy.unsqueeze(2), kept_logits, self.num_modes)  # [B, k]
+            pick, mode_logits = select_coverage(xy.unsqueeze(2), kept_logits, self.num_modes,
+                                                self.goal_lateral_weight)  # [B, k]
             goal = kept.gather(1, pick)  # [B, k] into R * A
             route, goal_arc = goal // a, centres[goal % a]
             slot_end = arc.detach().view(b, r, s, -1)[..., -1]  # [B, R, S]

@@ -123,16 +123,19 @@ class RouteTable:
         """Successor paths from ``start`` up to ``branch_m`` (no segment twice), without the branches an agent at
         ``speed_mps`` cannot take (:func:`reachable_turn`, distances from the start of ``start``).
 
-        The shortest open path is expanded first, one junction at a time (a step follows a successor and
-        then its unbranched chain), so paths grow evenly; once ``max_paths`` paths exist the open ones
-        stop where they are (they are extended later), which keeps the branches that part early.
+        The open path of the lowest cost is expanded first, one junction at a time (a step follows a successor
+        and then its unbranched chain); the cost is the arc length plus ``cfg.branch_cost_m`` for every junction
+        where the path left the straightest successor. So paths grow evenly, and the main line runs ahead of
+        the fan-out behind its early exits. Once ``max_paths`` paths exist the open ones stop where they are
+        (they are extended later along their straightest successors).
         """
         length, heading, brake = self.table.length, self.table.heading, self.cfg.reach_brake_mps2
         done: List[List[int]] = []
-        heap: List[Tuple[float, int, List[int]]] = [(float(length[start]), 0, [start])]
+        first = float(length[start])
+        heap: List[Tuple[float, int, float, List[int]]] = [(first, 0, first, [start])]  # (cost, order, arc, path)
         pushed = 1
         while heap and len(done) + len(heap) < self.cfg.max_paths:
-            dist, _, path = heapq.heappop(heap)
+            cost, _, dist, path = heapq.heappop(heap)
             nxt = [int(s) for s in self.succ[path[-1]] if s not in path]
             if brake is not None:
                 nxt = [s for s in nxt if reachable_turn(speed_mps, float(wrap_angle(heading[s] - heading[path[-1]])), dist,
@@ -140,11 +143,14 @@ class RouteTable:
             if dist >= branch_m or not nxt:
                 done.append(path)
                 continue
+            straight = self._straightest(path[-1], path)
             for s in nxt:
                 step = [c for c in self._chain(s) if c not in path]
-                heapq.heappush(heap, (dist + float(length[step].sum()), pushed, path + step))
+                grow = float(length[step].sum())
+                branch = self.cfg.branch_cost_m if len(nxt) > 1 and s != straight else 0.0
+                heapq.heappush(heap, (cost + grow + branch, pushed, dist + grow, path + step))
                 pushed += 1
-        return done + [p for _, _, p in sorted(heap)]
+        return done + [p for _, _, _, p in sorted(heap)]
 
     def _chain(self, seg: int) -> List[int]:
         """``seg`` and its single successors up to the next branching, dead end or loop (cached)."""

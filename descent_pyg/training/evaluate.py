@@ -130,6 +130,7 @@ BEFORE_KEYS = {
     ("routes", "branch_speed_floor_mps"): 0.0,  # before the branch speed floor: branch lengths by the agent's own speed
     ("model", "route_flow"): False,  # before the route-flow embedding
     ("model", "route_goals"): False,  # before the goal head (its default became true in issue 13's round 11)
+    ("model", "goal_lateral_weight"): 1.0,  # before the lateral weight of the goal selection: plain distances
 }
 
 
