@@ -125,9 +125,10 @@ class RouteTable:
 
         The open path of the lowest cost is expanded first, one junction at a time (a step follows a successor
         and then its unbranched chain); the cost is the arc length plus ``cfg.branch_cost_m`` for every junction
-        where the path left the straightest successor. So paths grow evenly, and the main line runs ahead of
-        the fan-out behind its early exits. Once ``max_paths`` paths exist the open ones stop where they are
-        (they are extended later along their straightest successors).
+        where the path left the straightest successor. With no cost (the default) paths grow evenly, shortest
+        first, which keeps the branches that part early; with a cost the main line runs ahead of the fan-out
+        behind its early exits. Once ``max_paths`` paths exist the open ones stop where they are (they are
+        extended later along their straightest successors).
         """
         length, heading, brake = self.table.length, self.table.heading, self.cfg.reach_brake_mps2
         done: List[List[int]] = []
@@ -143,7 +144,7 @@ class RouteTable:
             if dist >= branch_m or not nxt:
                 done.append(path)
                 continue
-            straight = self._straightest(path[-1], path)
+            straight = self._straightest(path[-1], path) if self.cfg.branch_cost_m > 0.0 else -1
             for s in nxt:
                 step = [c for c in self._chain(s) if c not in path]
                 grow = float(length[step].sum())
