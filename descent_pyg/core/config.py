@@ -270,7 +270,7 @@ class Config:
         _check_airports(cfg.data.airports, source)
         _check_training_ranges(cfg.train, source)
         _check_route_ranges(cfg.routes, source)
-        _check_goal_training(cfg, source)
+        _check_goal_settings(cfg, source)
         _check_calibration_speeds(cfg.model.calibration_speeds_mps, source)
         return cfg
 
@@ -312,10 +312,10 @@ def _check_route_ranges(routes: "RouteConfig", source: str) -> None:
             raise DescentInputError(f"must be finite and >= 0, got {value!r}", file=source, field=f"routes.{name}")
 
 
-def _check_goal_training(cfg: "Config", source: str) -> None:
-    """The route decoder's goal head is trained toward the goals on the routes the ground truth follows, which the
-    route assignment finds: without ``loss.route_assign_tol_m`` its loss would be zero and the head untrained. The
-    selection's lateral weight must be finite and positive."""
+def _check_goal_settings(cfg: "Config", source: str) -> None:
+    """The goal selection's lateral weight must be finite and positive. The route decoder's goal head is trained
+    toward the goals on the routes the ground truth follows, which the route assignment finds: without
+    ``loss.route_assign_tol_m`` its loss would be zero and the head untrained."""
     weight = cfg.model.goal_lateral_weight
     if not math.isfinite(weight) or weight <= 0.0:
         raise DescentInputError(f"must be finite and > 0, got {weight!r}", file=source, field="model.goal_lateral_weight")
