@@ -14,7 +14,7 @@ from descent_pyg.data.dataset import AmeliaSceneDataset
 from descent_pyg.losses import compute_losses
 from descent_pyg.losses.goal_target import goal_target_loss, nearest_goal
 from descent_pyg.losses.route_assignment import polyline_distance
-from descent_pyg.model.route_goals import goal_arcs, nearest_slot, rescaled_arcs
+from descent_pyg.model.route_goals import GOAL_POINT_FEATURES, goal_arcs, goal_features, nearest_slot, rescaled_arcs
 from descent_pyg.training.run import build_model
 from descent_pyg.training.step import focal_targets
 from route_fixtures import overfit_turn_hits, turning_scenes
@@ -98,12 +98,39 @@ def test_rescaled_profiles_end_at_their_goals():
     assert slot.tolist() == [[0, 1]]  # log ratios: 10 m is nearer 5 m, 150 m nearer 300 m
 
 
-def test_real_batch_goal_modes_follow_their_routes(val_ds):
+def test_goal_features_describe_each_goal_point():
+    """On a route that runs 200 m of taxiway and then turns left onto a runway: each goal's kind, direction, point,
+    runway share and distance past the speed candidates' ends are those of its place on the route."""
+    arc = torch.arange(60, dtype=torch.float32) * 10.0
+    xy = torch.where((arc <= 200)[:, None], torch.stack([arc, torch.zeros(60)], -1),
+                     torch.stack([torch.full((60,), 200.0), arc - 200.0], -1))  # along x, then along y
+    kind = (arc > 200).long()  # taxiway, then runway
+    centres = goal_arcs(590.0)
+    goal_xy = xy[(centres / 10).round().long()]
+    slot_end = torch.tensor([[[100.0, 300.0]]])
+    f = goal_features(xy[None, None], kind[None, None], centres, goal_xy[None, None], slot_end, 10.0)[0, 0]
+    assert f.shape == (len(centres), GOAL_POINT_FEATURES + 2)
+    at = lambda m: int((centres - m).abs().argmin())  # noqa: E731
+    assert f[at(100), :4].tolist() == [1, 0, 0, 0] and f[at(300), :4].tolist() == [0, 1, 0, 0]
+    assert torch.allclose(f[at(100), 4:6], torch.tensor([1.0, 0.0])) and torch.allclose(f[at(300), 4:6], torch.tensor([0.0, 1.0]))
+    assert torch.allclose(f[at(300), 6:8], torch.tensor([2.0, 1.0]))  # (200, 100) m / 100
+    assert abs(float(f[at(300), 9]) - 10 / 31) < 1e-6  # points 21..30 of 0..30 on the runway
+    c = float(centres[at(300)])  # the bin centre nearest 300 m
+    assert torch.allclose(f[at(300), 10:], torch.tensor([c - 100.0, c - 300.0]) / 100.0)  # past the slow end, ~at the fast
+    assert float(f[at(0), 8]) == 0.0 and float(f[at(300), 8]) > float(f[at(100), 8])
+
+
+@pytest.mark.parametrize("point_features", [False, True])
+def test_real_batch_goal_modes_follow_their_routes(val_ds, point_features):
     """Untrained, on real batches: the joint goal head scores every route x bin, each mode ends on its goal's
     route (exactly, with the lateral head silent) at its goal's arc length, its probability is the goals' covered
-    mass, and the goal term of the loss trains the goal head."""
+    mass, and the goal term of the loss trains the goal head (and, with ``model.goal_point_features``, the goals'
+    own term)."""
     torch.manual_seed(0)
-    net = build_model(val_ds.cfg)
+    cfg = val_ds.cfg
+    cfg = Config.from_dict({**cfg.to_dict(), "model": {**cfg.to_dict()["model"], "goal_point_features": point_features}})
+    net = build_model(cfg)
+    assert (net.decoder.goal_point is not None) == point_features
     torch.nn.init.zeros_(net.decoder.lateral[-1].weight)
     torch.nn.init.zeros_(net.decoder.lateral[-1].bias)
     batch = next(iter(DataLoader(val_ds, batch_size=6)))
@@ -125,6 +152,8 @@ def test_real_batch_goal_modes_follow_their_routes(val_ds):
     assert float(losses["goal"]) > 0 and bool(torch.isfinite(losses["total"]))
     losses["total"].backward()
     assert net.decoder.goal[-1].weight.grad.abs().sum() > 0
+    if point_features:
+        assert net.decoder.goal_point[-1].weight.grad.abs().sum() > 0
 
 
 def test_overfit_goals_on_turning_scenes_predicts_the_turns(sim_root_4days):

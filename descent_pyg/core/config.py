@@ -179,6 +179,10 @@ class ModelConfig:
     # side branch with some probability gets a mode before another distance along the heading does. 2 was chosen on
     # the validation split over 1-4 (BENCHMARKS.md issue 13 "Round 12"); 1: plain end-point distances (before).
     goal_lateral_weight: float = 2.0
+    # With route_goals: score each goal also from its own features (kind and direction of its route there, its arc,
+    # how far past each speed candidate's end it lies; model/route_goals.py goal_features), TNT-style, not only from
+    # its route's token.
+    goal_point_features: bool = False
     # Not in the paper, off by default (README "Deviations from the paper"): band edges in m/s of the focal agent's
     # current speed, e.g. [1.0, 15.0] (standing, taxi, runway speeds); after training, a temperature and a bias
     # toward shorter modes per band are fitted on the validation split (model/mode_calibration.py,

@@ -36,7 +36,7 @@ from descent_pyg.model.decoder import ModeDecoder
 from descent_pyg.model.heads import OUT_DIMS
 from descent_pyg.model.layers import POS_SCALE_M, SPEED_SCALE_MPS, mlp, reset_module
 from descent_pyg.model.route_flow import RouteFlowEncoder
-from descent_pyg.model.route_goals import goal_arcs, nearest_slot, prune_goals, rescaled_arcs
+from descent_pyg.model.route_goals import GOAL_POINT_FEATURES, goal_arcs, goal_features, nearest_slot, prune_goals, rescaled_arcs
 from descent_pyg.model.route_kinematics import SpeedAnchors, anchor_arcs
 from descent_pyg.model.tokens import batch_vector, num_graphs
 
@@ -174,6 +174,9 @@ class RouteDecoder(nn.Module):
             the nearest slot's speed profile stretched to the goal. ``False``: the modes are selected candidates.
         goal_lateral_weight: With ``goals``, the weight of sideways distances in the coverage selection
             (``lateral_weight`` of :func:`select_coverage`).
+        goal_point_features: With ``goals``, score every goal also from its own features (its route's kind and
+            direction there, its arc, how far past each speed candidate's end it lies;
+            :func:`~descent_pyg.model.route_goals.goal_features`), not only from its route's token.
 
     Shapes:
         ``forward(focal [B, D], scene [B, N, D], scene_valid [B, N], data, speed [B])`` ->
@@ -188,7 +191,7 @@ class RouteDecoder(nn.Module):
                  spacing_m: float, fut_len: int, num_modes: int, min_std: float, min_std_z: float, dropout: float,
                  min_gap_m: float = 10.0, anchors: Optional[SpeedAnchors] = None, selection: str = "nms",
                  stay_candidate: bool = False, route_flow: bool = False, goals: bool = False,
-                 goal_lateral_weight: float = 1.0) -> None:
+                 goal_lateral_weight: float = 1.0, goal_point_features: bool = False) -> None:
         super().__init__()
         self.goal_lateral_weight = goal_lateral_weight
         self.flow = RouteFlowEncoder(dim) if route_flow else None
@@ -214,6 +217,9 @@ class RouteDecoder(nn.Module):
         if goals:
             self.register_buffer("goal_centres", goal_arcs((route_points - 1) * spacing_m), persistent=False)
             self.goal = mlp(dim, [dim, 2 * dim], int(self.goal_centres.numel()))
+        self.goal_point = None  # with goal_point_features: a goal's term from its route token and its own features
+        if goals and goal_point_features:
+            self.goal_point = mlp(dim + GOAL_POINT_FEATURES + speed_modes, [dim, dim], 1)
         self.register_buffer("std_scale", torch.tensor([POS_SCALE_M, POS_SCALE_M, 1.0]), persistent=False)
         self.register_buffer("std_floor", torch.tensor([min_std, min_std, min_std_z]), persistent=False)
         self.reset_parameters()
@@ -270,7 +276,7 @@ class RouteDecoder(nn.Module):
         rows = torch.arange(b, device=q.device)[:, None]
         out = {"cand_loc": loc, "cand_var": var, "cand_logits": logits, "route_pts": pts}
         if self.goal is not None:
-            out.update(self.goal_modes(q, pts, arc, lateral, loc, var))
+            out.update(self.goal_modes(q, pts, kind, arc, lateral, loc, var))
             return out
         if self.selection == "coverage":
             pick, mode_logits = select_coverage(loc.detach(), logits.detach(), self.num_modes)  # [B, k] each
@@ -280,31 +286,39 @@ class RouteDecoder(nn.Module):
         out.update(mode_index=pick, loc=loc[rows, pick], var=var[rows, pick], logits=mode_logits)
         return out
 
-    def goal_modes(self, q: torch.Tensor, pts: torch.Tensor, arc: torch.Tensor, lateral: torch.Tensor,
-                   loc: torch.Tensor, var: torch.Tensor) -> Dict[str, torch.Tensor]:
+    def goal_modes(self, q: torch.Tensor, pts: torch.Tensor, kind: torch.Tensor, arc: torch.Tensor,
+                   lateral: torch.Tensor, loc: torch.Tensor, var: torch.Tensor) -> Dict[str, torch.Tensor]:
         """The ``k`` modes from the goal distribution (see ``goals`` in the class docstring).
 
         Shapes:
-            q ``[B, C, D]``, pts ``[B, R, M, 2]``, arc / lateral ``[B, C, F]``, loc / var ``[B, C, F, 3]`` ->
+            q ``[B, C, D]``, pts ``[B, R, M, 2]``, kind ``[B, R, M]``, arc / lateral ``[B, C, F]``, loc / var
+            ``[B, C, F, 3]`` ->
             ``goal_logits [B, R, A]``, ``goal_xy [B, R, A, 2]``, ``mode_index [B, k]``, ``loc / var [B, k, F, 3]``,
             ``logits [B, k]``.
         """
         b, r, s = q.shape[0], self.num_routes, self.speed_modes
         centres = self.goal_centres
         a = int(centres.numel())
-        goal_logits = self.goal(q.view(b, r, s, -1).mean(2))  # [B, R, A]: one token per route, its slots averaged
         rows = torch.arange(b, device=q.device)[:, None]
+        slot_end = arc.detach().view(b, r, s, -1)[..., -1]  # [B, R, S]
         with torch.no_grad():
             goal_xy = along_route(pts, centres.expand(b, r, a), torch.zeros(b, r, a, dtype=pts.dtype, device=pts.device),
                                   self.spacing_m)  # [B, R, A, 2]
+        token = q.view(b, r, s, -1).mean(2)  # [B, R, D]: one token per route, its slots averaged
+        goal_logits = self.goal(token)  # [B, R, A]
+        if self.goal_point is not None:
+            with torch.no_grad():
+                feats = goal_features(pts, kind, centres, goal_xy, slot_end, self.spacing_m)  # [B, R, A, F]
+            both = torch.cat([token.unsqueeze(2).expand(-1, -1, a, -1), feats], dim=-1)
+            goal_logits = goal_logits + self.goal_point(both).squeeze(-1)
+        with torch.no_grad():
             xy, kept_logits, kept = prune_goals(goal_xy.flatten(1, 2), goal_logits.detach().flatten(1))
             pick, mode_logits = select_coverage(xy.unsqueeze(2), kept_logits, self.num_modes,
                                                 self.goal_lateral_weight)  # [B, k]
             goal = kept.gather(1, pick)  # [B, k] into R * A
             route, goal_arc = goal // a, centres[goal % a]
-            slot_end = arc.detach().view(b, r, s, -1)[..., -1]  # [B, R, S]
-            slot_end = slot_end.gather(1, route.unsqueeze(-1).expand(-1, -1, s))  # [B, k, S]
-            cand = route * s + nearest_slot(slot_end, goal_arc)  # [B, k]
+            mode_end = slot_end.gather(1, route.unsqueeze(-1).expand(-1, -1, s))  # [B, k, S]
+            cand = route * s + nearest_slot(mode_end, goal_arc)  # [B, k]
         mode_arc = rescaled_arcs(arc[rows, cand], goal_arc)  # [B, k, F]
         xy_modes = along_route(pts[rows, route], mode_arc, lateral[rows, cand], self.spacing_m)  # [B, k, F, 2]
         mode_loc = torch.cat([xy_modes, loc[rows, cand, :, 2:]], dim=-1)

@@ -20,10 +20,16 @@ from __future__ import annotations
 from typing import Tuple
 
 import torch
+import torch.nn.functional as F
+
+from descent_pyg.core.keys import RUNWAY
 
 GOAL_FINE_M = 10.0  # bin width near the agent (m)
 GOAL_GROWTH = 0.08  # beyond FINE_M / GROWTH, bins grow geometrically by this factor
 GOAL_PRUNE = 64  # goals kept (most probable first) before the coverage selection
+GOAL_ARC_SCALE_M = 100.0  # metres per unit of the goal features' arc lengths and positions
+NUM_POINT_KINDS = 4  # taxiway, runway, hold line, off graph (sampling.routes.NUM_KINDS)
+GOAL_POINT_FEATURES = NUM_POINT_KINDS + 6  # per goal, besides one per speed candidate (goal_features)
 MIN_SHAPE_ARC_M = 1.0  # a candidate that moves less than this has no usable shape: a constant-acceleration ramp
 
 
@@ -43,6 +49,31 @@ def goal_arcs(max_arc_m: float, fine_m: float = GOAL_FINE_M, growth: float = GOA
         centres.append(last + fine_m if last < switch else last * (1.0 + growth))
     centres[-1] = float(max_arc_m)
     return torch.tensor(centres)
+
+
+def goal_features(pts: torch.Tensor, kind: torch.Tensor, centres: torch.Tensor, goal_xy: torch.Tensor,
+                  slot_end: torch.Tensor, spacing_m: float) -> torch.Tensor:
+    """What each goal point is, for scoring it on its own (TNT scores each target candidate from its features):
+    the kind of the route there, the route's travel direction there and the point itself (agent frame), its
+    arc length (log scale), the share of the route so far that ran on the runway, and how far it lies beyond
+    the end of each of the route's speed candidates (``(arc - end) / GOAL_ARC_SCALE_M``). So a goal past a
+    runway exit that the agent's braking reaches can be told from one that it overshoots.
+
+    Shapes:
+        pts ``[B, R, M, 2]``, kind ``[B, R, M]`` long, centres ``[A]``, goal_xy ``[B, R, A, 2]``, slot_end
+        ``[B, R, S]`` (the candidates' arc at the last step) -> ``[B, R, A, GOAL_POINT_FEATURES + S]``.
+    """
+    b, r, m, _ = pts.shape
+    a = int(centres.numel())
+    i = (centres / spacing_m).round().long().clamp(0, m - 2)  # [A] nearest route point of each goal
+    step = pts[:, :, 1:] - pts[:, :, :-1]  # [B, R, M-1, 2]
+    tangent = step[:, :, i] / step[:, :, i].norm(dim=-1, keepdim=True).clamp_min(1e-6)  # [B, R, A, 2]
+    on_kind = F.one_hot(kind[:, :, i].clamp(0, NUM_POINT_KINDS - 1), NUM_POINT_KINDS).to(pts.dtype)  # [B, R, A, K]
+    runway = (kind == RUNWAY).to(pts.dtype).cumsum(-1)[:, :, i] / (i + 1).to(pts.dtype)  # [B, R, A]
+    arc = centres.view(1, 1, a).expand(b, r, a)
+    beyond = (arc.unsqueeze(-1) - slot_end.unsqueeze(2)) / GOAL_ARC_SCALE_M  # [B, R, A, S]
+    log_arc = (arc / GOAL_ARC_SCALE_M).log1p().unsqueeze(-1)
+    return torch.cat([on_kind, tangent, goal_xy / GOAL_ARC_SCALE_M, log_arc, runway.unsqueeze(-1), beyond], dim=-1)
 
 
 def prune_goals(goal_xy: torch.Tensor, goal_logits: torch.Tensor, keep: int = GOAL_PRUNE) -> Tuple[torch.Tensor, ...]:
