@@ -63,11 +63,6 @@ def test_focal_strategies() -> None:
     assert picks == {0, 2, 3, 4, 5, 6, 7}
     assert select_focal(_Scene(), "random", np.random.default_rng(5)) == select_focal(
         _Scene(), "random", np.random.default_rng(5))
-    # mixed: the critical agent (4) in about half of the draws plus its 1/7 share of the random rest
-    picks = [select_focal(_Scene(), "mixed", np.random.default_rng(s)) for s in range(2000)]
-    assert set(picks) == {0, 2, 3, 4, 5, 6, 7}
-    assert 0.5 + 0.5 / 7 - 0.04 < np.mean(np.array(picks) == 4) < 0.5 + 0.5 / 7 + 0.04
-    assert picks[:50] == [select_focal(_Scene(), "mixed", np.random.default_rng(s)) for s in range(50)]
 
 
 def test_export_amelia_pickles(tmp_path: Path) -> None:

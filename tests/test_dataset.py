@@ -262,21 +262,3 @@ def test_test_focal_agents_do_not_move_with_the_training_seed(prs_ds):
         assert np.array_equal(focals(split, train={"seed": 1}), focals(split, train={"seed": 2}))
     assert not np.array_equal(focals("test", data={"eval_seed": 1}), focals("test", data={"eval_seed": 2}))
     assert not np.array_equal(focals("train", train={"seed": 1}), focals("train", train={"seed": 2}))
-
-
-def test_paired_focals_hold_each_scene_with_its_random_and_its_critical_agent(prs_ds):
-    """``data.focal: random+critical``: every scene once with the random agent of ``random`` and once with the agent
-    of ``critical``, a single item where the two coincide; the items build and batch like any other."""
-    def part(strategy):
-        cfg = Config.from_dict({"data": {"data_root": str(prs_ds.data_root), "airports": ["KMDW"], "scene_stride": 40,
-                                         "focal": strategy}})
-        return AmeliaSceneDataset(cfg, "train")
-
-    rand, crit, paired = part("random").parts[0], part("critical").parts[0], part("random+critical")
-    pairs = set(zip(paired.parts[0].scenes.tolist(), paired.parts[0].focal.tolist()))
-    want = set(zip(rand.scenes.tolist(), rand.focal.tolist())) | set(zip(crit.scenes.tolist(), crit.focal.tolist()))
-    assert pairs == want and len(paired) == len(want)
-    same = int((rand.focal == crit.focal).sum())
-    assert 0 < same < len(rand.scenes) and len(paired) == 2 * len(rand.scenes) - same
-    batch = next(iter(DataLoader([paired[i] for i in range(4)], batch_size=4)))
-    assert int(batch[K.AGENT].focal.sum()) == 4

@@ -12,14 +12,14 @@ import logging
 from dataclasses import dataclass
 from pathlib import Path
 from types import SimpleNamespace
-from typing import Callable, Dict, List, Optional, Sequence, Tuple
+from typing import Callable, Dict, List, Optional, Sequence
 
 import numpy as np
 from torch_geometric.data import Dataset, HeteroData
 
 from descent_pyg.core.config import Config
 from descent_pyg.data.criticality import scoring_hold_lines_km
-from descent_pyg.data.focal import PAIRED_FOCALS, select_focal
+from descent_pyg.data.focal import select_focal
 from descent_pyg.data.heterograph import agent_tensors, build_scene_graph
 from descent_pyg.data.scene_index import SceneIndex, build_airport_index
 from descent_pyg.data.splits import make_splits
@@ -62,18 +62,6 @@ def choose_focals(index: SceneIndex, scene_ids: np.ndarray, strategy: str, seed:
         view = SimpleNamespace(valid=index.agent_valid[lo:hi], scores=index.agent_scores[lo:hi])
         out[j] = select_focal(view, strategy, np.random.default_rng((seed, int(s))))
     return out
-
-
-def scene_focals(index: SceneIndex, scene_ids: np.ndarray, strategy: str, seed: int) -> Tuple[np.ndarray, np.ndarray]:
-    """The dataset's items as ``(scene ids [S'], focal agents [S'])``: one item per scene, or with
-    :data:`PAIRED_FOCALS` two, the scene's random agent and then its critical one (one item where they coincide)."""
-    if strategy != PAIRED_FOCALS:
-        return scene_ids, choose_focals(index, scene_ids, strategy, seed)
-    pair = np.stack([choose_focals(index, scene_ids, "random", seed),
-                     choose_focals(index, scene_ids, "critical", seed)], axis=1)  # [S, 2]
-    keep = np.ones(pair.shape, dtype=bool)
-    keep[:, 1] = pair[:, 1] != pair[:, 0]
-    return np.repeat(scene_ids, keep.sum(1)), pair[keep]
 
 
 def focal_seed(cfg: Config, split: str) -> int:
@@ -189,7 +177,7 @@ class AmeliaSceneDataset(Dataset):
         if cap is not None and len(ids) > cap:
             keep = np.random.default_rng(cfg.data.split_seed).choice(len(ids), cap, replace=False)
             ids = ids[np.sort(keep)]
-        ids, focal = scene_focals(index, ids, self.focal_strategy, focal_seed(cfg, self.split))
+        focal = choose_focals(index, ids, self.focal_strategy, focal_seed(cfg, self.split))
         log.info("%s %s: %d scenes", icao, self.split, len(ids))
         return AirportScenes(icao, af, build_sampler(af, cfg.sampler), index, ids, focal)
 

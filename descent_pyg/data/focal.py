@@ -1,10 +1,7 @@
 """Focal (ego) agent selection among the agents valid for evaluation.
 
 Strategies: ``random`` (seeded, uniform over valid agents), ``critical`` (the highest critical score,
-first on ties), ``amelia_top5`` (Amelia's rule, uniform among the 5 highest critical scores) and ``mixed``
-(a training mix: the critical agent in a seeded half of the scenes, a random one in the others). A dataset
-built with :data:`PAIRED_FOCALS` holds every scene twice, with its random and with its critical agent
-(``data/dataset.py``). Amelia's
+first on ties) and ``amelia_top5`` (Amelia's rule, uniform among the 5 highest critical scores). Amelia's
 top-5 may include invalid agents; ours ranks only valid ones, so every focal agent has ``[ORG]`` future
 points to score.
 """
@@ -15,9 +12,7 @@ import numpy as np
 
 from descent_pyg.core.errors import DescentInputError
 
-STRATEGIES = ("random", "critical", "amelia_top5", "mixed")
-MIXED_CRITICAL_SHARE = 0.5
-PAIRED_FOCALS = "random+critical"
+STRATEGIES = ("random", "critical", "amelia_top5")
 AMELIA_TOP_K = 5
 CRITICAL_COLUMN = 2
 
@@ -29,13 +24,11 @@ def select_focal(scene: "object", strategy: str, rng: np.random.Generator) -> in
         scene: any object with ``valid [N]`` bool and ``scores [N, 3]`` (kinematic, interactive, critical),
             e.g. :class:`~descent_pyg.data.scene_index.Scene`.
         strategy: one of :data:`STRATEGIES`.
-        rng: random generator (used by ``random``, ``amelia_top5`` and ``mixed``).
+        rng: random generator (used by ``random`` and ``amelia_top5``).
     """
     valid = np.flatnonzero(np.asarray(scene.valid))
     if valid.size == 0:
         raise ValueError("scene has no valid agent")
-    if strategy == "mixed":
-        strategy = "critical" if rng.random() < MIXED_CRITICAL_SHARE else "random"
     if strategy == "random":
         return int(rng.choice(valid))
     crit = np.asarray(scene.scores)[valid, CRITICAL_COLUMN]
