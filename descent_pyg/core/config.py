@@ -181,7 +181,9 @@ class ModelConfig:
     goal_lateral_weight: float = 2.0
     # With route_goals: score each goal also from its own features (kind and direction of its route there, its arc,
     # how far past each speed candidate's end it lies; model/route_goals.py goal_features), TNT-style, not only from
-    # its route's token.
+    # its route's token. Over four seeds of fixed 5-epoch A/Bs it lowered the turning FDE with every seed (mean
+    # 136.9 -> 131.3 m) but raised starting (128.7 -> 182.1 m) and critical FDE (BENCHMARKS.md issue 13 "Round 13"),
+    # so it is off.
     goal_point_features: bool = False
     # Not in the paper, off by default (README "Deviations from the paper"): band edges in m/s of the focal agent's
     # current speed, e.g. [1.0, 15.0] (standing, taxi, runway speeds); after training, a temperature and a bias

@@ -13,6 +13,10 @@ rescaled in arc length to end there.
 Arc bins (:func:`goal_arcs`) are 10 m wide up to 125 m and then grow by 8 % each: the lateral-hit
 tolerance is 30 % of the offset, so a relative resolution of a few per cent suffices at long range.
 The training target is in :mod:`descent_pyg.losses.goal_target`.
+
+By default a route's bins are scored from the route's token alone. With ``model.goal_point_features`` each goal
+also gets a term from its own features (:func:`goal_features`), as TNT scores each target candidate; off by
+default (BENCHMARKS.md, issue 13 "Round 13").
 """
 
 from __future__ import annotations
