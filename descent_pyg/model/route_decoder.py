@@ -36,11 +36,12 @@ from descent_pyg.model.decoder import ModeDecoder
 from descent_pyg.model.heads import OUT_DIMS
 from descent_pyg.model.layers import POS_SCALE_M, SPEED_SCALE_MPS, mlp, reset_module
 from descent_pyg.model.route_flow import RouteFlowEncoder
-from descent_pyg.model.route_goals import GOAL_POINT_FEATURES, goal_arcs, goal_features, nearest_slot, prune_goals, rescaled_arcs
+from descent_pyg.model.route_goals import (GOAL_POINT_FEATURES, NUM_POINT_KINDS, goal_arcs, goal_features, nearest_slot,
+                                           prune_goals, rescaled_arcs)
 from descent_pyg.model.route_kinematics import SpeedAnchors, anchor_arcs
 from descent_pyg.model.tokens import batch_vector, num_graphs
 
-ROUTE_KINDS = 4  # taxiway, runway, hold line, off graph (sampling.routes.NUM_KINDS)
+ROUTE_KINDS = NUM_POINT_KINDS  # taxiway, runway, hold line, off graph (sampling.routes.NUM_KINDS)
 LATERAL_SCALE_M = 10.0  # metres per network unit of the lateral offset
 SELECTIONS = ("coverage", "nms")
 STANDING_MPS = 0.5  # below this (~1 kt) an agent counts as standing (the stay candidate holds still)
