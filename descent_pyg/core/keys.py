@@ -52,6 +52,9 @@ EDGE_TYPES = (SUCC, SEG_TO_AGENT, AGENT_TO_AGENT)
 
 SEGMENT_TYPES = ("taxiway", "runway", "hold_line")
 TAXIWAY, RUNWAY, HOLD_LINE = 0, 1, 2
+# Kinds of the points of a candidate route (sampling/routes.py): the segment types, and past the graph
+OFF_GRAPH = 3
+ROUTE_POINT_KINDS = 4
 
 AGENT_CLASSES = ("aircraft", "ground_vehicle")
 AIRCRAFT, GROUND_VEHICLE = 0, 1

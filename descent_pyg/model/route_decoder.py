@@ -31,17 +31,15 @@ from torch_geometric.data import HeteroData
 from torch_geometric.utils import to_dense_batch
 
 from descent_pyg.core.errors import DescentInputError
-from descent_pyg.core.keys import ROUTE
+from descent_pyg.core.keys import ROUTE, ROUTE_POINT_KINDS
 from descent_pyg.model.decoder import ModeDecoder
 from descent_pyg.model.heads import OUT_DIMS
 from descent_pyg.model.layers import POS_SCALE_M, SPEED_SCALE_MPS, mlp, reset_module
 from descent_pyg.model.route_flow import RouteFlowEncoder
-from descent_pyg.model.route_goals import (GOAL_POINT_FEATURES, NUM_POINT_KINDS, goal_arcs, goal_features, nearest_slot,
-                                           prune_goals, rescaled_arcs)
+from descent_pyg.model.route_goals import GOAL_POINT_FEATURES, goal_arcs, goal_features, nearest_slot, prune_goals, rescaled_arcs
 from descent_pyg.model.route_kinematics import SpeedAnchors, anchor_arcs
 from descent_pyg.model.tokens import batch_vector, num_graphs
 
-ROUTE_KINDS = NUM_POINT_KINDS  # taxiway, runway, hold line, off graph (sampling.routes.NUM_KINDS)
 LATERAL_SCALE_M = 10.0  # metres per network unit of the lateral offset
 SELECTIONS = ("coverage", "nms")
 STANDING_MPS = 0.5  # below this (~1 kt) an agent counts as standing (the stay candidate holds still)
@@ -207,7 +205,7 @@ class RouteDecoder(nn.Module):
         self.anchors = anchors
         self.num_routes, self.speed_modes, self.route_points, self.spacing_m = num_routes, speed_modes, route_points, spacing_m
         self.fut_len, self.num_modes, self.min_gap_m = fut_len, num_modes, min_gap_m
-        self.route_mlp = mlp(route_points * (2 + ROUTE_KINDS), [2 * dim], dim)
+        self.route_mlp = mlp(route_points * (2 + ROUTE_POINT_KINDS), [2 * dim], dim)
         self.decoder = ModeDecoder(dim, heads, depth, num_routes * speed_modes, dropout)
         self.speed = mlp(dim, [dim, 2 * dim], fut_len)
         self.lateral = mlp(dim, [dim, 2 * dim], fut_len)
@@ -242,7 +240,7 @@ class RouteDecoder(nn.Module):
 
     def embed_routes(self, pts: torch.Tensor, kind: torch.Tensor) -> torch.Tensor:
         """``pts [B, C, M, 2]``, ``kind [B, C, M]`` -> route tokens ``[B, C, D]``."""
-        feats = torch.cat([pts / POS_SCALE_M, F.one_hot(kind.clamp(0, ROUTE_KINDS - 1), ROUTE_KINDS).to(pts.dtype)], -1)
+        feats = torch.cat([pts / POS_SCALE_M, F.one_hot(kind.clamp(0, ROUTE_POINT_KINDS - 1), ROUTE_POINT_KINDS).to(pts.dtype)], -1)
         return self.route_mlp(feats.flatten(2))
 
     def forward(self, focal: torch.Tensor, scene: torch.Tensor, scene_valid: torch.Tensor, data: HeteroData,

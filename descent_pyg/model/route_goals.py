@@ -26,14 +26,13 @@ from typing import Tuple
 import torch
 import torch.nn.functional as F
 
-from descent_pyg.core.keys import RUNWAY
+from descent_pyg.core.keys import ROUTE_POINT_KINDS, RUNWAY
 
 GOAL_FINE_M = 10.0  # bin width near the agent (m)
 GOAL_GROWTH = 0.08  # beyond FINE_M / GROWTH, bins grow geometrically by this factor
 GOAL_PRUNE = 64  # goals kept (most probable first) before the coverage selection
 GOAL_ARC_SCALE_M = 100.0  # metres per unit of the goal features' arc lengths and positions
-NUM_POINT_KINDS = 4  # taxiway, runway, hold line, off graph (sampling.routes.NUM_KINDS)
-GOAL_POINT_FEATURES = NUM_POINT_KINDS + 6  # per goal, besides one per speed candidate (goal_features)
+GOAL_POINT_FEATURES = ROUTE_POINT_KINDS + 6  # per goal, besides one per speed candidate (goal_features)
 MIN_SHAPE_ARC_M = 1.0  # a candidate that moves less than this has no usable shape: a constant-acceleration ramp
 
 
@@ -72,7 +71,7 @@ def goal_features(pts: torch.Tensor, kind: torch.Tensor, centres: torch.Tensor, 
     i = (centres / spacing_m).round().long().clamp(0, m - 2)  # [A] nearest route point of each goal
     step = pts[:, :, 1:] - pts[:, :, :-1]  # [B, R, M-1, 2]
     tangent = step[:, :, i] / step[:, :, i].norm(dim=-1, keepdim=True).clamp_min(1e-6)  # [B, R, A, 2]
-    on_kind = F.one_hot(kind[:, :, i].clamp(0, NUM_POINT_KINDS - 1), NUM_POINT_KINDS).to(pts.dtype)  # [B, R, A, K]
+    on_kind = F.one_hot(kind[:, :, i].clamp(0, ROUTE_POINT_KINDS - 1), ROUTE_POINT_KINDS).to(pts.dtype)  # [B, R, A, K]
     runway = (kind == RUNWAY).to(pts.dtype).cumsum(-1)[:, :, i] / (i + 1).to(pts.dtype)  # [B, R, A]
     arc = centres.view(1, 1, a).expand(b, r, a)
     beyond = (arc.unsqueeze(-1) - slot_end.unsqueeze(2)) / GOAL_ARC_SCALE_M  # [B, R, A, S]

@@ -31,10 +31,9 @@ import numpy as np
 
 from descent_pyg.core.config import RouteConfig
 from descent_pyg.core.geometry import to_local, wrap_angle
+from descent_pyg.core.keys import OFF_GRAPH
 from descent_pyg.sampling.index import per_table
 
-OFF_GRAPH = 3  # point kind past the graph (after the segment types 0 taxiway, 1 runway, 2 hold line)
-NUM_KINDS = 4
 _COARSE = 5  # points per segment in route polylines (<= 6 m apart on a 30 m segment)
 _SEPARATION_M = 5.0  # paths closer than this everywhere count as one
 _TURN_WINDOW_M = 20.0  # arc half-window of a junction's heading change (the route decoder's speed anchors use 20 m)
