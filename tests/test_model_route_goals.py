@@ -100,23 +100,21 @@ def test_rescaled_profiles_end_at_their_goals():
 
 def test_goal_features_describe_each_goal_point():
     """On a route that runs 200 m of taxiway and then turns left onto a runway: each goal's kind, direction, point,
-    runway share and distance past the speed candidates' ends are those of its place on the route."""
+    arc and runway share are those of its place on the route."""
     arc = torch.arange(60, dtype=torch.float32) * 10.0
     xy = torch.where((arc <= 200)[:, None], torch.stack([arc, torch.zeros(60)], -1),
                      torch.stack([torch.full((60,), 200.0), arc - 200.0], -1))  # along x, then along y
     kind = (arc > 200).long()  # taxiway, then runway
     centres = goal_arcs(590.0)
     goal_xy = xy[(centres / 10).round().long()]
-    slot_end = torch.tensor([[[100.0, 300.0]]])
-    f = goal_features(xy[None, None], kind[None, None], centres, goal_xy[None, None], slot_end, 10.0)[0, 0]
-    assert f.shape == (len(centres), GOAL_POINT_FEATURES + 2)
+    f = goal_features(xy[None, None], kind[None, None], centres, goal_xy[None, None], 10.0)[0, 0]
+    assert f.shape == (len(centres), GOAL_POINT_FEATURES)
     at = lambda m: int((centres - m).abs().argmin())  # noqa: E731
     assert f[at(100), :4].tolist() == [1, 0, 0, 0] and f[at(300), :4].tolist() == [0, 1, 0, 0]
     assert torch.allclose(f[at(100), 4:6], torch.tensor([1.0, 0.0])) and torch.allclose(f[at(300), 4:6], torch.tensor([0.0, 1.0]))
     assert torch.allclose(f[at(300), 6:8], torch.tensor([2.0, 1.0]))  # (200, 100) m / 100
     assert abs(float(f[at(300), 9]) - 10 / 31) < 1e-6  # points 21..30 of 0..30 on the runway
-    c = float(centres[at(300)])  # the bin centre nearest 300 m
-    assert torch.allclose(f[at(300), 10:], torch.tensor([c - 100.0, c - 300.0]) / 100.0)  # past the slow end, ~at the fast
+    assert abs(float(f[at(300), 8]) - float(torch.log1p(centres[at(300)] / 100.0))) < 1e-6  # log arc
     assert float(f[at(0), 8]) == 0.0 and float(f[at(300), 8]) > float(f[at(100), 8])
 
 

@@ -179,11 +179,12 @@ class ModelConfig:
     # side branch with some probability gets a mode before another distance along the heading does. 2 was chosen on
     # the validation split over 1-4 (BENCHMARKS.md issue 13 "Round 12"); 1: plain end-point distances (before).
     goal_lateral_weight: float = 2.0
-    # With route_goals: score each goal also from its own features (kind and direction of its route there, its arc,
-    # how far past each speed candidate's end it lies; model/route_goals.py goal_features), TNT-style, not only from
-    # its route's token. Over four seeds of fixed 5-epoch A/Bs it lowered the turning FDE with every seed (mean
-    # 136.9 -> 131.3 m) but raised starting (128.7 -> 182.1 m) and critical FDE (BENCHMARKS.md issue 13 "Round 13"),
-    # so it is off.
+    # With route_goals: score each goal also from its own features (kind and direction of its route there, the point,
+    # its arc, the runway share so far; model/route_goals.py goal_features), TNT-style, not only from its route's
+    # token. Over four seeds of fixed 5-epoch A/Bs it lowered straight (135.5 -> 130.3 m), turning (136.9 -> 132.3 m)
+    # and random FDE (72.5 -> 69.5 m) but raised starting (128.7 -> 161.6 m), critical FDE in one seed by 21 m, and
+    # off-map (0.6 -> 1.8 %); BENCHMARKS.md issue 13 "Round 14". So it is off. (Round 13's feature set also held each
+    # goal's distance past the speed candidates' ends, and did worse.)
     goal_point_features: bool = False
     # Not in the paper, off by default (README "Deviations from the paper"): band edges in m/s of the focal agent's
     # current speed, e.g. [1.0, 15.0] (standing, taxi, runway speeds); after training, a temperature and a bias
@@ -248,6 +249,9 @@ class TrainConfig:
     # Scenes per split kept in memory after their first build (0: none), so later epochs skip scene construction
     # (data/scene_cache.py; ~60-140 kB a KMDW scene). Used with num_workers 0 only.
     cache_scenes: int = 0
+    # Each training scene whose focal agent turns at runway speed (a take-off or landing roll that turns; 130 of 3384
+    # on the development data) is listed this many times per epoch (training/rebalance.py); 1: each scene once.
+    runway_turn_repeat: int = 1
     max_nonfinite_steps: int = 20
     max_minutes: Optional[float] = None
     out_dir: str = "runs/default"
@@ -289,7 +293,8 @@ def _check_training_ranges(train: "TrainConfig", source: str) -> None:
               ("weight_decay", train.weight_decay, lambda v: 0.0 <= v <= 10.0, "in [0, 10]"),
               ("grad_clip", train.grad_clip, lambda v: v > 0.0, "> 0"),
               ("batch_size", train.batch_size, lambda v: v >= 1, ">= 1"),
-              ("lr_decay_from", train.lr_decay_from, lambda v: 0.0 <= v < 1.0, "in [0, 1)")]
+              ("lr_decay_from", train.lr_decay_from, lambda v: 0.0 <= v < 1.0, "in [0, 1)"),
+              ("runway_turn_repeat", train.runway_turn_repeat, lambda v: v >= 1, ">= 1")]
     if train.max_minutes is not None:
         checks.append(("max_minutes", train.max_minutes, lambda v: v >= 0.0, ">= 0 (0: no limit)"))
     for name, value, ok, want in checks:

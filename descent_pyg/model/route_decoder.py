@@ -174,7 +174,7 @@ class RouteDecoder(nn.Module):
         goal_lateral_weight: With ``goals``, the weight of sideways distances in the coverage selection
             (``lateral_weight`` of :func:`select_coverage`).
         goal_point_features: With ``goals``, score every goal also from its own features (its route's kind and
-            direction there, its arc, how far past each speed candidate's end it lies;
+            direction there, the point, its arc, the runway share so far;
             :func:`~descent_pyg.model.route_goals.goal_features`), not only from its route's token.
 
     Shapes:
@@ -218,7 +218,7 @@ class RouteDecoder(nn.Module):
             self.goal = mlp(dim, [dim, 2 * dim], int(self.goal_centres.numel()))
         self.goal_point = None  # with goal_point_features: a goal's term from its route token and its own features
         if goals and goal_point_features:
-            self.goal_point = mlp(dim + GOAL_POINT_FEATURES + speed_modes, [dim, dim], 1)
+            self.goal_point = mlp(dim + GOAL_POINT_FEATURES, [dim, dim], 1)
         self.register_buffer("std_scale", torch.tensor([POS_SCALE_M, POS_SCALE_M, 1.0]), persistent=False)
         self.register_buffer("std_floor", torch.tensor([min_std, min_std, min_std_z]), persistent=False)
         self.reset_parameters()
@@ -307,7 +307,7 @@ class RouteDecoder(nn.Module):
         goal_logits = self.goal(token)  # [B, R, A]
         if self.goal_point is not None:
             with torch.no_grad():
-                feats = goal_features(pts, kind, centres, goal_xy, slot_end, self.spacing_m)  # [B, R, A, F]
+                feats = goal_features(pts, kind, centres, goal_xy, self.spacing_m)  # [B, R, A, F]
             both = torch.cat([token.unsqueeze(2).expand(-1, -1, a, -1), feats], dim=-1)
             goal_logits = goal_logits + self.goal_point(both).squeeze(-1)
         with torch.no_grad():

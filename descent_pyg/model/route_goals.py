@@ -16,7 +16,7 @@ The training target is in :mod:`descent_pyg.losses.goal_target`.
 
 By default a route's bins are scored from the route's token alone. With ``model.goal_point_features`` each goal
 also gets a term from its own features (:func:`goal_features`), as TNT scores each target candidate; off by
-default (BENCHMARKS.md, issue 13 "Round 13").
+default (BENCHMARKS.md, issue 13 "Round 13" and "Round 14").
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ GOAL_FINE_M = 10.0  # bin width near the agent (m)
 GOAL_GROWTH = 0.08  # beyond FINE_M / GROWTH, bins grow geometrically by this factor
 GOAL_PRUNE = 64  # goals kept (most probable first) before the coverage selection
 GOAL_ARC_SCALE_M = 100.0  # metres per unit of the goal features' arc lengths and positions
-GOAL_POINT_FEATURES = ROUTE_POINT_KINDS + 6  # per goal, besides one per speed candidate (goal_features)
+GOAL_POINT_FEATURES = ROUTE_POINT_KINDS + 6  # per goal (goal_features)
 MIN_SHAPE_ARC_M = 1.0  # a candidate that moves less than this has no usable shape: a constant-acceleration ramp
 
 
@@ -55,16 +55,17 @@ def goal_arcs(max_arc_m: float, fine_m: float = GOAL_FINE_M, growth: float = GOA
 
 
 def goal_features(pts: torch.Tensor, kind: torch.Tensor, centres: torch.Tensor, goal_xy: torch.Tensor,
-                  slot_end: torch.Tensor, spacing_m: float) -> torch.Tensor:
+                  spacing_m: float) -> torch.Tensor:
     """What each goal point is, for scoring it on its own (TNT scores each target candidate from its features):
     the kind of the route there, the route's travel direction there and the point itself (agent frame), its
-    arc length (log scale), the share of the route so far that ran on the runway, and how far it lies beyond
-    the end of each of the route's speed candidates (``(arc - end) / GOAL_ARC_SCALE_M``). So a goal past a
-    runway exit that the agent's braking reaches can be told from one that it overshoots.
+    arc length (log scale) and the share of the route so far that ran on the runway.
+
+    How far a goal lies past the end of each of the route's speed candidates was a feature too (round 13), and
+    made the starting and straight scenes worse (BENCHMARKS.md, issue 13 "Round 14"); it is left out.
 
     Shapes:
-        pts ``[B, R, M, 2]``, kind ``[B, R, M]`` long, centres ``[A]``, goal_xy ``[B, R, A, 2]``, slot_end
-        ``[B, R, S]`` (the candidates' arc at the last step) -> ``[B, R, A, GOAL_POINT_FEATURES + S]``.
+        pts ``[B, R, M, 2]``, kind ``[B, R, M]`` long, centres ``[A]``, goal_xy ``[B, R, A, 2]``
+        -> ``[B, R, A, GOAL_POINT_FEATURES]``.
     """
     b, r, m, _ = pts.shape
     a = int(centres.numel())
@@ -74,9 +75,8 @@ def goal_features(pts: torch.Tensor, kind: torch.Tensor, centres: torch.Tensor, 
     on_kind = F.one_hot(kind[:, :, i].clamp(0, ROUTE_POINT_KINDS - 1), ROUTE_POINT_KINDS).to(pts.dtype)  # [B, R, A, K]
     runway = (kind == RUNWAY).to(pts.dtype).cumsum(-1)[:, :, i] / (i + 1).to(pts.dtype)  # [B, R, A]
     arc = centres.view(1, 1, a).expand(b, r, a)
-    beyond = (arc.unsqueeze(-1) - slot_end.unsqueeze(2)) / GOAL_ARC_SCALE_M  # [B, R, A, S]
     log_arc = (arc / GOAL_ARC_SCALE_M).log1p().unsqueeze(-1)
-    return torch.cat([on_kind, tangent, goal_xy / GOAL_ARC_SCALE_M, log_arc, runway.unsqueeze(-1), beyond], dim=-1)
+    return torch.cat([on_kind, tangent, goal_xy / GOAL_ARC_SCALE_M, log_arc, runway.unsqueeze(-1)], dim=-1)
 
 
 def prune_goals(goal_xy: torch.Tensor, goal_logits: torch.Tensor, keep: int = GOAL_PRUNE) -> Tuple[torch.Tensor, ...]:
