@@ -262,3 +262,36 @@ def test_test_focal_agents_do_not_move_with_the_training_seed(prs_ds):
         assert np.array_equal(focals(split, train={"seed": 1}), focals(split, train={"seed": 2}))
     assert not np.array_equal(focals("test", data={"eval_seed": 1}), focals("test", data={"eval_seed": 2}))
     assert not np.array_equal(focals("train", train={"seed": 1}), focals("train", train={"seed": 2}))
+
+
+def test_focal_redraw_draws_other_agents_each_epoch(prs_ds):
+    """data.focal_redraw: the training split's focal agents change with the epoch (seeded, reproducible), epoch 0
+    keeps the draws of a dataset without it, validation never changes, and the scene cache drops stale graphs."""
+    from descent_pyg.data.scene_cache import CachedScenes
+
+    def dataset(split, redraw):
+        cfg = Config.from_dict({"data": {"data_root": str(prs_ds.data_root), "airports": ["KMDW"], "scene_stride": 20,
+                                         "focal": "random", "focal_redraw": redraw}})
+        return AmeliaSceneDataset(cfg, split)
+
+    plain, ds = dataset("train", False), dataset("train", True)
+    first = ds.parts[0].focal.copy()
+    assert np.array_equal(first, plain.parts[0].focal)
+    assert not plain.set_epoch(1) and np.array_equal(plain.parts[0].focal, first)
+    cache = CachedScenes(ds, 1000)
+    before = cache[0]
+    assert cache.set_epoch(1) and cache.cached == 0
+    second = ds.parts[0].focal.copy()
+    assert (second != first).mean() > 0.3  # most scenes hold several valid agents
+    assert not ds.set_epoch(1)  # the same epoch again: nothing changes
+    assert np.array_equal(dataset("train", True).parts[0].focal, first)  # a fresh dataset starts from epoch 0
+    again = dataset("train", True)
+    again.set_epoch(1)
+    assert np.array_equal(again.parts[0].focal, second)
+    j = int(np.flatnonzero(second != first)[0])
+    _assert_same_item(cache[j], build_item(ds.parts[0], int(ds.parts[0].scenes[j]), int(second[j]), ds.cfg))
+    assert cache.set_epoch(0) and np.array_equal(ds.parts[0].focal, first)
+    _assert_same_item(cache[0], before)
+    val = dataset("val", True)
+    kept = val.parts[0].focal.copy()
+    assert not val.set_epoch(3) and np.array_equal(val.parts[0].focal, kept)

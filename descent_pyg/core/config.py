@@ -127,6 +127,9 @@ class DataConfig:
     split_seed: int = 42
     eval_seed: Optional[int] = None  # random focal agents of val/test (None: split_seed); train uses train.seed
     focal: str = "random"
+    # Training split: draw the random focal agents anew every epoch (seeded by train.seed, the epoch and the scene)
+    # rather than once, so the epochs show the model other agents of the same scenes; data/dataset.py set_epoch.
+    focal_redraw: bool = False
     balanced: bool = False
     max_scenes_per_split: Optional[int] = None
     max_val_scenes: Optional[int] = None  # a smaller validation split (it runs after every epoch)
@@ -249,9 +252,6 @@ class TrainConfig:
     # Scenes per split kept in memory after their first build (0: none), so later epochs skip scene construction
     # (data/scene_cache.py; ~60-140 kB a KMDW scene). Used with num_workers 0 only.
     cache_scenes: int = 0
-    # Each training scene whose focal agent turns at runway speed (a take-off or landing roll that turns; 130 of 3384
-    # on the development data) is listed this many times per epoch (training/rebalance.py); 1: each scene once.
-    runway_turn_repeat: int = 1
     max_nonfinite_steps: int = 20
     max_minutes: Optional[float] = None
     out_dir: str = "runs/default"
@@ -293,8 +293,7 @@ def _check_training_ranges(train: "TrainConfig", source: str) -> None:
               ("weight_decay", train.weight_decay, lambda v: 0.0 <= v <= 10.0, "in [0, 10]"),
               ("grad_clip", train.grad_clip, lambda v: v > 0.0, "> 0"),
               ("batch_size", train.batch_size, lambda v: v >= 1, ">= 1"),
-              ("lr_decay_from", train.lr_decay_from, lambda v: 0.0 <= v < 1.0, "in [0, 1)"),
-              ("runway_turn_repeat", train.runway_turn_repeat, lambda v: v >= 1, ">= 1")]
+              ("lr_decay_from", train.lr_decay_from, lambda v: 0.0 <= v < 1.0, "in [0, 1)")]
     if train.max_minutes is not None:
         checks.append(("max_minutes", train.max_minutes, lambda v: v >= 0.0, ">= 0 (0: no limit)"))
     for name, value, ok, want in checks:

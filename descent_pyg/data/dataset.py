@@ -12,7 +12,7 @@ import logging
 from dataclasses import dataclass
 from pathlib import Path
 from types import SimpleNamespace
-from typing import Callable, Dict, List, Optional, Sequence
+from typing import Callable, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 from torch_geometric.data import Dataset, HeteroData
@@ -54,13 +54,14 @@ def split_scene_ids(index: SceneIndex, icao: str, split: str, split_type: str, s
     return np.flatnonzero(file_ok[index.scene_file]) if len(stems) else np.zeros(0, dtype=np.int64)
 
 
-def choose_focals(index: SceneIndex, scene_ids: np.ndarray, strategy: str, seed: int) -> np.ndarray:
-    """Focal agent of each scene, fixed for the dataset's life (seeded per scene id)."""
+def choose_focals(index: SceneIndex, scene_ids: np.ndarray, strategy: str, seed: Union[int, Tuple[int, ...]]) -> np.ndarray:
+    """Focal agent of each scene, seeded per scene id: ``default_rng((*seed, scene_id))``."""
+    key = (seed,) if isinstance(seed, int) else tuple(seed)
     out = np.empty(len(scene_ids), dtype=np.int64)
     for j, s in enumerate(scene_ids):
         lo, hi = int(index.ptr[s]), int(index.ptr[s + 1])
         view = SimpleNamespace(valid=index.agent_valid[lo:hi], scores=index.agent_scores[lo:hi])
-        out[j] = select_focal(view, strategy, np.random.default_rng((seed, int(s))))
+        out[j] = select_focal(view, strategy, np.random.default_rng((*key, int(s))))
     return out
 
 
@@ -161,6 +162,7 @@ class AmeliaSceneDataset(Dataset):
         if cfg.data.balanced and len(self.parts) > 1:
             self._balance()
         self._offsets = np.cumsum([0] + [len(p.scenes) for p in self.parts])
+        self._focal_epoch = 0  # the epoch whose focal draws the parts hold (set_epoch)
         super().__init__(root=None, transform=transform)
 
     def _load_airport(self, icao: str) -> AirportScenes:
@@ -180,6 +182,18 @@ class AmeliaSceneDataset(Dataset):
         focal = choose_focals(index, ids, self.focal_strategy, focal_seed(cfg, self.split))
         log.info("%s %s: %d scenes", icao, self.split, len(ids))
         return AirportScenes(icao, af, build_sampler(af, cfg.sampler), index, ids, focal)
+
+    def set_epoch(self, epoch: int) -> bool:
+        """With ``data.focal_redraw`` (training split): the focal agents of ``epoch``, drawn by
+        ``default_rng((train.seed, epoch, scene_id))``; epoch 0 keeps the draws of a dataset without it. Returns
+        whether the items changed (a scene cache in front must then drop what it holds)."""
+        if not (self.cfg.data.focal_redraw and self.split == "train") or epoch == self._focal_epoch:
+            return False
+        seed = focal_seed(self.cfg, self.split)
+        for part in self.parts:
+            part.focal = choose_focals(part.index, part.scenes, self.focal_strategy, seed if epoch == 0 else (seed, epoch))
+        self._focal_epoch = epoch
+        return True
 
     def _balance(self) -> None:
         """Amelia's balancing: each airport cut to the smallest airport's count (seeded shuffle)."""

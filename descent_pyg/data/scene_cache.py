@@ -48,6 +48,13 @@ class CachedScenes(Dataset):
                 self._scenes[i] = scene
         return scene
 
+    def set_epoch(self, epoch: int) -> bool:
+        """The dataset's :meth:`set_epoch`; what the cache holds is dropped when the dataset's items change."""
+        changed = bool(getattr(self.dataset, "set_epoch", lambda _: False)(epoch))
+        if changed:
+            self._scenes.clear()
+        return changed
+
     @property
     def cached(self) -> int:
         """Scenes held now."""

@@ -19,7 +19,6 @@ from descent_pyg.maps.airfield import Airfield
 from descent_pyg.model.descent import Descent
 from descent_pyg.training.calibration import calibrate_checkpoint
 from descent_pyg.training.distributed import cleanup_distributed, init_distributed
-from descent_pyg.training.rebalance import repeat_runway_turns
 from descent_pyg.training.trainer import Trainer
 
 log = logging.getLogger(__name__)
@@ -75,7 +74,6 @@ def run_training(cfg: Config, out_dir: Optional[Path] = None, resume: bool = Fal
         if len(train_ds) == 0 or len(val_ds) == 0:
             raise ValueError(f"empty split (train {len(train_ds)}, val {len(val_ds)} scenes): simulate more days or "
                              "use data.split_type: random")
-        train_ds = repeat_runway_turns(train_ds, cfg.train.runway_turn_repeat)
         train_ds, val_ds = cached(train_ds, cfg), cached(val_ds, cfg)
         model = build_model(cfg)
         log.info("model: %d parameters; train %d / val %d scenes", model.num_parameters(), len(train_ds), len(val_ds))

@@ -202,6 +202,8 @@ class Trainer:
             epoch = self.state.epoch
             torch.manual_seed(epoch_seed(t.seed, epoch))
             t0 = self.clock()
+            if hasattr(train_ds, "set_epoch"):  # data.focal_redraw: this epoch's focal agents
+                train_ds.set_epoch(epoch)
             tr = self._run_epoch(train_ds, True, epoch, deadline)
             with torch.no_grad():
                 va = self._run_epoch(val_ds, False, epoch, None)
