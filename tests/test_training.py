@@ -282,3 +282,27 @@ def test_calibrate_cli_adds_the_calibration_to_a_checkpoint_from_before_it(train
     assert one["speed_edges_mps"] == [] and len(one["temperature"]) == 1
     descending = subprocess.run(cmd + ["--speeds", "5", "1"], capture_output=True, text=True, timeout=300)
     assert descending.returncode != 0 and "'--speeds'" in descending.stderr and "ascending" in descending.stderr
+
+
+def test_focal_redraw_trains_on_other_agents_each_epoch(sim_root_4days, tmp_path):
+    """``data.focal_redraw``: the trainer moves the training split (behind its scene cache) to each epoch's focal
+    draws before the epoch runs."""
+    import numpy as np
+
+    from descent_pyg.data.dataset import AmeliaSceneDataset
+    from descent_pyg.training.distributed import init_distributed
+    from descent_pyg.training.run import build_model, cached
+    from descent_pyg.training.trainer import Trainer
+
+    d = tiny_config_dict(sim_root_4days, tmp_path)
+    d["data"]["focal_redraw"] = True
+    d["train"]["cache_scenes"] = 1000
+    cfg = Config.from_dict(d)
+    train_ds, val_ds = AmeliaSceneDataset(cfg, "train"), AmeliaSceneDataset(cfg, "val")
+    first = train_ds.parts[0].focal.copy()
+    trainer = Trainer(cfg, build_model(cfg), None, train_ds.airports, tmp_path, init_distributed())
+    trainer.fit(cached(train_ds, cfg), cached(val_ds, cfg))
+    expected = AmeliaSceneDataset(cfg, "train")
+    expected.set_epoch(cfg.train.max_epochs - 1)
+    assert np.array_equal(train_ds.parts[0].focal, expected.parts[0].focal)
+    assert not np.array_equal(train_ds.parts[0].focal, first)
