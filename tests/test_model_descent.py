@@ -87,10 +87,10 @@ def test_batched_equals_single_scene(model, scenes):
             torch.testing.assert_close(batched["logits"][i], single["logits"][0], atol=1e-4, rtol=1e-4)
 
 
-@pytest.mark.parametrize("name", sorted(SCENE_ENCODERS))
-def test_rigid_motion_and_permutation_invariance(scenes, name):
+@pytest.mark.parametrize("name,a2s", [(n, False) for n in sorted(SCENE_ENCODERS)] + [("transformer_conv", True)])
+def test_rigid_motion_and_permutation_invariance(scenes, name, a2s):
     torch.manual_seed(0)
-    net = Descent(dataclasses.replace(PAPER, scene_encoder=name), 6, FUT, POINTS).eval()
+    net = Descent(dataclasses.replace(PAPER, scene_encoder=name, agent_to_segment=a2s), 6, FUT, POINTS).eval()
     base = Batch.from_data_list(scenes)
     moved = Batch.from_data_list([move_scene(s, angle=1.1 + i, shift=(2500.0, -1700.0)) for i, s in enumerate(scenes)])
     permuted = Batch.from_data_list([permute_scene(s, seed=i) for i, s in enumerate(scenes)])
@@ -110,8 +110,9 @@ def test_interp_flag_input_dim():
 
 def test_every_parameter_gets_a_gradient(scenes):
     """DDP without find_unused_parameters needs every parameter to reach the loss."""
-    for name in sorted(SCENE_ENCODERS):
-        net = Descent(dataclasses.replace(SMALL, scene_encoder=name, flat_history=name == "transformer_conv"), 6, FUT, POINTS)
+    for name, a2s in [(n, False) for n in sorted(SCENE_ENCODERS)] + [("transformer_conv", True)]:
+        net = Descent(dataclasses.replace(SMALL, scene_encoder=name, flat_history=name == "transformer_conv",
+                                          agent_to_segment=a2s), 6, FUT, POINTS)
         batch = Batch.from_data_list(scenes)
         out = net(batch)
         idx = out["focal_index"]
@@ -280,3 +281,34 @@ def test_attention_block_equals_multihead_attention_module(cross):
         g_out = torch.autograd.grad(out.square().sum(), block.attn.in_proj_weight)[0]
         g_ref = torch.autograd.grad(ref.square().sum(), block.attn.in_proj_weight)[0]
         assert torch.allclose(g_out, g_ref, atol=1e-4)
+
+
+def test_agent_to_segment_edges_reverse_the_segment_to_agent_edges(scenes):
+    """model.agent_to_segment: every (segment, to, agent) edge reversed in the batch, with the agent's pose seen from
+    the segment; segment tokens then depend on the agents (without it they cannot); other encoders refuse it."""
+    from descent_pyg.core.geometry import relative_pose_t
+    from descent_pyg.core.keys import SEG_TO_AGENT, SEGMENT
+    from descent_pyg.model.registry import build_scene_encoder
+    from descent_pyg.model.scene_encoder import agent_to_segment_edges
+
+    batch = Batch.from_data_list(scenes)
+    index, attr = agent_to_segment_edges(batch)
+    assert torch.equal(index, batch[SEG_TO_AGENT].edge_index.flip(0))
+    a, s = int(index[0, 5]), int(index[1, 5])
+    want = relative_pose_t(batch[AGENT].pos[a:a + 1], batch[AGENT].yaw[a:a + 1], batch[SEGMENT].pos[s:s + 1],
+                           batch[SEGMENT].yaw[s:s + 1])
+    torch.testing.assert_close(attr[5:6], want)
+
+    changed = scenes[0].clone()
+    other = int((~changed[AGENT].focal).nonzero()[0])
+    changed[AGENT].hist[other] = changed[AGENT].hist[other].flip(0)  # another agent's history, not the map
+    for a2s in (False, True):
+        torch.manual_seed(0)
+        net = Descent(dataclasses.replace(SMALL, agent_to_segment=a2s), 6, FUT, POINTS).eval()
+        with torch.no_grad():
+            seg = [net.scene(net.embed({AGENT: net.motion(d[AGENT].hist, d[AGENT].hist_mask),
+                                         SEGMENT: net.segments(d[SEGMENT].points)}, d, focal_index(d)), d)[SEGMENT]
+                   for d in (scenes[0], changed)]
+        assert torch.allclose(seg[0], seg[1]) != a2s
+    with pytest.raises(DescentInputError, match="agent_to_segment"):
+        build_scene_encoder(dataclasses.replace(SMALL, scene_encoder="dense_attention", agent_to_segment=True), (AGENT, SEGMENT))

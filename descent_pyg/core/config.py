@@ -148,6 +148,10 @@ class ModelConfig:
     num_modes: int = 4
     dropout: float = 0.1
     scene_encoder: str = "transformer_conv"
+    # Not in the paper: the scene encoder also passes agent -> segment messages (each segment -> agent edge
+    # reversed; model/scene_encoder.py), so a segment's token carries the traffic on it, as LaneGCN's actor-to-lane
+    # relation does. The paper's heterograph has segment -> agent edges only.
+    agent_to_segment: bool = False
     # "route" (not in the paper, README "Deviations from the paper"): mode candidates anchored on the directed
     # graph's routes (the dataset then builds routes.num_routes routes per scene); "query": the paper's k
     # learned mode queries.

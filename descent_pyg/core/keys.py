@@ -49,6 +49,9 @@ SUCC = (SEGMENT, "succ", SEGMENT)
 SEG_TO_AGENT = (SEGMENT, "to", AGENT)
 AGENT_TO_AGENT = (AGENT, "to", AGENT)
 EDGE_TYPES = (SUCC, SEG_TO_AGENT, AGENT_TO_AGENT)
+# Built by the scene encoder (with model.agent_to_segment), not stored in the data: each segment -> agent edge
+# reversed, so a segment hears the traffic on and near it (LaneGCN's actor-to-lane relation).
+AGENT_TO_SEG = (AGENT, "to", SEGMENT)
 
 SEGMENT_TYPES = ("taxiway", "runway", "hold_line")
 TAXIWAY, RUNWAY, HOLD_LINE = 0, 1, 2

@@ -32,7 +32,11 @@ def build_scene_encoder(cfg: ModelConfig, output_types: Sequence[str]) -> nn.Mod
         raise DescentInputError(
             f"unknown scene encoder {cfg.scene_encoder!r}; choose one of {sorted(SCENE_ENCODERS)}", field="model.scene_encoder"
         ) from None
-    return cls(cfg.hidden_dim, cfg.num_heads, cfg.scene_layers, cfg.dropout, output_types=output_types)
+    if cfg.agent_to_segment and cls is not SceneEncoder:
+        raise DescentInputError(f"needs scene_encoder: transformer_conv, got {cfg.scene_encoder!r}",
+                                field="model.agent_to_segment")
+    extra = {"agent_to_segment": True} if cfg.agent_to_segment else {}
+    return cls(cfg.hidden_dim, cfg.num_heads, cfg.scene_layers, cfg.dropout, output_types=output_types, **extra)
 
 
 DECODERS = ("query", "route")

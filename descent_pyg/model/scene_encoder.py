@@ -9,8 +9,8 @@ from torch import nn
 from torch_geometric.data import HeteroData
 from torch_geometric.nn import HeteroConv, TransformerConv
 
-from descent_pyg.core.geometry import wrap_angle_t
-from descent_pyg.core.keys import AGENT, EDGE_TYPES, SEGMENT
+from descent_pyg.core.geometry import relative_pose_t, wrap_angle_t
+from descent_pyg.core.keys import AGENT, AGENT_TO_SEG, EDGE_TYPES, SEG_TO_AGENT, SEGMENT
 from descent_pyg.model.layers import POS_SCALE_M, FeedForward, mlp, reset_module
 
 EdgeType = Tuple[str, str, str]
@@ -29,6 +29,19 @@ def _key(edge_type: EdgeType) -> str:
     return "__".join(edge_type)
 
 
+def agent_to_segment_edges(data: HeteroData) -> Tuple[torch.Tensor, torch.Tensor]:
+    """The ``(segment, to, agent)`` edges reversed, with the relative pose of each agent seen from its segment
+    (distance, bearing in the segment's frame, the agent's heading against the segment's direction).
+
+    Shapes:
+        -> ``(edge_index [2, E], edge_attr [E, 4])``.
+    """
+    index = data[SEG_TO_AGENT].edge_index.flip(0)  # [2, E]: agent -> segment
+    agent, seg = data[AGENT], data[SEGMENT]
+    attr = relative_pose_t(agent.pos[index[0]], agent.yaw[index[0]], seg.pos[index[1]], seg.yaw[index[1]])
+    return index, attr
+
+
 class SceneEncoder(nn.Module):
     """Pre-LN ``HeteroConv`` blocks with one ``TransformerConv`` per relation, summed per node type.
 
@@ -45,6 +58,8 @@ class SceneEncoder(nn.Module):
         layers: Number of layers.
         dropout: Dropout probability.
         output_types: Node types whose final tokens are consumed downstream.
+        agent_to_segment: Add the relation agent -> segment (:func:`agent_to_segment_edges`), so segment tokens
+            carry the traffic on them; without it segments hear only their successors.
 
     Shapes:
         x_dict ``{agent: [A, D], segment: [S, D]}`` -> ``{agent: [A, D], segment: [S, D]}`` (node types
@@ -52,18 +67,20 @@ class SceneEncoder(nn.Module):
     """
 
     def __init__(
-        self, dim: int, heads: int, layers: int, dropout: float, output_types: Sequence[str] = (AGENT, SEGMENT)
+        self, dim: int, heads: int, layers: int, dropout: float, output_types: Sequence[str] = (AGENT, SEGMENT),
+        agent_to_segment: bool = False,
     ) -> None:
         super().__init__()
         self.output_types = tuple(output_types)
-        self.edge_emb = nn.ModuleDict({_key(et): mlp(EDGE_FEATURES, [dim], dim) for et in EDGE_TYPES})
+        self.edge_types = EDGE_TYPES + ((AGENT_TO_SEG,) if agent_to_segment else ())
+        self.edge_emb = nn.ModuleDict({_key(et): mlp(EDGE_FEATURES, [dim], dim) for et in self.edge_types})
         self.convs = nn.ModuleList()
         self.norms = nn.ModuleList()
         self.ffns = nn.ModuleList()
         self.relations = []
         for layer in range(layers):
             last = layer == layers - 1
-            relations = [et for et in EDGE_TYPES if not last or et[2] in self.output_types]
+            relations = [et for et in self.edge_types if not last or et[2] in self.output_types]
             node_types = sorted({et[2] for et in relations})
             self.relations.append(tuple(relations))
             self.convs.append(
@@ -81,11 +98,13 @@ class SceneEncoder(nn.Module):
         reset_module(self)
 
     def forward(self, x_dict: Dict[str, torch.Tensor], data: HeteroData) -> Dict[str, torch.Tensor]:
-        edge_index, edge_attr = {}, {}
+        edge_index, raw = {}, {}
         for et in EDGE_TYPES:
             if et in data.edge_types:
-                edge_index[et] = data[et].edge_index
-                edge_attr[et] = self.edge_emb[_key(et)](edge_features(data[et].edge_attr))
+                edge_index[et], raw[et] = data[et].edge_index, data[et].edge_attr
+        if AGENT_TO_SEG in self.edge_types and SEG_TO_AGENT in edge_index:
+            edge_index[AGENT_TO_SEG], raw[AGENT_TO_SEG] = agent_to_segment_edges(data)
+        edge_attr = {et: self.edge_emb[_key(et)](edge_features(attr)) for et, attr in raw.items()}
         x = dict(x_dict)
         for conv, norms, ffns, relations in zip(self.convs, self.norms, self.ffns, self.relations):
             present = {et: edge_index[et] for et in relations if et in edge_index}
