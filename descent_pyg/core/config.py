@@ -129,6 +129,8 @@ class DataConfig:
     focal: str = "random"
     # Training split: draw the random focal agents anew every epoch (seeded by train.seed, the epoch and the scene)
     # rather than once, so the epochs show the model other agents of the same scenes; data/dataset.py set_epoch.
+    # In fixed 5-epoch A/Bs (two seeds) level or slightly better, turning lateral hit unchanged; the scene cache is
+    # refilled every epoch (BENCHMARKS.md issue 13 "Round 14").
     focal_redraw: bool = False
     balanced: bool = False
     max_scenes_per_split: Optional[int] = None
@@ -150,7 +152,8 @@ class ModelConfig:
     scene_encoder: str = "transformer_conv"
     # Not in the paper: the scene encoder also passes agent -> segment messages (each segment -> agent edge
     # reversed; model/scene_encoder.py), so a segment's token carries the traffic on it, as LaneGCN's actor-to-lane
-    # relation does. The paper's heterograph has segment -> agent edges only.
+    # relation does. The paper's heterograph has segment -> agent edges only. Off: in fixed 5-epoch A/Bs it helped
+    # straight and random scenes but lost take-offs and landing rolls with both seeds (BENCHMARKS.md "Round 14").
     agent_to_segment: bool = False
     # "route" (not in the paper, README "Deviations from the paper"): mode candidates anchored on the directed
     # graph's routes (the dataset then builds routes.num_routes routes per scene); "query": the paper's k
