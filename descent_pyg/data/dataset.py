@@ -3,7 +3,8 @@
 Works unchanged on a real Amelia-10 download and on the simulator's output (same layout). Scenes come
 from the compact :class:`~descent_pyg.data.scene_index.SceneIndex` (built once per airport and cached as
 one ``.npz``); each item is built on the fly: focal agent (fixed per scene by a seeded draw or by the
-critical score; with ``data.focal_redraw`` the training split draws again every epoch, :meth:`AmeliaSceneDataset.set_epoch`), context segments from the configured sampler, heterograph.
+critical score; with ``data.focal_redraw`` the training split draws again every epoch,
+:meth:`AmeliaSceneDataset.set_epoch`), context segments from the configured sampler, heterograph.
 """
 
 from __future__ import annotations
