@@ -187,14 +187,18 @@ class AmeliaSceneDataset(Dataset):
     def set_epoch(self, epoch: int) -> bool:
         """With ``data.focal_redraw`` (training split): the focal agents of ``epoch``, drawn by
         ``default_rng((train.seed, epoch, scene_id))``; epoch 0 keeps the draws of a dataset without it. Returns
-        whether the items changed (a scene cache in front must then drop what it holds)."""
+        whether the items changed (a scene cache in front must then drop what it holds; the ``critical`` strategy's
+        draws never change)."""
         if not (self.cfg.data.focal_redraw and self.split == "train") or epoch == self._focal_epoch:
             return False
         seed = focal_seed(self.cfg, self.split)
+        changed = False
         for part in self.parts:
-            part.focal = choose_focals(part.index, part.scenes, self.focal_strategy, seed if epoch == 0 else (seed, epoch))
+            focal = choose_focals(part.index, part.scenes, self.focal_strategy, seed if epoch == 0 else (seed, epoch))
+            changed |= not np.array_equal(focal, part.focal)
+            part.focal = focal
         self._focal_epoch = epoch
-        return True
+        return changed
 
     def _balance(self) -> None:
         """Amelia's balancing: each airport cut to the smallest airport's count (seeded shuffle)."""
