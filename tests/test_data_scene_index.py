@@ -126,3 +126,32 @@ def test_bad_skip_raises(gap_file: Path) -> None:
     from descent_pyg.core.errors import DescentInputError
     with pytest.raises(DescentInputError, match="skip"):
         _index(gap_file, skip=0)
+
+
+def test_track_cache_keeps_recent_files_within_its_bytes(gap_file: Path, tmp_path: Path) -> None:
+    """The on-demand track cache is least-recently-used and bounded by bytes, not by a file count."""
+    from descent_pyg.data.scene_index import _CSR_KEYS, track_bytes
+    paths = []
+    for i in range(3):
+        p = tmp_path / f"KBOS_{i + 1}_{1672531200 + 3600 * i}.csv"
+        p.write_text(gap_file.read_text())
+        paths.append(p)
+    reads: list = []
+
+    def loader(p: Path):
+        reads.append(p.name)
+        return read_track_file(p, LIMITS)
+
+    built = SceneIndex.build_streaming(paths, loader, SceneConfig(), NO_HOLD)
+    arrays = {k: getattr(built, k) for k in _CSR_KEYS}
+    one = track_bytes(read_track_file(paths[0], LIMITS))
+    index = SceneIndex(paths, SceneConfig(), arrays, loader=loader, cache_bytes=2 * one)  # room for two files
+    first_of = [int(np.flatnonzero(index.scene_file == f)[0]) for f in range(3)]
+    reads.clear()
+    for f in (0, 1, 0, 2, 0, 1):  # 2 evicts 1 (0 was used more recently); 1 then evicts 2
+        index.scene(first_of[f])
+    assert reads == [paths[0].name, paths[1].name, paths[2].name, paths[1].name]
+    tiny = SceneIndex(paths, SceneConfig(), arrays, loader=loader, cache_bytes=1)  # smaller than one file: keeps one
+    reads.clear()
+    tiny.scene(first_of[0]), tiny.scene(first_of[0]), tiny.scene(first_of[1])
+    assert reads == [paths[0].name, paths[1].name]

@@ -33,6 +33,11 @@ from descent_pyg.data.amelia_csv import (ANGLE_COLUMNS, SPEED, X, Y, TrackFile, 
 
 log = logging.getLogger(__name__)
 PAIR_BLOCK = 4096
+# Track files kept in memory by an index that re-reads them on demand, least recently used first out. A shuffled
+# epoch touches every file of its split at random; with 8 files kept, a 12-file training split re-read a CSV for a
+# large share of its scenes (3.7-3.9 s per batch of 32 against 0.7 s, BENCHMARKS.md "Dataset throughput"). An hour
+# of KMDW traffic holds ~18 MB, so the default keeps ~100 such files.
+TRACK_CACHE_BYTES = 2 << 30
 
 
 @dataclass
@@ -204,6 +209,11 @@ def index_file(tf: TrackFile, cfg: SceneConfig, hold_lines_km: np.ndarray) -> Di
             "reject": rules["reject"]}
 
 
+def track_bytes(tf: TrackFile) -> int:
+    """Memory held by a track file's arrays (bytes)."""
+    return sum(a.nbytes for a in (tf.frames, tf.agent_ids, tf.agent_type, tf.present, tf.org, tf.aircraft_row, tf.values))
+
+
 _CSR_KEYS = ("scene_file", "scene_start", "ptr", "agent_idx", "agent_valid", "agent_scores", "scene_scores")
 
 
@@ -213,20 +223,21 @@ class SceneIndex:
     Arrays: ``scene_file [S]``, ``scene_start [S]`` (position in the file's unique frames), ``ptr [S+1]``
     CSR into ``agent_idx [E]`` (agent rows of the file), ``agent_valid [E]``, ``agent_scores [E, 3]``
     (kinematic, interactive, critical) and ``scene_scores [S, 4]`` (crowdedness, kinematic, interactive,
-    critical). Track files are kept in memory when given, otherwise re-read on demand (small LRU cache).
+    critical). Track files are kept in memory when given, otherwise re-read on demand and kept, least recently
+    used out first, while they fit in ``cache_bytes`` (at least one is always kept).
     """
 
     def __init__(self, paths: Sequence[Path], cfg: SceneConfig, arrays: Dict[str, np.ndarray],
                  loader: Optional[Callable[[Path], TrackFile]] = None, stats: Optional[Dict[str, Dict]] = None,
-                 cache_size: int = 8) -> None:
+                 cache_bytes: int = TRACK_CACHE_BYTES) -> None:
         self.paths = [Path(p) for p in paths]
         self.cfg = cfg
         for key in _CSR_KEYS:
             setattr(self, key, arrays[key])
         self.stats = stats or {}
         self._loader = loader
-        self._tracks: Dict[int, TrackFile] = {}
-        self._cache_size = cache_size
+        self._tracks: Dict[int, TrackFile] = {}  # insertion order = least recently used first
+        self._cache_bytes = int(cache_bytes)
 
     @classmethod
     def build(cls, files: Sequence[TrackFile], cfg: SceneConfig, hold_lines_km: np.ndarray) -> "SceneIndex":
@@ -234,7 +245,7 @@ class SceneIndex:
         by_path = {f.path: f for f in files}
         index = cls.build_streaming([f.path for f in files], lambda p: by_path[Path(p)], cfg, hold_lines_km)
         index._tracks = dict(enumerate(files))
-        index._cache_size = max(len(files), index._cache_size)
+        index._cache_bytes = max(sum(track_bytes(f) for f in files), index._cache_bytes)
         return index
 
     @classmethod
@@ -266,13 +277,16 @@ class SceneIndex:
 
     def track(self, file_idx: int) -> TrackFile:
         """The track file behind scenes with ``scene_file == file_idx``."""
-        if file_idx not in self._tracks:
+        tf = self._tracks.pop(file_idx, None)
+        if tf is None:
             if self._loader is None:
                 raise RuntimeError("index has no track loader")
-            if len(self._tracks) >= self._cache_size:
-                self._tracks.pop(next(iter(self._tracks)))
-            self._tracks[file_idx] = self._loader(self.paths[file_idx])
-        return self._tracks[file_idx]
+            tf = self._loader(self.paths[file_idx])
+            held = track_bytes(tf) + sum(track_bytes(t) for t in self._tracks.values())
+            while self._tracks and held > self._cache_bytes:
+                held -= track_bytes(self._tracks.pop(next(iter(self._tracks))))
+        self._tracks[file_idx] = tf  # (re-)inserted last: the most recently used
+        return tf
 
     def scene(self, i: int) -> Scene:
         """Build scene ``i`` (shapes in :class:`Scene`)."""
