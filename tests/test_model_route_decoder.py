@@ -83,6 +83,24 @@ def test_lateral_weight_gives_a_side_branch_a_mode_before_another_distance():
     assert torch.allclose(mode_logits.exp()[0], torch.tensor([0.8, 0.2]), atol=1e-5)
 
 
+def test_miss_penalty_covers_a_side_goal_the_distances_alone_leave_out():
+    """Mass on the heading line at 150 / 300 / 450 m and 0.2 on a goal 60 m to the side (beyond the lateral hit's
+    25 m): by distance the second mode goes 150 m along the heading (saves 0.2 * 150 m against 0.2 * 60 m); with a
+    150 m penalty for a goal left laterally uncovered, to the side goal (saves 0.2 * 210 m). Goals on the heading
+    line are laterally covered by the first mode, so their distances stay plain."""
+    loc = torch.zeros(1, 4, 3, 2)
+    loc[0, :, -1] = torch.tensor([[300.0, 0.0], [150.0, 0.0], [450.0, 0.0], [300.0, 60.0]])
+    p = torch.tensor([[0.4, 0.2, 0.2, 0.2]])
+    plain, _ = select_coverage(loc, p.log(), 2)
+    penalised, mode_logits = select_coverage(loc, p.log(), 2, miss_penalty_m=150.0)
+    assert plain[0, 0] == penalised[0, 0] == 0
+    assert int(plain[0, 1]) in (1, 2) and int(penalised[0, 1]) == 3
+    assert torch.allclose(mode_logits.exp()[0], torch.tensor([0.8, 0.2]), atol=1e-5)  # mass by plain distance
+    loc[0, 3, -1, 1] = 20.0  # within 25 m of the heading line: covered, no penalty, the distances decide again
+    again, _ = select_coverage(loc, p.log(), 2, miss_penalty_m=150.0)
+    assert int(again[0, 1]) in (1, 2)
+
+
 def test_real_batch_candidates_modes_and_loss(val_ds):
     cfg = val_ds.cfg
     torch.manual_seed(0)

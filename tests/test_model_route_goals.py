@@ -50,6 +50,13 @@ def test_a_bad_lateral_weight_of_the_goal_selection_names_the_field(value):
         Config.from_dict({"model": {"goal_lateral_weight": value}}, source="w.yaml")
 
 
+@pytest.mark.parametrize("value", [-1.0, float("nan"), float("inf")])
+def test_a_bad_miss_penalty_of_the_goal_selection_names_the_field(value):
+    with pytest.raises(DescentInputError, match="model.goal_miss_penalty_m") as err:
+        Config.from_dict({"model": {"goal_miss_penalty_m": value}}, source="m.yaml")
+    assert "m.yaml" in str(err.value)
+
+
 def test_goal_arcs_are_fine_near_and_relative_far():
     c = goal_arcs(1590.0)
     width = c[1:] - c[:-1]

@@ -167,6 +167,9 @@ def test_checkpoints_from_before_branch_reachability_keep_their_routes(trained):
     assert checkpoint_config(raw, "new").model.goal_lateral_weight == Config().model.goal_lateral_weight == 2.0
     plain_sel = {**raw, "model": {k: v for k, v in raw["model"].items() if k != "goal_lateral_weight"}}
     assert checkpoint_config(plain_sel, "plain_sel").model.goal_lateral_weight == 1.0  # its goals chosen as before
+    assert checkpoint_config(raw, "new").model.goal_miss_penalty_m == Config().model.goal_miss_penalty_m == 150.0
+    no_pen = {**raw, "model": {k: v for k, v in raw["model"].items() if k != "goal_miss_penalty_m"}}
+    assert checkpoint_config(no_pen, "no_pen").model.goal_miss_penalty_m == 0.0  # selected without the miss penalty
 
 
 def test_monitor_min_fde_picks_the_best_checkpoint_by_displacement(sim_root_4days, tmp_path):

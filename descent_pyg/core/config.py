@@ -189,6 +189,12 @@ class ModelConfig:
     # side branch with some probability gets a mode before another distance along the heading does. 2 was chosen on
     # the validation split over 1-4 (BENCHMARKS.md issue 13 "Round 12"); 1: plain end-point distances (before).
     goal_lateral_weight: float = 2.0
+    # With route_goals: metres added, in that coverage selection, for every goal whose sideways offset no chosen goal
+    # reaches within the lateral hit's tolerance (max(25 m, 30 %), taken with that goal as the ground truth), so the
+    # selection also lowers the expected lateral miss rate (DenseTNT-style). 150 was chosen on the validation split
+    # over 0 / 150 / 300 / 600 with two checkpoints; on the test split of seven checkpoints it raised the turning
+    # lateral hit by 0.025-0.065 for -2.4 to +1.3 m of critical FDE (BENCHMARKS.md issue 13 "Round 15"). 0: off.
+    goal_miss_penalty_m: float = 150.0
     # With route_goals: score each goal also from its own features (kind and direction of its route there, the point,
     # its arc, the runway share so far; model/route_goals.py goal_features), TNT-style, not only from its route's
     # token. Over four seeds of fixed 5-epoch A/Bs it lowered straight (135.5 -> 130.3 m), turning (136.9 -> 132.3 m)
@@ -330,12 +336,15 @@ def _check_route_ranges(routes: "RouteConfig", source: str) -> None:
 
 
 def _check_goal_settings(cfg: "Config", source: str) -> None:
-    """The goal selection's lateral weight must be finite and positive. The route decoder's goal head is trained
-    toward the goals on the routes the ground truth follows, which the route assignment finds: without
-    ``loss.route_assign_tol_m`` its loss would be zero and the head untrained."""
+    """The goal selection's lateral weight must be finite and positive, its miss penalty finite and >= 0. The
+    route decoder's goal head is trained toward the goals on the routes the ground truth follows, which the route
+    assignment finds: without ``loss.route_assign_tol_m`` its loss would be zero and the head untrained."""
     weight = cfg.model.goal_lateral_weight
     if not math.isfinite(weight) or weight <= 0.0:
         raise DescentInputError(f"must be finite and > 0, got {weight!r}", file=source, field="model.goal_lateral_weight")
+    penalty = cfg.model.goal_miss_penalty_m
+    if not math.isfinite(penalty) or penalty < 0.0:
+        raise DescentInputError(f"must be finite and >= 0, got {penalty!r}", file=source, field="model.goal_miss_penalty_m")
     if cfg.model.decoder == "route" and cfg.model.route_goals and cfg.loss.route_assign_tol_m is None:
         raise DescentInputError("model.route_goals needs loss.route_assign_tol_m (the goal head learns the goals on the "
                                 "routes the ground truth follows; without it the goal loss is zero)", file=source,

@@ -9,6 +9,8 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from descent_pyg.core.keys import LATERAL_HIT_FRACTION, LATERAL_HIT_MIN_M
+
 
 def wrap_angle(a: np.ndarray) -> np.ndarray:
     """Wrap radians to [-pi, pi)."""
@@ -135,3 +137,9 @@ def relative_pose(src_pos: np.ndarray, src_yaw: np.ndarray, dst_pos: np.ndarray,
     bearing = wrap_angle(np.arctan2(d[:, 1], d[:, 0]) - dst_yaw)
     out = np.stack([np.hypot(d[:, 0], d[:, 1]), np.cos(bearing), np.sin(bearing), wrap_angle(src_yaw - dst_yaw)], axis=-1)
     return out.astype(np.float32)
+
+
+def lateral_tolerance(y: torch.Tensor) -> torch.Tensor:
+    """How far (m) a mode's lateral offset may be from a ground truth's ``y`` (focal frame, m) and still hit it:
+    ``max(LATERAL_HIT_MIN_M, LATERAL_HIT_FRACTION * |y|)``. Same shape as ``y``."""
+    return torch.clamp(LATERAL_HIT_FRACTION * y.abs(), min=LATERAL_HIT_MIN_M)

@@ -19,14 +19,13 @@ from typing import List
 
 import torch
 
+from descent_pyg.core.geometry import lateral_tolerance
 from descent_pyg.metrics.displacement import last_valid_step
 
 MANOEUVRES = ("turning", "starting", "stationary", "straight")
 TURN_LATERAL_M = 50.0
 STILL_SPEED_MPS = 1.0
 START_MOVE_M = 10.0
-LATERAL_HIT_MIN_M = 25.0
-LATERAL_HIT_FRACTION = 0.3
 
 
 def _last_xy(gt: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
@@ -76,6 +75,6 @@ def lateral_hit(pred: torch.Tensor, gt: torch.Tensor, mask: torch.Tensor) -> tor
     idx = last_valid_step(mask)[:, None, None].expand(-1, pred.shape[1], 1)
     pred_y = pred[..., 1].gather(-1, idx).squeeze(-1)  # [B, K]
     gt_y = _last_xy(gt, mask)[:, 1]  # [B]
-    tol = torch.clamp(LATERAL_HIT_FRACTION * gt_y.abs(), min=LATERAL_HIT_MIN_M)
+    tol = lateral_tolerance(gt_y)  # [B]
     hit = ((pred_y - gt_y[:, None]).abs() <= tol[:, None]).any(-1).to(pred.dtype)
     return torch.where(mask.any(-1), hit, torch.full_like(hit, float("nan")))

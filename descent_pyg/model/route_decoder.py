@@ -31,6 +31,7 @@ from torch_geometric.data import HeteroData
 from torch_geometric.utils import to_dense_batch
 
 from descent_pyg.core.errors import DescentInputError
+from descent_pyg.core.geometry import lateral_tolerance
 from descent_pyg.core.keys import ROUTE, ROUTE_POINT_KINDS
 from descent_pyg.model.decoder import ModeDecoder
 from descent_pyg.model.heads import OUT_DIMS
@@ -105,15 +106,20 @@ def select_modes(loc: torch.Tensor, logits: torch.Tensor, k: int, min_gap_m: flo
     return score.topk(min(k, c), dim=-1).indices
 
 
-def select_coverage(loc: torch.Tensor, logits: torch.Tensor, k: int,
-                    lateral_weight: float = 1.0) -> Tuple[torch.Tensor, torch.Tensor]:
+def select_coverage(loc: torch.Tensor, logits: torch.Tensor, k: int, lateral_weight: float = 1.0,
+                    miss_penalty_m: float = 0.0) -> Tuple[torch.Tensor, torch.Tensor]:
     """Greedy coverage selection: the most confident candidate, then one at a time the candidate that most
     lowers the expected distance from a candidate's end point (weighted by its probability) to the
     nearest chosen one, i.e. a greedy k-medoids of the predicted end-point distribution. This targets
     minFDE directly where suppression only keeps modes apart (mixture reduction of the kind used for
     trajectory ensembles, e.g. MultiPath++'s aggregation). Each mode's log-probability is that of the
     candidates nearest to it. ``lateral_weight`` scales the sideways (y, agent frame) part of the distances:
-    above 1 a side branch is worth a mode sooner than another distance along the heading.
+    above 1 a side branch is worth a mode sooner than another distance along the heading. ``miss_penalty_m`` is
+    added to the distance from a chosen candidate to every candidate whose sideways offset it would miss by more
+    than the lateral hit's tolerance (:func:`~descent_pyg.core.geometry.lateral_tolerance`, that candidate taken
+    as the ground truth), so the objective is the expected distance plus ``miss_penalty_m`` times the expected
+    lateral miss rate: a miss-rate term in the selection, as DenseTNT's goal-set selection optimises the
+    benchmark's miss rate.
 
     Shapes:
         loc ``[B, C, F, >=2]`` (agent frame), logits ``[B, C]`` -> ``(index [B, k] long, mode logits [B, k])``.
@@ -121,9 +127,14 @@ def select_coverage(loc: torch.Tensor, logits: torch.Tensor, k: int,
     b, c = logits.shape
     k = min(k, c)
     end = loc[:, :, -1, :2]
+    side = end[..., 1]  # [B, C]
     if lateral_weight != 1.0:
         end = end * end.new_tensor([1.0, lateral_weight])
-    dist = torch.cdist(end, end)  # [B, C, C]
+    dist = torch.cdist(end, end)  # [B, C, C]: chosen i -> covered j
+    share = dist
+    if miss_penalty_m > 0.0:
+        miss = (side[:, :, None] - side[:, None, :]).abs() > lateral_tolerance(side)[:, None, :]  # [B, C, C]
+        dist = dist + miss_penalty_m * miss.to(dist.dtype)
     p = logits.softmax(-1)
     rows = torch.arange(b, device=logits.device)
     first = logits.argmax(-1)
@@ -138,7 +149,7 @@ def select_coverage(loc: torch.Tensor, logits: torch.Tensor, k: int,
         taken[rows, pick] = True
         nearest = torch.minimum(nearest, dist[rows, pick])
     index = torch.stack(chosen, -1)  # [B, k]
-    owner = dist.gather(1, index[:, :, None].expand(b, k, c)).argmin(1)  # [B, C]: the chosen mode nearest to each
+    owner = share.gather(1, index[:, :, None].expand(b, k, c)).argmin(1)  # [B, C]: the chosen mode nearest to each
     mass = torch.zeros(b, k, dtype=p.dtype, device=p.device).scatter_add_(1, owner, p)
     return index, mass.clamp_min(1e-12).log()
 
@@ -173,6 +184,8 @@ class RouteDecoder(nn.Module):
             the nearest slot's speed profile stretched to the goal. ``False``: the modes are selected candidates.
         goal_lateral_weight: With ``goals``, the weight of sideways distances in the coverage selection
             (``lateral_weight`` of :func:`select_coverage`).
+        goal_miss_penalty_m: With ``goals``, the coverage selection's penalty for a goal left laterally uncovered
+            (``miss_penalty_m`` of :func:`select_coverage`).
         goal_point_features: With ``goals``, score every goal also from its own features (its route's kind and
             direction there, the point, its arc, the runway share so far;
             :func:`~descent_pyg.model.route_goals.goal_features`), not only from its route's token.
@@ -190,9 +203,11 @@ class RouteDecoder(nn.Module):
                  spacing_m: float, fut_len: int, num_modes: int, min_std: float, min_std_z: float, dropout: float,
                  min_gap_m: float = 10.0, anchors: Optional[SpeedAnchors] = None, selection: str = "nms",
                  stay_candidate: bool = False, route_flow: bool = False, goals: bool = False,
-                 goal_lateral_weight: float = 1.0, goal_point_features: bool = False) -> None:
+                 goal_lateral_weight: float = 1.0, goal_point_features: bool = False,
+                 goal_miss_penalty_m: float = 0.0) -> None:
         super().__init__()
         self.goal_lateral_weight = goal_lateral_weight
+        self.goal_miss_penalty_m = goal_miss_penalty_m
         self.flow = RouteFlowEncoder(dim) if route_flow else None
         self.stay_candidate = stay_candidate and anchors is not None
         if selection not in SELECTIONS:
@@ -313,7 +328,7 @@ class RouteDecoder(nn.Module):
         with torch.no_grad():
             xy, kept_logits, kept = prune_goals(goal_xy.flatten(1, 2), goal_logits.detach().flatten(1))
             pick, mode_logits = select_coverage(xy.unsqueeze(2), kept_logits, self.num_modes,
-                                                self.goal_lateral_weight)  # [B, k]
+                                                self.goal_lateral_weight, self.goal_miss_penalty_m)  # [B, k]
             goal = kept.gather(1, pick)  # [B, k] into R * A
             route, goal_arc = goal // a, centres[goal % a]
             mode_end = slot_end.gather(1, route.unsqueeze(-1).expand(-1, -1, s))  # [B, k, S]

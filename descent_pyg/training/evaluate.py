@@ -132,6 +132,7 @@ BEFORE_KEYS = {
     ("model", "route_goals"): False,  # before the goal head (its default became true in issue 13's round 11)
     ("model", "goal_lateral_weight"): 1.0,  # before the lateral weight of the goal selection: plain distances
     ("model", "goal_point_features"): False,  # before the goals' own features: scored from their route's token
+    ("model", "goal_miss_penalty_m"): 0.0,  # before the goal selection's lateral-miss penalty
 }
 
 
