@@ -55,6 +55,8 @@ def test_a_bad_miss_penalty_of_the_goal_selection_names_the_field(value):
     with pytest.raises(DescentInputError, match="model.goal_miss_penalty_m") as err:
         Config.from_dict({"model": {"goal_miss_penalty_m": value}}, source="m.yaml")
     assert "m.yaml" in str(err.value)
+    with pytest.raises(DescentInputError, match="model.goal_prune"):
+        Config.from_dict({"model": {"goal_prune": 3}}, source="m.yaml")  # fewer goals than the 4 modes
 
 
 def test_goal_arcs_are_fine_near_and_relative_far():

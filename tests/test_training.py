@@ -170,6 +170,9 @@ def test_checkpoints_from_before_branch_reachability_keep_their_routes(trained):
     assert checkpoint_config(raw, "new").model.goal_miss_penalty_m == Config().model.goal_miss_penalty_m == 150.0
     no_pen = {**raw, "model": {k: v for k, v in raw["model"].items() if k != "goal_miss_penalty_m"}}
     assert checkpoint_config(no_pen, "no_pen").model.goal_miss_penalty_m == 0.0  # selected without the miss penalty
+    assert checkpoint_config(raw, "new").model.goal_prune == Config().model.goal_prune == 128
+    few = {**raw, "model": {k: v for k, v in raw["model"].items() if k != "goal_prune"}}
+    assert checkpoint_config(few, "few").model.goal_prune == 64  # chosen among the 64 most probable goals
 
 
 def test_monitor_min_fde_picks_the_best_checkpoint_by_displacement(sim_root_4days, tmp_path):
@@ -309,3 +312,4 @@ def test_focal_redraw_trains_on_other_agents_each_epoch(sim_root_4days, tmp_path
     expected.set_epoch(cfg.train.max_epochs - 1)
     assert np.array_equal(train_ds.parts[0].focal, expected.parts[0].focal)
     assert not np.array_equal(train_ds.parts[0].focal, first)
+

@@ -193,8 +193,12 @@ class ModelConfig:
     # reaches within the lateral hit's tolerance (max(25 m, 30 %), taken with that goal as the ground truth), so the
     # selection also lowers the expected lateral miss rate (DenseTNT-style). 150 was chosen on the validation split
     # over 0 / 150 / 300 / 600 with two checkpoints; on the test split of seven checkpoints it raised the turning
-    # lateral hit by 0.025-0.065 for -2.4 to +1.3 m of critical FDE (BENCHMARKS.md issue 13 "Round 15"). 0: off.
+    # lateral hit by 0.020-0.065 for -2.4 to +1.3 m of critical FDE (BENCHMARKS.md issue 13 "Round 15"). 0: off.
     goal_miss_penalty_m: float = 150.0
+    # With route_goals: the selection chooses among this many of the most probable goals (of R x A). With the miss
+    # penalty, 128 beat 64 on both splits and every checkpoint tried, and 256 on the validation split's turning
+    # scenes (BENCHMARKS.md issue 13 "Round 15"; without the penalty 128 had lowered the lateral hit, round 12).
+    goal_prune: int = 128
     # With route_goals: score each goal also from its own features (kind and direction of its route there, the point,
     # its arc, the runway share so far; model/route_goals.py goal_features), TNT-style, not only from its route's
     # token. Over four seeds of fixed 5-epoch A/Bs it lowered straight (135.5 -> 130.3 m), turning (136.9 -> 132.3 m)
@@ -336,15 +340,19 @@ def _check_route_ranges(routes: "RouteConfig", source: str) -> None:
 
 
 def _check_goal_settings(cfg: "Config", source: str) -> None:
-    """The goal selection's lateral weight must be finite and positive, its miss penalty finite and >= 0. The
-    route decoder's goal head is trained toward the goals on the routes the ground truth follows, which the route
-    assignment finds: without ``loss.route_assign_tol_m`` its loss would be zero and the head untrained."""
+    """The goal selection's lateral weight must be finite and positive, its miss penalty finite and >= 0, and it
+    must choose from at least ``num_modes`` goals. The route decoder's goal head is trained toward the goals on the
+    routes the ground truth follows, which the route assignment finds: without ``loss.route_assign_tol_m`` its loss
+    would be zero and the head untrained."""
     weight = cfg.model.goal_lateral_weight
     if not math.isfinite(weight) or weight <= 0.0:
         raise DescentInputError(f"must be finite and > 0, got {weight!r}", file=source, field="model.goal_lateral_weight")
     penalty = cfg.model.goal_miss_penalty_m
     if not math.isfinite(penalty) or penalty < 0.0:
         raise DescentInputError(f"must be finite and >= 0, got {penalty!r}", file=source, field="model.goal_miss_penalty_m")
+    if cfg.model.goal_prune < cfg.model.num_modes:
+        raise DescentInputError(f"must be at least model.num_modes ({cfg.model.num_modes}), got {cfg.model.goal_prune!r}",
+                                file=source, field="model.goal_prune")
     if cfg.model.decoder == "route" and cfg.model.route_goals and cfg.loss.route_assign_tol_m is None:
         raise DescentInputError("model.route_goals needs loss.route_assign_tol_m (the goal head learns the goals on the "
                                 "routes the ground truth follows; without it the goal loss is zero)", file=source,

@@ -186,6 +186,7 @@ class RouteDecoder(nn.Module):
             (``lateral_weight`` of :func:`select_coverage`).
         goal_miss_penalty_m: With ``goals``, the coverage selection's penalty for a goal left laterally uncovered
             (``miss_penalty_m`` of :func:`select_coverage`).
+        goal_prune: With ``goals``, how many of the most probable goals the coverage selection chooses from.
         goal_point_features: With ``goals``, score every goal also from its own features (its route's kind and
             direction there, the point, its arc, the runway share so far;
             :func:`~descent_pyg.model.route_goals.goal_features`), not only from its route's token.
@@ -204,10 +205,11 @@ class RouteDecoder(nn.Module):
                  min_gap_m: float = 10.0, anchors: Optional[SpeedAnchors] = None, selection: str = "nms",
                  stay_candidate: bool = False, route_flow: bool = False, goals: bool = False,
                  goal_lateral_weight: float = 1.0, goal_point_features: bool = False,
-                 goal_miss_penalty_m: float = 0.0) -> None:
+                 goal_miss_penalty_m: float = 0.0, goal_prune: int = 64) -> None:
         super().__init__()
         self.goal_lateral_weight = goal_lateral_weight
         self.goal_miss_penalty_m = goal_miss_penalty_m
+        self.goal_prune = goal_prune
         self.flow = RouteFlowEncoder(dim) if route_flow else None
         self.stay_candidate = stay_candidate and anchors is not None
         if selection not in SELECTIONS:
@@ -326,7 +328,7 @@ class RouteDecoder(nn.Module):
             both = torch.cat([token.unsqueeze(2).expand(-1, -1, a, -1), feats], dim=-1)
             goal_logits = goal_logits + self.goal_point(both).squeeze(-1)
         with torch.no_grad():
-            xy, kept_logits, kept = prune_goals(goal_xy.flatten(1, 2), goal_logits.detach().flatten(1))
+            xy, kept_logits, kept = prune_goals(goal_xy.flatten(1, 2), goal_logits.detach().flatten(1), self.goal_prune)
             pick, mode_logits = select_coverage(xy.unsqueeze(2), kept_logits, self.num_modes,
                                                 self.goal_lateral_weight, self.goal_miss_penalty_m)  # [B, k]
             goal = kept.gather(1, pick)  # [B, k] into R * A

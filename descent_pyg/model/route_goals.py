@@ -30,7 +30,6 @@ from descent_pyg.core.keys import ROUTE_POINT_KINDS, RUNWAY
 
 GOAL_FINE_M = 10.0  # bin width near the agent (m)
 GOAL_GROWTH = 0.08  # beyond FINE_M / GROWTH, bins grow geometrically by this factor
-GOAL_PRUNE = 64  # goals kept (most probable first) before the coverage selection
 GOAL_ARC_SCALE_M = 100.0  # metres per unit of the goal features' arc lengths and positions
 GOAL_POINT_FEATURES = ROUTE_POINT_KINDS + 6  # per goal (goal_features)
 MIN_SHAPE_ARC_M = 1.0  # a candidate that moves less than this has no usable shape: a constant-acceleration ramp
@@ -79,7 +78,7 @@ def goal_features(pts: torch.Tensor, kind: torch.Tensor, centres: torch.Tensor, 
     return torch.cat([on_kind, tangent, goal_xy / GOAL_ARC_SCALE_M, log_arc, runway.unsqueeze(-1)], dim=-1)
 
 
-def prune_goals(goal_xy: torch.Tensor, goal_logits: torch.Tensor, keep: int = GOAL_PRUNE) -> Tuple[torch.Tensor, ...]:
+def prune_goals(goal_xy: torch.Tensor, goal_logits: torch.Tensor, keep: int) -> Tuple[torch.Tensor, ...]:
     """The ``keep`` most probable goals, for the selection (the rest holds little mass and costs ``G^2``).
 
     Shapes:
