@@ -55,6 +55,9 @@ def test_a_bad_miss_penalty_of_the_goal_selection_names_the_field(value):
     with pytest.raises(DescentInputError, match="model.goal_miss_penalty_m") as err:
         Config.from_dict({"model": {"goal_miss_penalty_m": value}}, source="m.yaml")
     assert "m.yaml" in str(err.value)
+
+
+def test_a_goal_prune_below_the_mode_count_names_the_field():
     with pytest.raises(DescentInputError, match="model.goal_prune"):
         Config.from_dict({"model": {"goal_prune": 3}}, source="m.yaml")  # fewer goals than the 4 modes
 

@@ -312,4 +312,3 @@ def test_focal_redraw_trains_on_other_agents_each_epoch(sim_root_4days, tmp_path
     expected.set_epoch(cfg.train.max_epochs - 1)
     assert np.array_equal(train_ds.parts[0].focal, expected.parts[0].focal)
     assert not np.array_equal(train_ds.parts[0].focal, first)
-
