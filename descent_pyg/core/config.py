@@ -240,8 +240,11 @@ class LossConfig:
     # the winner's speed slot on every route the ground truth follows: -log of their summed probability).
     cls_target: str = "equivalents"
     # Route decoder with model.route_goals: weight of the goal cross-entropy (the ground truth's end point's arc bin
-    # on the routes it follows, model/route_goals.py).
-    goal_weight: float = 1.0
+    # on the routes it follows, model/route_goals.py). The goals are the output modes, so their head gets twice the
+    # weight of the others: over four seeds of fixed 5-epoch A/Bs, 1 -> 2 lowered turning (129.5 -> 123.6 m) and
+    # critical mFDE@50 (115.4 -> 112.8 m) and raised the turning lateral hit (0.631 -> 0.639); starting scenes lost
+    # 4.4 m (BENCHMARKS.md issue 13 "Round 16").
+    goal_weight: float = 2.0
     # With model.route_goals: the goal target's kernel (m): every goal near the ground truth's end point counts, by a
     # Gaussian of its distance of width max(goal_kernel_m, 10 % of the end point's distance)
     # (losses/goal_target.py); null: only the nearest goal on each route the ground truth follows.
