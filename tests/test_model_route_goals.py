@@ -173,22 +173,3 @@ def test_overfit_goals_on_turning_scenes_predicts_the_turns(sim_root_4days):
     assert len(turning) >= 4, "the fixture should hold turning critical agents"
     hit, gt_y, pred_y = overfit_turn_hits(cfg, turning)
     assert hit.float().mean() >= 0.75, (gt_y, pred_y)
-
-
-def test_goal_kernel_counts_near_goals_of_every_route_by_their_distance():
-    """With ``kernel_m``: the nearest goal on the followed route weighs 1, a goal of another route 10 m from the end
-    point weighs exp(-1/2) at a 10 m kernel, far goals nothing; without it only the followed route's goal counts."""
-    pts = torch.stack([torch.arange(0, 50, 10.0), torch.zeros(5)], -1).expand(1, 2, 5, 2).clone()
-    pts[0, 1, :, 1] = 10.0  # a parallel route 10 m to the side
-    logits = torch.zeros(1, 2, 5)
-    end = torch.tensor([[20.0, 0.0]])
-    on = torch.tensor([[True, False]])
-    p = logits.flatten(1).softmax(-1)[0]
-    kernel = goal_target_loss(logits, pts, on, end, kernel_m=10.0)
-    w = torch.exp(-0.5 * torch.tensor([(10.0 / 10.0) ** 2, (10.0 ** 2 + 10.0 ** 2) / 100.0, (10.0 ** 2 + 20.0 ** 2) / 100.0]))
-    near = p[2] + w[0] * p[7] + w[1] * (p[6] + p[8]) + w[2] * (p[5] + p[9])
-    near = near + torch.exp(torch.tensor(-0.5)) * (p[1] + p[3]) + torch.exp(torch.tensor(-2.0)) * (p[0] + p[4])
-    assert float(kernel[0]) == pytest.approx(-float(near.log()), rel=1e-5)
-    assert float(kernel[0]) < float(goal_target_loss(logits, pts, on, end)[0])
-    with pytest.raises(DescentInputError, match="loss.goal_kernel_m"):
-        Config.from_dict({"loss": {"goal_kernel_m": 0.0}})

@@ -245,10 +245,6 @@ class LossConfig:
     # critical mFDE@50 (115.4 -> 112.8 m) and raised the turning lateral hit (0.631 -> 0.639); starting scenes lost
     # 4.4 m (BENCHMARKS.md issue 13 "Round 16").
     goal_weight: float = 2.0
-    # With model.route_goals: the goal target's kernel (m): every goal near the ground truth's end point counts, by a
-    # Gaussian of its distance of width max(goal_kernel_m, 10 % of the end point's distance)
-    # (losses/goal_target.py); null: only the nearest goal on each route the ground truth follows.
-    goal_kernel_m: Optional[float] = None
 
 
 @dataclass
@@ -272,9 +268,6 @@ class TrainConfig:
     min_lr: float = 1e-8
     grad_clip: float = 1.0
     seed: int = 42
-    # Share of training scenes reflected east-west in each batch (data/mirror.py: a mirror-image airfield, so every
-    # left turn also trains a right one); 0: none. Drawn per scene from (seed, epoch, rank).
-    mirror_prob: float = 0.0
     num_workers: int = 0
     # Scenes per split kept in memory after their first build (0: none), so later epochs skip scene construction
     # (data/scene_cache.py; ~60-140 kB a KMDW scene). Used with num_workers 0 only.
@@ -320,8 +313,7 @@ def _check_training_ranges(train: "TrainConfig", source: str) -> None:
               ("weight_decay", train.weight_decay, lambda v: 0.0 <= v <= 10.0, "in [0, 10]"),
               ("grad_clip", train.grad_clip, lambda v: v > 0.0, "> 0"),
               ("batch_size", train.batch_size, lambda v: v >= 1, ">= 1"),
-              ("lr_decay_from", train.lr_decay_from, lambda v: 0.0 <= v < 1.0, "in [0, 1)"),
-              ("mirror_prob", train.mirror_prob, lambda v: 0.0 <= v <= 1.0, "in [0, 1]")]
+              ("lr_decay_from", train.lr_decay_from, lambda v: 0.0 <= v < 1.0, "in [0, 1)")]
     if train.max_minutes is not None:
         checks.append(("max_minutes", train.max_minutes, lambda v: v >= 0.0, ">= 0 (0: no limit)"))
     for name, value, ok, want in checks:
@@ -361,9 +353,6 @@ def _check_goal_settings(cfg: "Config", source: str) -> None:
     penalty = cfg.model.goal_miss_penalty_m
     if not math.isfinite(penalty) or penalty < 0.0:
         raise DescentInputError(f"must be finite and >= 0, got {penalty!r}", file=source, field="model.goal_miss_penalty_m")
-    kernel = cfg.loss.goal_kernel_m
-    if kernel is not None and (not math.isfinite(kernel) or kernel <= 0.0):
-        raise DescentInputError(f"must be finite and > 0 (or null), got {kernel!r}", file=source, field="loss.goal_kernel_m")
     if cfg.model.goal_prune < cfg.model.num_modes:
         raise DescentInputError(f"must be at least model.num_modes ({cfg.model.num_modes}), got {cfg.model.goal_prune!r}",
                                 file=source, field="model.goal_prune")

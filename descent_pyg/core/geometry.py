@@ -6,12 +6,10 @@ heading in radians. A *local frame* at pose ``(origin, yaw)`` has +x along the h
 
 from __future__ import annotations
 
-from typing import Any, Optional, Sequence
-
 import numpy as np
 import torch
 
-from descent_pyg.core.keys import LATERAL_HIT_FRACTION, LATERAL_HIT_MIN_M, MIRRORED
+from descent_pyg.core.keys import LATERAL_HIT_FRACTION, LATERAL_HIT_MIN_M
 
 
 def wrap_angle(a: np.ndarray) -> np.ndarray:
@@ -62,38 +60,6 @@ def to_world_t(points: torch.Tensor, origin: torch.Tensor, yaw: torch.Tensor) ->
     x = c * points[..., 0] - s * points[..., 1]
     y = s * points[..., 0] + c * points[..., 1]
     return torch.stack([x, y], dim=-1) + origin.unsqueeze(-2)
-
-
-def negate_columns(values: torch.Tensor, rows: torch.Tensor, cols: Sequence[int]) -> torch.Tensor:
-    """``values`` with the last-axis columns ``cols`` negated on the rows (first axis) where ``rows`` is True, as a
-    new tensor: an exact reflection (sign changes only).
-
-    Shapes:
-        values ``[N, ..., D]``, rows ``[N]`` bool -> ``[N, ..., D]``.
-    """
-    neg = torch.zeros(values.shape[-1], dtype=torch.bool, device=values.device)
-    neg[list(cols)] = True
-    return torch.where(rows.view(-1, *([1] * (values.dim() - 1))) & neg, -values, values)
-
-
-def mirrored_flags(data: Any, num_scenes: int) -> torch.Tensor:
-    """``[B]`` bool: a scene batch's ``mirrored`` flag (``data/mirror.py``), all False where it has none."""
-    flags: Optional[torch.Tensor] = getattr(data, MIRRORED, None)
-    if flags is None:
-        return torch.zeros(num_scenes, dtype=torch.bool)
-    return flags.view(-1).to(torch.bool)
-
-
-def real_frame(world: torch.Tensor, data: Any) -> torch.Tensor:
-    """Airport-frame points of ``data``'s scenes in the real airport frame: reflected back where a scene is
-    mirrored, unchanged otherwise (and for batches without the flag).
-
-    Shapes:
-        world ``[B, ..., 2]`` (m) -> ``[B, ..., 2]``.
-    """
-    if getattr(data, MIRRORED, None) is None:
-        return world
-    return negate_columns(world, mirrored_flags(data, world.shape[0]).to(world.device), (1,))
 
 
 def relative_pose_t(

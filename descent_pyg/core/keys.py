@@ -38,12 +38,10 @@ Targets on ``data['agent']`` (only meaningful where ``focal``):
     - ``fut``        float ``[A, F, 3]`` future (x, y, z) in the agent's own frame (m, m, normalised)
     - ``fut_mask``   bool  ``[A, F]``    True at ``[ORG]`` ground-truth steps
 Graph-level metadata: ``airport``, ``file`` (strings, collated to lists) and ``frame`` (Frame value at the
-last history step), ``agent_id`` (ints, collated to ``[B]`` tensors); in training, ``mirrored`` (bool ``[B]``, only
-on batches that :func:`descent_pyg.data.mirror.mirror_scenes` reflected east-west).
+last history step), ``agent_id`` (ints, collated to ``[B]`` tensors).
 """
 
 AGENT = "agent"
-MIRRORED = "mirrored"  # graph-level flag of mirror-augmented scenes (data/mirror.py)
 SEGMENT = "segment"
 ROUTE = "route"
 

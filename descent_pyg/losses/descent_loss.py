@@ -139,7 +139,7 @@ def compute_losses(
 
     goal = loc.new_zeros(())
     if "goal_logits" in out and on_route is not None and cfg.goal_weight != 0.0:
-        goal_per = goal_target_loss(out["goal_logits"], out["goal_xy"], on_route, target[:, -1, :2], cfg.goal_kernel_m)
+        goal_per = goal_target_loss(out["goal_logits"], out["goal_xy"], on_route, target[:, -1, :2])
         ends = counted * valid[:, -1]  # only ground truths that reach the horizon's end have a goal there
         goal = _sample_mean(goal_per, ends, ends.sum())
 

@@ -26,7 +26,7 @@ from torch import nn
 from torch_geometric.data import HeteroData
 
 from descent_pyg.core.airports import AIRPORTS, airport_indices
-from descent_pyg.core.geometry import real_frame, to_world_t
+from descent_pyg.core.geometry import to_world_t
 from descent_pyg.core.keys import AGENT
 from descent_pyg.model.layers import mlp, reset_module
 from descent_pyg.model.tokens import focal_index
@@ -87,7 +87,7 @@ class RouteFlowEncoder(nn.Module):
         focal = focal_index(data)  # [B]
         pos, yaw = data[AGENT].pos[focal], data[AGENT].yaw[focal]  # [B, 2], [B]
         b, c, m, _ = pts.shape
-        world = real_frame(to_world_t(pts.reshape(b, c * m, 2), pos, yaw).view(b, c, m, 2), data)  # [B, C, M, 2]
+        world = to_world_t(pts.reshape(b, c * m, 2), pos, yaw).view(b, c, m, 2)
         feats = course_features(world)[:, :, ::STRIDE]  # [B, C, M', F]
         hidden = self.point(feats) + self.airport(airport_index(data)).view(b, 1, 1, -1)  # [B, C, M', D]
         return self.out(torch.relu(hidden).amax(dim=2))  # [B, C, D]

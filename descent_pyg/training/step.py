@@ -11,7 +11,6 @@ from torch_geometric.data import HeteroData
 from descent_pyg.core import keys as K
 from descent_pyg.core.airports import airport_indices
 from descent_pyg.core.config import LossConfig
-from descent_pyg.core.geometry import real_frame
 from descent_pyg.losses import RasterSet, compute_losses
 
 
@@ -41,20 +40,8 @@ def forward_losses(
     out = model(batch)
     target, mask = focal_targets(batch)
     airport_idx = batch_airport_index(batch, airports, target.device) if rasters is not None else None
-    sdf = RealFrameLookup(rasters, batch) if rasters is not None else None
-    losses = compute_losses(out, target, mask, loss_cfg, sdf=sdf, airport_idx=airport_idx)
+    losses = compute_losses(out, target, mask, loss_cfg, sdf=rasters, airport_idx=airport_idx)
     return out, losses
-
-
-class RealFrameLookup:
-    """The distance rasters looked up in the real airport frame for mirrored scenes
-    (:mod:`descent_pyg.data.mirror`): ``(xy [B, P, 2], airport_idx [B]) -> (distance [B, P], has [B])``."""
-
-    def __init__(self, rasters: RasterSet, batch: HeteroData) -> None:
-        self.rasters, self.batch = rasters, batch
-
-    def __call__(self, xy: torch.Tensor, airport_idx: torch.Tensor) -> tuple:
-        return self.rasters(real_frame(xy, self.batch), airport_idx)
 
 
 def loss_scalars(losses: Dict[str, torch.Tensor]) -> Dict[str, float]:

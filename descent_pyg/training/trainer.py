@@ -29,7 +29,6 @@ from torch.utils.data.distributed import DistributedSampler
 
 from descent_pyg.core.config import Config
 from descent_pyg.core.errors import DescentInputError
-from descent_pyg.data.mirror import mirror_scenes
 from descent_pyg.losses import RasterSet
 from descent_pyg.metrics import min_fde
 from descent_pyg.training.checkpoints import load_checkpoint, save_checkpoint
@@ -132,15 +131,10 @@ class Trainer:
         count = 0
         bar = _progress(loader, f"epoch {epoch} {'train' if train else 'val'}", self.ctx.is_main)
         keys = _LOSS_KEYS if train else _VAL_KEYS
-        mirror = self.cfg.train.mirror_prob if train else 0.0
-        mirror_gen = torch.Generator().manual_seed(epoch_seed(self.cfg.train.seed, epoch) * 7919 + self.ctx.rank)
         for step, batch in enumerate(bar):
             if train and self.cfg.train.lr_schedule == "cosine":
                 self._set_cosine_lr(epoch, step, len(loader))
             batch = batch.to(self.ctx.device)
-            if mirror > 0.0:
-                which = torch.rand(int(batch.num_graphs), generator=mirror_gen) < mirror
-                batch = mirror_scenes(batch, which)
             with torch.set_grad_enabled(train):
                 out, losses = forward_losses(self.net, batch, self.cfg.loss, self.rasters, self.airports)
             skipped, stop = self._train_step(losses["total"], deadline) if train else (False, False)
