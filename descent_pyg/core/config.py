@@ -180,9 +180,6 @@ class ModelConfig:
     # this breaks the rigid-motion invariance of the predictions, and an airport absent from training has no
     # learned flows (the leave-one-airport-out runs switch it off). false: the relative-only route decoder.
     route_flow: bool = True
-    # Route decoder: add to each route's token how the focal agent's braking fits the route's first turn (arc to the
-    # turn, braking it needs, braking shown; model/route_feasibility.py). Off: BENCHMARKS.md issue 13 "Round 17".
-    route_feasibility: bool = False
     # Not in the paper (README "Deviations from the paper"), on by default since BENCHMARKS.md issue 13 "Round 11": the
     # route decoder scores end points along its routes (a goal distribution over routes x arc-length bins,
     # model/route_goals.py, TNT/DenseTNT-style) and takes the k modes by coverage of it, each following its route to

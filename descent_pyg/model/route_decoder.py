@@ -36,7 +36,6 @@ from descent_pyg.core.keys import ROUTE, ROUTE_POINT_KINDS
 from descent_pyg.model.decoder import ModeDecoder
 from descent_pyg.model.heads import OUT_DIMS
 from descent_pyg.model.layers import POS_SCALE_M, SPEED_SCALE_MPS, mlp, reset_module
-from descent_pyg.model.route_feasibility import RouteFeasibilityEncoder
 from descent_pyg.model.route_flow import RouteFlowEncoder
 from descent_pyg.model.route_goals import GOAL_POINT_FEATURES, goal_arcs, goal_features, nearest_slot, prune_goals, rescaled_arcs
 from descent_pyg.model.route_kinematics import SpeedAnchors, anchor_arcs
@@ -191,8 +190,6 @@ class RouteDecoder(nn.Module):
         goal_point_features: With ``goals``, score every goal also from its own features (its route's kind and
             direction there, the point, its arc, the runway share so far;
             :func:`~descent_pyg.model.route_goals.goal_features`), not only from its route's token.
-        route_feasibility: Add to each route's token how the focal agent's braking fits the route's first turn
-            (:class:`~descent_pyg.model.route_feasibility.RouteFeasibilityEncoder`).
 
     Shapes:
         ``forward(focal [B, D], scene [B, N, D], scene_valid [B, N], data, speed [B])`` ->
@@ -208,9 +205,8 @@ class RouteDecoder(nn.Module):
                  min_gap_m: float = 10.0, anchors: Optional[SpeedAnchors] = None, selection: str = "nms",
                  stay_candidate: bool = False, route_flow: bool = False, goals: bool = False,
                  goal_lateral_weight: float = 1.0, goal_point_features: bool = False,
-                 goal_miss_penalty_m: float = 0.0, goal_prune: int = 64, route_feasibility: bool = False) -> None:
+                 goal_miss_penalty_m: float = 0.0, goal_prune: int = 64) -> None:
         super().__init__()
-        self.feasibility = RouteFeasibilityEncoder(dim, spacing_m) if route_feasibility else None
         self.goal_lateral_weight = goal_lateral_weight
         self.goal_miss_penalty_m = goal_miss_penalty_m
         self.goal_prune = goal_prune
@@ -273,8 +269,6 @@ class RouteDecoder(nn.Module):
         route_tok = self.embed_routes(pts, kind)  # [B, R, D]
         if self.flow is not None:
             route_tok = route_tok + self.flow(pts, data)
-        if self.feasibility is not None:
-            route_tok = route_tok + self.feasibility(pts, data)
         route_tok = route_tok.repeat_interleave(self.speed_modes, dim=1)  # [B, C, D]
         q = self.decoder(focal, scene, scene_valid, extra=route_tok)  # [B, C, D]
         b, c, _ = q.shape
