@@ -24,7 +24,12 @@ train:
   lr: 0.001
   batch_size: 32
   max_epochs: 30
-  lr_patience: 1
+  # A time-bounded run: the lr is held, then annealed over the budget's last 30 % (warmup-stable-decay shape,
+  # training/lr_schedule.py), so the run ends at a low lr instead of at its peak; fixed 5-epoch A/Bs of the route
+  # decoder: turning mFDE@50 and lateral hit better with each seed (BENCHMARKS.md issue 13 "Round 17").
+  lr_schedule: cosine
+  lr_decay_from: 0.7
+  lr_patience: 1  # used by lr_schedule: plateau (the paper configs)
   min_lr: 1.0e-6
   max_minutes: 8.0
   # keep the built scenes in memory after the first epoch (~0.3 GB estimated here): 1.04 -> 1.23 steps/s measured

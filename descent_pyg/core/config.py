@@ -240,11 +240,11 @@ class LossConfig:
     # the winner's speed slot on every route the ground truth follows: -log of their summed probability).
     cls_target: str = "equivalents"
     # Route decoder with model.route_goals: weight of the goal cross-entropy (the ground truth's end point's arc bin
-    # on the routes it follows, model/route_goals.py). The goals are the output modes, so their head gets twice the
-    # weight of the others: over four seeds of fixed 5-epoch A/Bs, 1 -> 2 lowered turning (129.5 -> 123.6 m) and
-    # critical mFDE@50 (115.4 -> 112.8 m) and raised the turning lateral hit (0.631 -> 0.639); starting scenes lost
-    # 4.4 m (BENCHMARKS.md issue 13 "Round 16").
-    goal_weight: float = 2.0
+    # on the routes it follows, model/route_goals.py). The goals are the output modes, so their head weighs four times
+    # the others: 1 -> 2 lowered turning (129.5 -> 123.6 m) and critical mFDE@50 over four seeds of fixed 5-epoch
+    # A/Bs (BENCHMARKS.md issue 13 "Round 16"); 2 -> 4 with the quickstart's annealed lr, over three seeds, turning
+    # 128.5 -> 119.1 m, lateral hit 0.636 -> 0.649, critical 113.2 -> 108.4 m; starting scenes 128.7 -> 141.6 m ("Round 17").
+    goal_weight: float = 4.0
 
 
 @dataclass
