@@ -133,7 +133,8 @@ def test_goal_features_describe_each_goal_point():
 @pytest.mark.parametrize("point_features", [False, True])
 def test_real_batch_goal_modes_follow_their_routes(val_ds, point_features):
     """Untrained, on real batches: the joint goal head scores every route x bin, each mode ends on its goal's
-    route (exactly, with the lateral head silent) at its goal's arc length, its probability is the goals' covered
+    route or the straight continuation of its last piece (exactly, with the lateral head silent) at its goal's arc
+    length, its probability is the goals' covered
     mass, and the goal term of the loss trains the goal head (and, with ``model.goal_point_features``, the goals'
     own term)."""
     torch.manual_seed(0)
@@ -153,6 +154,10 @@ def test_real_batch_goal_modes_follow_their_routes(val_ds, point_features):
     route = out["mode_index"] // 2  # the candidate whose profile a mode stretches runs along the goal's route
     end = out["loc"][:, :, -1, :2]  # [6, 4, 2]
     on = routes[rows, route].flatten(0, 1)[:, None]  # [24, 1, 60, 2]
+    reach = float(net.decoder.goal_centres[-1])  # past the route's end, its last piece continues straight
+    assert reach == cfg.model.goal_max_arc_m > 59 * cfg.routes.spacing_m
+    tangent = on[..., -1, :] - on[..., -2, :]
+    on = torch.cat([on, on[..., -1:, :] + (reach / cfg.routes.spacing_m) * tangent.unsqueeze(-2)], dim=-2)
     dist = polyline_distance(on, end.detach().flatten(0, 1)[:, None])
     assert float(dist.amin(-1).max()) < 1e-3
     goals = out["goal_xy"][rows, route]  # [6, 4, A, 2]: each mode ends on one of its route's goal points

@@ -199,6 +199,12 @@ class ModelConfig:
     # penalty, 128 beat 64 on both splits and every checkpoint tried, and 256 on the validation split's turning
     # scenes (BENCHMARKS.md issue 13 "Round 15"; without the penalty 128 had lowered the lateral hit, round 12).
     goal_prune: int = 128
+    # With route_goals: the goal bins reach this far along every route (m), past its last point on the straight
+    # continuation of its last piece (the route's linear extrapolation), so a take-off's climb-out or a fast landing
+    # roll can get a goal beyond the route's 1.59 km. With the bins ending at the route's end (null), 0.55 / 0.12 of
+    # the summed critical-test FDE at KSFO / KMDW came from the scenes whose ground truth ends beyond it
+    # (BENCHMARKS.md issue 13 "Round 18").
+    goal_max_arc_m: Optional[float] = 4500.0
     # With route_goals: score each goal also from its own features (kind and direction of its route there, the point,
     # its arc, the runway share so far; model/route_goals.py goal_features), TNT-style, not only from its route's
     # token. Over four seeds of fixed 5-epoch A/Bs it lowered straight (135.5 -> 130.3 m), turning (136.9 -> 132.3 m)
@@ -344,7 +350,7 @@ def _check_route_ranges(routes: "RouteConfig", source: str) -> None:
 
 def _check_goal_settings(cfg: "Config", source: str) -> None:
     """The goal selection's lateral weight must be finite and positive, its miss penalty finite and >= 0, and it
-    must choose from at least ``num_modes`` goals. The route decoder's goal head is trained toward the goals on the
+    must choose from at least ``num_modes`` goals; the goals' reach must be finite and positive. The route decoder's goal head is trained toward the goals on the
     routes the ground truth follows, which the route assignment finds: without ``loss.route_assign_tol_m`` its loss
     would be zero and the head untrained."""
     weight = cfg.model.goal_lateral_weight
@@ -356,6 +362,10 @@ def _check_goal_settings(cfg: "Config", source: str) -> None:
     if cfg.model.goal_prune < cfg.model.num_modes:
         raise DescentInputError(f"must be at least model.num_modes ({cfg.model.num_modes}), got {cfg.model.goal_prune!r}",
                                 file=source, field="model.goal_prune")
+    reach = cfg.model.goal_max_arc_m
+    if reach is not None and (not math.isfinite(reach) or reach <= 0.0):
+        raise DescentInputError(f"must be finite and > 0 (or null: the route's length), got {reach!r}", file=source,
+                                field="model.goal_max_arc_m")
     if cfg.model.decoder == "route" and cfg.model.route_goals and cfg.loss.route_assign_tol_m is None:
         raise DescentInputError("model.route_goals needs loss.route_assign_tol_m (the goal head learns the goals on the "
                                 "routes the ground truth follows; without it the goal loss is zero)", file=source,

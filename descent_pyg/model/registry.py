@@ -69,5 +69,6 @@ def build_decoder(cfg: ModelConfig, routes: RouteConfig, fut_len: int) -> nn.Mod
                             routes.spacing_m, fut_len, cfg.num_modes, cfg.min_std, cfg.min_std_z, cfg.dropout,
                             cfg.mode_nms_m, speed_anchors(routes), cfg.mode_selection,
                             routes.stay_candidate, cfg.route_flow, cfg.route_goals, cfg.goal_lateral_weight,
-                            cfg.goal_point_features, cfg.goal_miss_penalty_m, cfg.goal_prune)
+                            cfg.goal_point_features, cfg.goal_miss_penalty_m, cfg.goal_prune,
+                            cfg.goal_max_arc_m)
     raise DescentInputError(f"unknown decoder {cfg.decoder!r}; choose one of {list(DECODERS)}", field="model.decoder")

@@ -190,6 +190,10 @@ class RouteDecoder(nn.Module):
         goal_point_features: With ``goals``, score every goal also from its own features (its route's kind and
             direction there, the point, its arc, the runway share so far;
             :func:`~descent_pyg.model.route_goals.goal_features`), not only from its route's token.
+        goal_max_arc_m: With ``goals``, the arc length (m) of the farthest bin. Past the route's last point the
+            goals lie on the straight continuation of its last piece (:func:`along_route` extrapolates), so a
+            take-off or a landing roll longer than the route still gets a goal where it ends. ``None``: the
+            route's own length, ``(M - 1) * spacing_m``.
 
     Shapes:
         ``forward(focal [B, D], scene [B, N, D], scene_valid [B, N], data, speed [B])`` ->
@@ -205,7 +209,8 @@ class RouteDecoder(nn.Module):
                  min_gap_m: float = 10.0, anchors: Optional[SpeedAnchors] = None, selection: str = "nms",
                  stay_candidate: bool = False, route_flow: bool = False, goals: bool = False,
                  goal_lateral_weight: float = 1.0, goal_point_features: bool = False,
-                 goal_miss_penalty_m: float = 0.0, goal_prune: int = 64) -> None:
+                 goal_miss_penalty_m: float = 0.0, goal_prune: int = 64,
+                 goal_max_arc_m: Optional[float] = None) -> None:
         super().__init__()
         self.goal_lateral_weight = goal_lateral_weight
         self.goal_miss_penalty_m = goal_miss_penalty_m
@@ -231,7 +236,8 @@ class RouteDecoder(nn.Module):
         self.conf = mlp(dim, [dim, 2 * dim], 1)
         self.goal = None
         if goals:
-            self.register_buffer("goal_centres", goal_arcs((route_points - 1) * spacing_m), persistent=False)
+            reach = goal_max_arc_m if goal_max_arc_m is not None else (route_points - 1) * spacing_m
+            self.register_buffer("goal_centres", goal_arcs(reach), persistent=False)
             self.goal = mlp(dim, [dim, 2 * dim], int(self.goal_centres.numel()))
         self.goal_point = None  # with goal_point_features: a goal's term from its route token and its own features
         if goals and goal_point_features:
