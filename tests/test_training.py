@@ -173,6 +173,30 @@ def test_checkpoints_from_before_branch_reachability_keep_their_routes(trained):
     assert checkpoint_config(raw, "new").model.goal_prune == Config().model.goal_prune == 128
     few = {**raw, "model": {k: v for k, v in raw["model"].items() if k != "goal_prune"}}
     assert checkpoint_config(few, "few").model.goal_prune == 64  # chosen among the 64 most probable goals
+    assert checkpoint_config(raw, "new").model.goal_max_arc_m == Config().model.goal_max_arc_m == 4500.0
+    short = {**raw, "model": {k: v for k, v in raw["model"].items() if k != "goal_max_arc_m"}}
+    assert checkpoint_config(short, "short").model.goal_max_arc_m is None  # its goal bins stopped at the route's end
+
+
+def test_checkpoint_from_before_goals_past_the_route_end_loads(trained, tmp_path):
+    """A checkpoint trained with goal bins only up to the route's end, whose config predates
+    ``model.goal_max_arc_m``, loads with its own (fewer) bins; today's model has more bins, reaching 4.5 km."""
+    from descent_pyg.training.checkpoints import save_checkpoint
+    from descent_pyg.training.run import build_model
+
+    cfg, out, _ = trained
+    ckpt = load_checkpoint(out / "best.pt")
+    raw = ckpt["config"]
+    before = Config.from_dict({**raw, "model": {**raw["model"], "goal_max_arc_m": None}})
+    ckpt["model"] = build_model(before).state_dict()
+    ckpt["config"] = {**raw, "model": {k: v for k, v in raw["model"].items() if k != "goal_max_arc_m"}}
+    save_checkpoint(tmp_path / "short.pt", ckpt)
+    model, loaded = model_from_checkpoint(tmp_path / "short.pt")
+    route_end = (cfg.routes.num_points - 1) * cfg.routes.spacing_m
+    assert loaded.model.goal_max_arc_m is None and float(model.decoder.goal_centres[-1]) == route_end
+    now, _ = model_from_checkpoint(out / "best.pt")
+    assert float(now.decoder.goal_centres[-1]) == 4500.0 > route_end
+    assert now.decoder.goal_centres.numel() > model.decoder.goal_centres.numel()
 
 
 def test_monitor_min_fde_picks_the_best_checkpoint_by_displacement(sim_root_4days, tmp_path):

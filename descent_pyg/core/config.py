@@ -201,7 +201,7 @@ class ModelConfig:
     goal_prune: int = 128
     # With route_goals: the goal bins reach this far along every route (m), past its last point on the straight
     # continuation of its last piece (the route's linear extrapolation), so a take-off's climb-out or a fast landing
-    # roll can get a goal beyond the route's 1.59 km. With the bins ending at the route's end (null), 0.55 / 0.12 of
+    # roll can get a goal beyond the route's 1.59 km. With the bins ending at the route's end (null), 0.54 / 0.22 of
     # the summed critical-test FDE at KSFO / KMDW came from the scenes whose ground truth ends beyond it
     # (BENCHMARKS.md issue 13 "Round 18").
     goal_max_arc_m: Optional[float] = 4500.0

@@ -134,6 +134,7 @@ BEFORE_KEYS = {
     ("model", "goal_point_features"): False,  # before the goals' own features: scored from their route's token
     ("model", "goal_miss_penalty_m"): 0.0,  # before the goal selection's lateral-miss penalty
     ("model", "goal_prune"): 64,  # before the selection chose from more goals (with the miss penalty)
+    ("model", "goal_max_arc_m"): None,  # before goals past the route's end: the bins stopped at its last point
 }
 
 
