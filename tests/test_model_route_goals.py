@@ -57,6 +57,14 @@ def test_a_bad_miss_penalty_of_the_goal_selection_names_the_field(value):
     assert "m.yaml" in str(err.value)
 
 
+@pytest.mark.parametrize("value", [0.0, -100.0, float("nan"), float("inf")])
+def test_a_bad_goal_reach_names_the_field(value):
+    with pytest.raises(DescentInputError, match="model.goal_max_arc_m") as err:
+        Config.from_dict({"model": {"goal_max_arc_m": value}}, source="r.yaml")
+    assert "r.yaml" in str(err.value)
+    assert Config.from_dict({"model": {"goal_max_arc_m": None}}).model.goal_max_arc_m is None  # the route's end
+
+
 def test_a_goal_prune_below_the_mode_count_names_the_field():
     with pytest.raises(DescentInputError, match="model.goal_prune"):
         Config.from_dict({"model": {"goal_prune": 3}}, source="m.yaml")  # fewer goals than the 4 modes

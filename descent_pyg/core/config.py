@@ -350,9 +350,9 @@ def _check_route_ranges(routes: "RouteConfig", source: str) -> None:
 
 def _check_goal_settings(cfg: "Config", source: str) -> None:
     """The goal selection's lateral weight must be finite and positive, its miss penalty finite and >= 0, and it
-    must choose from at least ``num_modes`` goals; the goals' reach must be finite and positive. The route decoder's goal head is trained toward the goals on the
-    routes the ground truth follows, which the route assignment finds: without ``loss.route_assign_tol_m`` its loss
-    would be zero and the head untrained."""
+    must choose from at least ``num_modes`` goals; the goals' reach must be finite and positive. The route decoder's
+    goal head is trained toward the goals on the routes the ground truth follows, which the route assignment finds:
+    without ``loss.route_assign_tol_m`` its loss would be zero and the head untrained."""
     weight = cfg.model.goal_lateral_weight
     if not math.isfinite(weight) or weight <= 0.0:
         raise DescentInputError(f"must be finite and > 0, got {weight!r}", file=source, field="model.goal_lateral_weight")
