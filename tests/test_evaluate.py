@@ -1,11 +1,14 @@
-"""evaluate_predictor on real simulated scenes: the manoeuvre breakdown and the topology measures of the baselines."""
+"""evaluate_predictor on real simulated scenes: the manoeuvre and operation breakdowns and the topology measures of the
+baselines."""
 
 from conftest import tiny_config_dict
 from descent_pyg.baselines import ConstantVelocity, MapFollowing
 from descent_pyg.core.config import Config
 from descent_pyg.data.dataset import AmeliaSceneDataset
-from descent_pyg.metrics import MANOEUVRES
-from descent_pyg.training.evaluate import Collected, evaluate_predictor, manoeuvre_table, markdown_table
+from descent_pyg.metrics import MANOEUVRES, OPERATIONS
+from descent_pyg.training.evaluate import (
+    Collected, evaluate_predictor, manoeuvre_table, markdown_table, turning_operation_table,
+)
 
 
 def test_baselines_get_the_breakdown(sim_root_4days):
@@ -24,9 +27,18 @@ def test_baselines_get_the_breakdown(sim_root_4days):
         assert all(0.0 <= node[k] <= 1.0 for k in ("lateral_hit", "branch_hit", "mode_diversity"))
         pooled = res["all"]["critical"]["by_manoeuvre"]
         assert {c: n["count"] for c, n in pooled.items()} == {c: n["count"] for c, n in by.items()}
+        ops, turning_ops = node["by_operation"], node.get("turning_by_operation", {})
+        assert set(ops) <= set(OPERATIONS) and sum(n["count"] for n in ops.values()) == node["count"]
+        assert sum(n["count"] for n in turning_ops.values()) == by.get("turning", {}).get("count", 0)
+        assert sum(n["junction_scenes"] for n in ops.values()) == node["junction_scenes"]
     assert cv["KMDW"]["critical"]["mode_diversity"] == 0.0  # one mode takes at most one branch
     assert cv["KMDW"]["critical"]["junction_scenes"] == mf["KMDW"]["critical"]["junction_scenes"]  # set by the truth
     assert set(collect.meta["manoeuvre"]) == set(cv["KMDW"]["critical"]["by_manoeuvre"])
+    assert {op: collect.meta["operation"].count(op) for op in set(collect.meta["operation"])} == {
+        op: n["count"] for op, n in cv["KMDW"]["critical"]["by_operation"].items()}
+    op_table = turning_operation_table(mf, ["critical"])
+    turning_ops = mf["all"]["critical"].get("turning_by_operation", {})
+    assert all(f"| critical | {op} | {turning_ops.get(op, {}).get('count', 0)} |" in op_table for op in OPERATIONS)
     table = manoeuvre_table(mf, ["critical"])
     assert all(f"| critical | {name} |" in table for name in (*MANOEUVRES, "all"))
     assert "branch hit" in markdown_table(mf, ["critical"])

@@ -1,7 +1,8 @@
 """``descent evaluate --checkpoint C --data-root R --airport A|all --focal random critical --split test``.
 
-Prints the headline table and the breakdown by manoeuvre (``--json``: the nested results of
-:func:`descent_pyg.training.evaluate.evaluate_predictor`, with ``by_manoeuvre`` under every strategy)."""
+Prints the headline table, the breakdown by manoeuvre and the turning scenes by operation (``--json``: the nested
+results of :func:`descent_pyg.training.evaluate.evaluate_predictor`, with ``by_manoeuvre``, ``by_operation`` and
+``turning_by_operation`` under every strategy)."""
 
 from __future__ import annotations
 
@@ -33,7 +34,7 @@ def run(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
     from descent_pyg.training.evaluate import (
-        Collected, evaluate_predictor, manoeuvre_table, markdown_table, model_from_checkpoint,
+        Collected, evaluate_predictor, manoeuvre_table, markdown_table, model_from_checkpoint, turning_operation_table,
     )
 
     model, cfg = model_from_checkpoint(Path(args.checkpoint))
@@ -55,4 +56,5 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(markdown_table(results, args.focal, title=f"DESCENT on {args.split} (simulated traffic)"))
         print(manoeuvre_table(results, args.focal, title="by manoeuvre (all airports)"))
+        print(turning_operation_table(results, args.focal, title="turning scenes by operation (all airports)"))
     return 0

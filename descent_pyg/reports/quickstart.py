@@ -21,7 +21,7 @@ from descent_pyg.data.dataset import AmeliaSceneDataset
 from descent_pyg.sim.simulate import simulate
 from descent_pyg.training.checkpoints import load_checkpoint
 from descent_pyg.training.evaluate import (
-    Collected, evaluate_predictors, manoeuvre_table, markdown_table, model_from_checkpoint,
+    Collected, evaluate_predictors, manoeuvre_table, markdown_table, model_from_checkpoint, turning_operation_table,
 )
 from descent_pyg.training.run import run_training
 
@@ -134,6 +134,7 @@ def _write_report(report: Path, results: Dict, record: Dict, collect: Collected,
     for name, res in results.items():
         md.append(markdown_table(res, STRATEGIES, title=name))
         md.append(manoeuvre_table(res, STRATEGIES, title=f"{name} by manoeuvre (turning: ends > 50 m aside)"))
+        md.append(turning_operation_table(res, STRATEGIES, title=f"{name}, turning scenes by operation"))
     md += ["", f"Training: {record.get('epoch')} epochs, last val loss {record.get('val/loss', float('nan')):.3f}."]
     md += [calibration_line(load_checkpoint(Path(cfg.train.out_dir) / "best.pt").get("calibration")), "",
            "![learning curve](learning_curve.png)", ""]

@@ -1,7 +1,8 @@
 """Evaluation under the Amelia protocol: minADE/minFDE at 20 s and 50 s (k modes), miss rate, off-map
 rate, lateral hit and the topology measures (branch hit, mode diversity), per airport and focal strategy and
 broken down by manoeuvre class (:mod:`descent_pyg.metrics.manoeuvre`: turning, starting, stationary,
-straight); markdown + JSON reports and an exportable prediction file.
+straight) and by operation (:mod:`descent_pyg.metrics.operation`: take-off, landing, standing, taxiing; all
+scenes and the turning ones); markdown + JSON reports and an exportable prediction file.
 
 Any *predictor* (a callable ``batch -> {"loc": [B, k, F, 3], "logits": [B, k], ...}`` in the focal frame)
 can be scored: the DESCENT model and the baselines go through the same code.
@@ -25,8 +26,9 @@ from descent_pyg.core.geometry import to_world_t
 from descent_pyg.data.dataset import AmeliaSceneDataset
 from descent_pyg.losses import RasterSet
 from descent_pyg.metrics import (
-    BY_CLASS, MANOEUVRES, MetricAccumulator, classify_manoeuvre, compute_metrics, confidence_measures, lateral_hit,
-    manoeuvre_names,
+    BREAKDOWNS, BY_CLASS, BY_OPERATION, MANOEUVRES, OPERATIONS, TURNING_BY_OPERATION, MetricAccumulator,
+    classify_manoeuvre, classify_operation, compute_metrics, confidence_measures, lateral_hit, manoeuvre_names,
+    operation_names,
 )
 from descent_pyg.metrics.confidence import MEASURES as CONFIDENCE_MEASURES
 from descent_pyg.training.checkpoints import load_checkpoint
@@ -47,10 +49,10 @@ class Collected:
 
     arrays: Dict[str, List[np.ndarray]] = field(default_factory=lambda: {k: [] for k in EXPORT_KEYS})
     meta: Dict[str, List] = field(default_factory=lambda: {"airport": [], "file": [], "frame": [], "agent_id": [], "focal": [],
-                                                           "manoeuvre": []})
+                                                           "manoeuvre": [], "operation": []})
 
     def add(self, out: Mapping[str, torch.Tensor], gt: torch.Tensor, mask: torch.Tensor, batch, strategy: str,
-            manoeuvre: Sequence[str]) -> None:
+            manoeuvre: Sequence[str], operation: Sequence[str]) -> None:
         loc = out["loc"]
         var = out.get("var", torch.zeros_like(loc))
         agent = batch[K.AGENT]
@@ -65,16 +67,18 @@ class Collected:
             self.meta[k].extend(v if isinstance(v, (list, tuple)) else [v])
         self.meta["focal"].extend([strategy] * loc.shape[0])
         self.meta["manoeuvre"].extend(manoeuvre)
+        self.meta["operation"].extend(operation)
 
     def save_npz(self, path: Path) -> None:
         """Arrays: loc/var ``[N, k, F, 3]`` (focal frame: x, y m; z normalised), probs ``[N, k]``, gt ``[N, F, 3]``,
         mask ``[N, F]`` ([ORG] steps), hist ``[N, H, 2]`` (the focal agent's history x, y in its frame, m) and
         hist_mask ``[N, H]``, focal_pos ``[N, 2]`` (m, x north / y east), focal_yaw ``[N]`` (rad),
-        airport/csv_file/focal/manoeuvre ``[N]`` str, frame (Frame value at the last history step)/agent_id ``[N]`` int."""
+        airport/csv_file/focal/manoeuvre/operation ``[N]`` str, frame (Frame value at the last history step)/agent_id ``[N]`` int."""
         path.parent.mkdir(parents=True, exist_ok=True)
         arrays = {k: np.concatenate(v) if v else np.zeros(0) for k, v in self.arrays.items()}
         meta = {"airport": np.array(self.meta["airport"], dtype=str), "csv_file": np.array(self.meta["file"], dtype=str),
                 "focal": np.array(self.meta["focal"], dtype=str), "manoeuvre": np.array(self.meta["manoeuvre"], dtype=str),
+                "operation": np.array(self.meta["operation"], dtype=str),
                 "frame": np.array(self.meta["frame"], dtype=np.int64),
                 "agent_id": np.array(self.meta["agent_id"], dtype=np.int64)}
         np.savez_compressed(path, **arrays, **meta)
@@ -93,7 +97,7 @@ def off_map_fraction(out: Mapping[str, torch.Tensor], rasters: RasterSet, airpor
 @torch.no_grad()
 def score(predictor: Predictor, dataset: AmeliaSceneDataset, strategy: str, acc: MetricAccumulator,
           batch_size: int = 64, collect: Optional[Collected] = None) -> None:
-    """Run ``predictor`` over ``dataset`` and add every metric to ``acc``, per manoeuvre class too."""
+    """Run ``predictor`` over ``dataset`` and add every metric to ``acc``, per manoeuvre class and operation too."""
     score_all({"_": predictor}, dataset, strategy, {"_": acc}, batch_size, {"_": collect} if collect else None)
 
 
@@ -109,7 +113,11 @@ def score_all(predictors: Mapping[str, Predictor], dataset: AmeliaSceneDataset, 
         gt, mask = focal_targets(batch)
         airports = [batch.airport] * gt.shape[0] if isinstance(batch.airport, str) else list(batch.airport)
         agent = batch[K.AGENT]
-        classes = manoeuvre_names(classify_manoeuvre(gt, mask, agent.hist[agent.focal][:, -1, 3]))
+        speed = agent.hist[agent.focal][:, -1, 3]
+        classes = manoeuvre_names(classify_manoeuvre(gt, mask, speed))
+        operations = operation_names(classify_operation(gt, mask, speed))
+        breakdowns = {BY_OPERATION: operations,
+                      TURNING_BY_OPERATION: [op if c == "turning" else "" for c, op in zip(classes, operations)]}
         airport_idx = batch_airport_index(batch, dataset.airports, gt.device)
         for name, predictor in predictors.items():
             out = predictor(batch)
@@ -118,9 +126,9 @@ def score_all(predictors: Mapping[str, Predictor], dataset: AmeliaSceneDataset, 
             values["lateral_hit"] = lateral_hit(out["loc"], gt, mask)
             values.update(confidence_measures(out["loc"], torch.softmax(out["logits"], -1), gt, mask))
             values.update(topology(out, gt, mask, airports))
-            accs[name].update(values, airports, strategy, classes)
+            accs[name].update(values, airports, strategy, classes, breakdowns)
             if collect is not None and collect.get(name) is not None:
-                collect[name].add(out, gt, mask, batch, strategy, classes)
+                collect[name].add(out, gt, mask, batch, strategy, classes, operations)
 
 
 # Settings whose default changed after checkpoints were written without them: (section, key) -> the value that
@@ -197,7 +205,7 @@ def evaluate_predictors(predictors: Mapping[str, Predictor], cfg: Config, data_r
         results = out[name] = acc.compute()
         for by_strategy in results.values():
             for node in by_strategy.values():
-                for n in [node, *node.get(BY_CLASS, {}).values()]:
+                for n in [node, *(child for b in BREAKDOWNS for child in node.get(b, {}).values())]:
                     n["junction_scenes"] = n["count"] - n["nan_excluded"].get("branch_hit", n["count"])
     return out
 
@@ -227,15 +235,28 @@ def markdown_table(results: Mapping, strategies: Sequence[str], title: str = "")
     return "\n".join(lines) + "\n"
 
 
-def manoeuvre_table(results: Mapping, strategies: Sequence[str], airport: str = "all", title: str = "") -> str:
-    """One row per (strategy, manoeuvre class) of ``airport``: scene and junction counts, then every headline metric."""
+def breakdown_table(results: Mapping, strategies: Sequence[str], breakdown: str, names: Sequence[str], column: str,
+                    airport: str = "all", title: str = "", total: bool = True) -> str:
+    """One row per (strategy, label of ``breakdown``) of ``airport``, in the order of ``names``: scene and junction
+    counts, then every headline metric; ``total`` adds the strategy's row over all scenes."""
     lines = [f"**{title}**", ""] if title else []
-    lines += ["| focal | manoeuvre | scenes | junction scenes | " + " | ".join(label for _, label in HEADLINE) + " |",
+    lines += [f"| focal | {column} | scenes | junction scenes | " + " | ".join(label for _, label in HEADLINE) + " |",
               "|---|---|---|---|" + "---|" * len(HEADLINE)]
     for strategy in strategies:
         node = results.get(airport, {}).get(strategy, {})
-        rows = [(name, node.get(BY_CLASS, {}).get(name, {})) for name in MANOEUVRES] + [("all", node)]
+        rows = [(name, node.get(breakdown, {}).get(name, {})) for name in names] + ([("all", node)] if total else [])
         for name, n in rows:
             counts = f"{n.get('count', 0)} | {n.get('junction_scenes', 0)}"
             lines.append(f"| {strategy} | {name} | {counts} | " + " | ".join(_cell(n, key) for key, _ in HEADLINE) + " |")
     return "\n".join(lines) + "\n"
+
+
+def manoeuvre_table(results: Mapping, strategies: Sequence[str], airport: str = "all", title: str = "") -> str:
+    """One row per (strategy, manoeuvre class) of ``airport``: scene and junction counts, then every headline metric."""
+    return breakdown_table(results, strategies, BY_CLASS, MANOEUVRES, "manoeuvre", airport, title)
+
+
+def turning_operation_table(results: Mapping, strategies: Sequence[str], airport: str = "all", title: str = "") -> str:
+    """The turning scenes of ``airport`` by operation (take-off, landing, standing, taxiing), one row each."""
+    return breakdown_table(results, strategies, TURNING_BY_OPERATION, OPERATIONS, "turning scenes by operation",
+                           airport, title, total=False)
