@@ -10,6 +10,12 @@ data:
   scene_stride: 5
   max_scenes_per_split: 4000
   max_val_scenes: 600
+  # Training (and validation) focal agents as AmeliaTF's critical runs draw them: one of the scene's 5 most critical
+  # agents, drawn anew every epoch. Fixed 5-epoch A/B against random focal agents, two seeds: critical mFDE@50
+  # 110.9 -> 100.0 / 112.2 -> 95.7 m, random 65.9 -> 62.0 / 67.6 -> 61.4 m, turning lateral hit 0.655 -> 0.642 /
+  # 0.627 -> 0.619 (BENCHMARKS.md issue 13 "Round 19"). Testing is unchanged: random and critical focal agents.
+  focal: amelia_top5
+  focal_redraw: true
 sampler:
   name: prs
   forward_depth: {taxiway: 10, runway: 10, hold_line: 10}
