@@ -18,10 +18,11 @@ consecutive valid steps, the first one from the agent's current position (the fo
 
 from __future__ import annotations
 
-from typing import List
+from typing import List, Tuple
 
 import torch
 
+from descent_pyg.metrics.displacement import last_valid_step
 from descent_pyg.metrics.manoeuvre import STILL_SPEED_MPS
 
 OPERATIONS = ("take-off", "landing", "standing", "taxiing")
@@ -29,7 +30,7 @@ RUNWAY_SPEED_MPS = 20.0
 LIFTOFF_SPEED_MPS = 30.0
 
 
-def future_speeds(gt: torch.Tensor, mask: torch.Tensor) -> tuple:
+def future_speeds(gt: torch.Tensor, mask: torch.Tensor) -> Tuple[torch.Tensor, torch.Tensor]:
     """Speeds (m per step) between consecutive future positions, the first from the origin, and whether both
     ends of each step are valid.
 
@@ -55,9 +56,8 @@ def classify_operation(gt: torch.Tensor, mask: torch.Tensor, speed: torch.Tensor
     """
     step, valid = future_speeds(gt, mask)
     top = torch.where(valid, step, torch.zeros_like(step)).amax(dim=-1)  # [B]
-    steps = torch.arange(step.shape[1], device=step.device)
-    last = torch.where(valid, steps, torch.full_like(steps, -1)).amax(dim=-1)  # [B]: last valid step, -1 for none
-    end = torch.where(last >= 0, step.gather(1, last.clamp_min(0)[:, None]).squeeze(1), speed)
+    last = step.gather(1, last_valid_step(valid)[:, None]).squeeze(1)  # [B]: speed over the last valid step
+    end = torch.where(valid.any(dim=-1), last, speed)
     fast = speed > RUNWAY_SPEED_MPS
     op = torch.full_like(speed, OPERATIONS.index("taxiing"), dtype=torch.long)
     op[speed < STILL_SPEED_MPS] = OPERATIONS.index("standing")
