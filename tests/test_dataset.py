@@ -10,7 +10,7 @@ from torch_geometric.loader import DataLoader
 from descent_pyg.core import keys as K
 from descent_pyg.core.config import Config, SceneConfig
 from descent_pyg.core.geometry import relative_pose, to_local, wrap_angle
-from descent_pyg.data.dataset import AirportScenes, AmeliaSceneDataset, build_item
+from descent_pyg.data.dataset import AirportScenes, AmeliaSceneDataset, build_item, pushed_back
 from descent_pyg.data.heterograph import agent_tensors, segment_agent_edges
 from descent_pyg.sampling.association import current_segments
 from descent_pyg.sampling.routes import candidate_routes, route_table
@@ -162,8 +162,12 @@ def _reference_item(part, sid, focal, cfg):
     edges = {K.SUCC: (local[seg.succ[:, inside]], sp, sy, sp, sy), K.SEG_TO_AGENT: (s2a, sp, sy, pos, yaw),
              K.AGENT_TO_AGENT: (a2a, pos, yaw, pos, yaw)}
     speed = float(agents["hist"][focal, -1, 3]) if agents["hist_mask"][focal, -1] else 0.0
+    behind = None  # a pushback's paths behind the agent (pushed_back is tested on its own)
+    if cfg.routes.reverse_routes > 0 and speed < cfg.routes.reverse_speed_mps and pushed_back(agents["hist"][focal],
+                                                                                             agents["hist_mask"][focal]):
+        behind = int(current_segments(seg, pos[focal][None], np.array([float(yaw[focal]) + np.pi]), cfg.sampler)[0])
     pts, kind = candidate_routes(route_table(seg, cfg.routes), int(cur[focal]), pos[focal], float(yaw[focal]), speed,
-                                 float(cfg.scenes.fut_len))
+                                 float(cfg.scenes.fut_len), behind)
     out = {K.AGENT: agent, K.SEGMENT: segment, K.ROUTE: {"pts": pts, "kind": kind, "num_nodes": len(pts)}}
     for et, (ei, p0, y0, p1, y1) in edges.items():
         out[et] = {"edge_index": ei, "edge_attr": relative_pose(p0[ei[0]], y0[ei[0]], p1[ei[1]], y1[ei[1]])}
@@ -295,3 +299,21 @@ def test_focal_redraw_draws_other_agents_each_epoch(prs_ds):
     val = dataset("val", True)
     kept = val.parts[0].focal.copy()
     assert not val.set_epoch(3) and np.array_equal(val.parts[0].focal, kept)
+
+
+def test_pushed_back_needs_backward_motion_at_a_reported_speed():
+    """A pushback: the agent's first position lies > 3 m ahead along its nose and its speed reached 0.5 m/s. Position
+    noise of a lined-up aircraft (reported speed 0) or forward taxiing is none; nor is a history of one valid step."""
+    h = np.zeros((10, 6), np.float32)
+    h[:, 0] = np.linspace(9.0, 0.0, 10)  # moved 9 m against its nose
+    h[:, 3] = 1.2  # pushback speed
+    mask = np.ones(10, bool)
+    assert pushed_back(h, mask)
+    assert not pushed_back(np.where(np.arange(6) == 3, 0.0, h), mask)  # drift, reported speed 0
+    assert not pushed_back(h * np.array([-1, 1, 1, 1, 1, 1], np.float32), mask)  # moving forward
+    only_last = np.zeros(10, bool)
+    only_last[-1] = True
+    assert not pushed_back(h, only_last)
+    late = mask.copy()
+    late[:7] = False  # the valid part moved 2 m only
+    assert not pushed_back(h, late)

@@ -95,6 +95,31 @@ def test_heading_line_only_away_from_the_graph_when_asked(kmdw, routes):
     assert np.allclose(alone, alone[:1]) and (alone_kind == OFF_GRAPH).all()
 
 
+def test_a_slow_agent_gets_the_paths_behind_it_for_a_pushback(kmdw, routes):
+    """With ``reverse_routes`` an agent slower than ``reverse_speed_mps`` gets graph paths that start backwards (the
+    segment behind it, against its nose), in place of the last forward ones; a faster agent, or without a segment
+    behind, the forward paths as before."""
+    s, _ = _junction(kmdw)
+    seg = kmdw.segments
+    pos, yaw = seg.points[s][8], float(seg.heading[s])
+    behind = [int(b) for b in np.flatnonzero(np.abs(np.angle(np.exp(1j * (seg.heading - yaw - np.pi)))) < 0.3)
+              if point_segment_distance(pos[None], seg.points[b][:-1], seg.points[b][1:]).min() < 1.0]
+    assert behind, "the junction's taxiway should be two-way"
+    rev = RouteTable(kmdw.segments, dataclasses.replace(CFG, reverse_routes=2))
+    fwd_pts, _ = candidate_routes(routes, s, pos, yaw, 1.0, 50.0)
+    pts, kind = candidate_routes(rev, s, pos, yaw, 1.0, 50.0, cur_behind=behind[0])
+    assert pts.shape == fwd_pts.shape and (pts[:, 0] == 0.0).all()
+    backwards = pts[1:, 5, 0] < -20.0  # 50 m along the route, well behind the agent
+    assert backwards.any() and not (fwd_pts[1:, 5, 0] < -20.0).any()
+    assert len(np.unique(pts[1:][backwards].round(3), axis=0)) <= 2  # at most reverse_routes distinct ones
+    n_fwd = int(np.argmax(backwards))  # the forward paths come first, then the ones behind
+    assert not backwards[:n_fwd].any() and np.array_equal(pts[1:1 + n_fwd], fwd_pts[1:1 + n_fwd])
+    fast, _ = candidate_routes(rev, s, pos, yaw, 5.0, 50.0, cur_behind=behind[0])  # above 3 m/s: no pushback
+    assert np.array_equal(fast, candidate_routes(routes, s, pos, yaw, 5.0, 50.0)[0])
+    with pytest.raises(DescentInputError, match="routes.reverse_routes"):
+        Config.from_dict({"routes": {"num_routes": 4, "reverse_routes": 5}}, source="r.yaml")
+
+
 def test_faster_agents_branch_further(kmdw, routes):
     lengths = CFG.branch_lengths_m
     assert CFG.branch_speed_floor_mps == 0.0 and routes.bucket(0.0, 50.0) == 0  # by the agent's own speed

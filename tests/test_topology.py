@@ -1,6 +1,10 @@
 """Branch hit rate and mode diversity on the real KMDW segment graph (trajectories that follow real branches)."""
 
+import json
 import math
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -9,8 +13,10 @@ import torch
 from descent_pyg.baselines.map_following import path_positions
 from descent_pyg.core.geometry import to_local, wrap_angle
 from descent_pyg.maps.airfield import load_airfield
+from descent_pyg.reports.branch_misses import REJOIN_M, ahead_within, branch_misses, miss_kind
 from descent_pyg.training.topology import SegmentGraph, TopologyScorer, junction_event
 
+REPO = Path(__file__).resolve().parents[1]
 STEP_M = 5.0  # 5 m/s at 1 Hz
 
 
@@ -99,3 +105,55 @@ def test_junction_event_tolerates_one_skipped_segment():
     assert junction_event([1, 4], g) == (1, 3)   # 3 skipped: branch = first hop
     assert junction_event([0, 2], g) == (1, 2)   # 0 has one successor: the junction is the skipped 1
     assert junction_event([0, 4, 3, 4], g) is None  # 0 -/-> 4 in two hops, 3 -> 4 is no junction
+
+
+def _twins(af, g: SegmentGraph) -> tuple:
+    """A real junction with two branches that meet again within 60 m (a fillet and the corner it cuts, or two
+    parallel pieces), and a third segment on the rejoined line."""
+    seg = af.segments
+    for a in range(len(seg)):
+        if g.out_degree[a] < 2 or seg.seg_type[a] != 0:
+            continue
+        for b1 in sorted(g.succ[a]):
+            for b2 in sorted(g.succ[a] - {b1}):
+                both = ahead_within(g, seg.length, b1, REJOIN_M) & ahead_within(g, seg.length, b2, REJOIN_M)
+                if both:
+                    return a, b1, b2
+    raise AssertionError("KMDW has no rejoining branches")
+
+
+def test_branch_misses_by_kind_at_real_junctions(kmdw, tmp_path):
+    """The report's miss kinds on KMDW: a mode on the other branch of a real junction is ``other_branch``, modes that
+    stay short ``elsewhere``, a mode on a branch that rejoins the ground truth's ``twin``; the tool prints the same."""
+    af, g = kmdw
+    a, straight, sharp = _junction(af, g)
+    assert miss_kind([a, sharp], [[a, sharp]], g, af.segments.length) == "hit"
+    assert miss_kind([a, sharp], [[a, straight]], g, af.segments.length) == "other_branch"
+    assert miss_kind([a, sharp], [[a], []], g, af.segments.length) == "elsewhere"
+    assert miss_kind([a], [[a]], g, af.segments.length) == "none"
+    j, b1, b2 = _twins(af, g)
+    assert miss_kind([j, b1], [[j, b2]], g, af.segments.length) == "twin"
+    # End to end on trajectories: ground truth on the sharp branch; scene 0 hit, 1 other branch, 2 short.
+    turn_route, straight_route = _route(af, g, [a, sharp]), _route(af, g, [a, straight])
+    pos, yaw, gt = _focal(af, turn_route)
+    _, _, on_turn = _focal(af, turn_route)
+    _, _, on_straight = _focal(af, straight_route)
+    loc = torch.stack([torch.stack([on_turn, on_straight]), torch.stack([on_straight, on_straight]),
+                       torch.stack([on_turn * 0.02, on_turn * 0.01])]).numpy()
+    pred = {"loc": loc, "gt": np.repeat(gt.numpy()[None], 3, 0), "mask": np.ones((3, 50), bool),
+            "focal_pos": np.repeat(np.asarray(pos, np.float32)[None], 3, 0), "focal_yaw": np.full(3, yaw, np.float32),
+            "airport": np.array(["KMDW"] * 3), "operation": np.array(["taxiing"] * 3)}
+    res = branch_misses(pred, {"KMDW": af})
+    assert res["all"]["junction_scenes"] == 3 and res["all"]["branch_hit"] == pytest.approx(1 / 3)
+    assert res["all"]["other_branch"] == pytest.approx(1 / 3) and res["all"]["elsewhere"] == pytest.approx(1 / 3)
+    assert res["taxiing"] == res["all"]
+    path = tmp_path / "pred.npz"
+    np.savez(path, **pred)
+    run = subprocess.run([sys.executable, str(REPO / "tools" / "branch_misses.py"), "--predictions", str(path), "--json"],
+                         capture_output=True, text=True, check=True)
+    assert json.loads(run.stdout)["all"]["branch_hit"] == pytest.approx(1 / 3)
+    del pred["operation"]
+    np.savez(path, **pred)
+    bad = subprocess.run([sys.executable, str(REPO / "tools" / "branch_misses.py"), "--predictions", str(path)],
+                         capture_output=True, text=True)
+    assert bad.returncode != 0 and "operation" in bad.stderr and "pred.npz" in bad.stderr

@@ -86,6 +86,17 @@ class RouteConfig:
     # Route 0 is the straight line along the agent's heading. false: only for agents away from the graph (elsewhere
     # route 0 repeats the straightest graph path), since a straight line between two branches leaves the map.
     heading_line_on_graph: bool = True
+    # Pushback: an aircraft pushed back moves against its nose, and after the push it turns in place and taxis on
+    # the way the push went (sim/vehicles.py; real surveillance reports the nose heading too). For an agent slower than
+    # ``reverse_speed_mps`` whose history shows a pushback (data/dataset.py ``pushed_back``: > 3 m against its nose at
+    # a reported speed of at least 0.5 m/s), up to ``reverse_routes`` of the graph paths come from the segment behind
+    # it (the one heading-consistent with its yaw turned by 180°), in place of the last forward ones. Over three seeds
+    # of fixed 5-epoch A/Bs the 89 critical test scenes it concerns got 172 -> 155 m of minFDE (better in each), the
+    # turning lateral hit rose in each (mean 0.638 -> 0.651) and critical mFDE@50 moved by -2.6 / +1.4 / -0.8 m
+    # (BENCHMARKS.md issue 13 "Round 20"). For every slow agent instead, without the pushback test, critical mFDE@50
+    # was 10.6 and 3.8 m worse. 0: forward paths only (the routes before 2026-12-22).
+    reverse_routes: int = 2
+    reverse_speed_mps: float = 3.0
     # Kinematic speed anchors of the route decoder (model/route_kinematics.py): each candidate's arc length is a
     # curvature-limited profile towards its slot's target speed plus a learned residual. One target per speed
     # slot (``speed_modes`` of them): null keeps the current speed. ``kinematic_anchors: false`` integrates the
@@ -342,7 +353,10 @@ def _check_route_ranges(routes: "RouteConfig", source: str) -> None:
     for name, value in checks:
         if not math.isfinite(value) or value <= 0.0:
             raise DescentInputError(f"must be finite and > 0, got {value!r}", file=source, field=f"routes.{name}")
-    for name in ("branch_speed_floor_mps", "branch_cost_m"):
+    if not 0 <= routes.reverse_routes <= routes.num_routes:
+        raise DescentInputError(f"must be between 0 and routes.num_routes ({routes.num_routes}), got "
+                                f"{routes.reverse_routes!r}", file=source, field="routes.reverse_routes")
+    for name in ("branch_speed_floor_mps", "branch_cost_m", "reverse_speed_mps"):
         value = getattr(routes, name)
         if not math.isfinite(value) or value < 0.0:
             raise DescentInputError(f"must be finite and >= 0, got {value!r}", file=source, field=f"routes.{name}")

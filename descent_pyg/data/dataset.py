@@ -125,14 +125,33 @@ def build_items(part: AirportScenes, sids: Sequence[int], focals: Sequence[int],
     return items
 
 
+PUSHBACK_MIN_M = 3.0  # net motion against the nose over the history that counts as a pushback
+MOVING_MPS = 0.5  # ... while the reported speed reached this (position noise alone does not count)
+
+
+def pushed_back(hist: np.ndarray, hist_mask: np.ndarray) -> bool:
+    """Has the agent moved backwards over its history (a pushback): its first valid position lies more than
+    ``PUSHBACK_MIN_M`` ahead of its current one along its current heading, and its reported speed reached
+    ``MOVING_MPS``? ``hist [H, D]`` (columns as :func:`~descent_pyg.data.heterograph.agent_tensors`), ``hist_mask [H]``."""
+    valid = np.flatnonzero(hist_mask)
+    if len(valid) < 2:
+        return False
+    return bool(hist[valid[0], 0] > PUSHBACK_MIN_M and hist[valid, 3].max() >= MOVING_MPS)
+
+
 def focal_routes(part: AirportScenes, agents: dict, focal: int, cur: int, cfg: Config) -> Optional[tuple]:
     """Candidate routes of the focal agent (:func:`~descent_pyg.sampling.routes.candidate_routes`) for the
     route decoder; ``None`` for the other decoders."""
     if cfg.model.decoder != "route":
         return None
     speed = float(agents["hist"][focal, -1, 3]) if agents["hist_mask"][focal, -1] else 0.0
-    return candidate_routes(route_table(part.airfield.segments, cfg.routes), cur, agents["pos"][focal].astype(np.float64),
-                            float(agents["yaw"][focal]), speed, float(cfg.scenes.fut_len))
+    pos, yaw = agents["pos"][focal].astype(np.float64), float(agents["yaw"][focal])
+    behind = None
+    if cfg.routes.reverse_routes > 0 and speed < cfg.routes.reverse_speed_mps and pushed_back(agents["hist"][focal],
+                                                                                             agents["hist_mask"][focal]):
+        behind = int(current_segments(part.airfield.segments, pos[None], np.array([yaw + np.pi]), cfg.sampler)[0])
+    return candidate_routes(route_table(part.airfield.segments, cfg.routes), cur, pos, yaw, speed,
+                            float(cfg.scenes.fut_len), behind)
 
 
 class AmeliaSceneDataset(Dataset):

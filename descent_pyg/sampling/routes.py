@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import heapq
 from dataclasses import dataclass
-from typing import Any, Dict, List, Tuple
+from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
 
@@ -262,7 +262,7 @@ def route_table(table: Any, cfg: RouteConfig) -> RouteTable:
 
 
 def candidate_routes(routes: RouteTable, cur: int, pos: np.ndarray, yaw: float, speed_mps: float,
-                     horizon_s: float) -> Tuple[np.ndarray, np.ndarray]:
+                     horizon_s: float, cur_behind: Optional[int] = None) -> Tuple[np.ndarray, np.ndarray]:
     """The ``num_routes + 1`` candidate routes of one agent, in its own frame.
 
     Args:
@@ -272,29 +272,35 @@ def candidate_routes(routes: RouteTable, cur: int, pos: np.ndarray, yaw: float, 
         yaw: Agent yaw (rad).
         speed_mps: Current speed (picks the branch length).
         horizon_s: Prediction horizon (s).
+        cur_behind: The segment heading-consistent with ``yaw + pi`` (the way a pushback goes); its paths replace
+            up to ``cfg.reverse_routes`` of the last forward paths when ``speed_mps < cfg.reverse_speed_mps``.
 
     Returns:
         ``(points [C, M, 2] float32 in the agent's frame, kinds [C, M] int64)``, ``C = num_routes + 1``.
-        Row 0 is the heading line; the graph paths follow, repeated cyclically when fewer exist. With
-        ``cfg.heading_line_on_graph`` false, row 0 repeats the straightest graph path where graph paths exist,
-        so the heading line is a candidate only of agents away from the graph.
+        Row 0 is the heading line; the graph paths follow (forward ones first, then those behind), repeated
+        cyclically when fewer exist. With ``cfg.heading_line_on_graph`` false, row 0 repeats the first graph path
+        where graph paths exist, so the heading line is a candidate only of agents away from the graph.
     """
-    cfg, table = routes.cfg, routes.table
+    cfg = routes.cfg
     m = cfg.num_points
     arcs = np.arange(m) * cfg.spacing_m  # [M]
     pos = np.asarray(pos, dtype=np.float64)
     heading = pos + arcs[:, None] * np.array([np.cos(yaw), np.sin(yaw)])  # [M, 2]
-    pts, kinds = heading[None], np.full((1, m), OFF_GRAPH)
-    seg_pts = table.points[cur]
-    if np.linalg.norm(seg_pts - pos, axis=-1).min() <= cfg.max_graph_distance_m:
-        band = routes.speed_band(speed_mps)
-        grid, grid_kind = routes.paths(cur, routes.bucket(speed_mps, horizon_s), band)  # [R, G, 2], [R, G]
-        j, frac = divmod(_projection_arc(seg_pts, pos) / cfg.spacing_m, 1.0)
-        j = int(j)
-        xy = grid[:, j:j + m] + frac * (grid[:, j + 1:j + m + 1] - grid[:, j:j + m])  # [R, M, 2]
-        blend = np.clip(1.0 - arcs / cfg.blend_m, 0.0, 1.0)[None, :, None]  # [1, M, 1]
-        pts = np.concatenate([pts, xy + blend * (pos - xy[:, :1])])
-        kinds = np.concatenate([kinds, grid_kind[:, j:j + m]])
+    pts, kinds = [heading[None]], [np.full((1, m), OFF_GRAPH)]
+    ahead = _graph_paths(routes, cur, pos, speed_mps, horizon_s)
+    behind = None
+    if cur_behind is not None and cfg.reverse_routes > 0 and abs(speed_mps) < cfg.reverse_speed_mps:
+        behind = _graph_paths(routes, cur_behind, pos, speed_mps, horizon_s)
+    if behind is not None:
+        n_behind = min(len(behind[0]), cfg.reverse_routes)
+        n_ahead = 0 if ahead is None else min(len(ahead[0]), cfg.num_routes - n_behind)
+        behind = (behind[0][:n_behind], behind[1][:n_behind])
+        ahead = None if ahead is None else (ahead[0][:n_ahead], ahead[1][:n_ahead])
+    for part in (ahead, behind):
+        if part is not None and len(part[0]):
+            pts.append(part[0])
+            kinds.append(part[1])
+    pts, kinds = np.concatenate(pts), np.concatenate(kinds)
     if len(pts) > 1:
         first = 0 if cfg.heading_line_on_graph else 1
         rows = np.r_[first, 1 + np.arange(cfg.num_routes) % (len(pts) - 1)]
@@ -302,6 +308,24 @@ def candidate_routes(routes: RouteTable, cur: int, pos: np.ndarray, yaw: float, 
         rows = np.zeros(cfg.num_routes + 1, int)
     local = to_local(pts[rows], pos[None], np.array([yaw]))
     return local.astype(np.float32), kinds[rows].astype(np.int64)
+
+
+def _graph_paths(routes: RouteTable, seg: int, pos: np.ndarray, speed_mps: float,
+                 horizon_s: float) -> Optional[Tuple[np.ndarray, np.ndarray]]:
+    """The kept paths of segment ``seg`` moved to the agent's projection on it, its offset blended out over
+    ``blend_m``: ``(points [R, M, 2] world m, kinds [R, M])``; None when ``seg`` lies farther than
+    ``max_graph_distance_m`` from the agent."""
+    cfg, table = routes.cfg, routes.table
+    m = cfg.num_points
+    seg_pts = table.points[seg]
+    if np.linalg.norm(seg_pts - pos, axis=-1).min() > cfg.max_graph_distance_m:
+        return None
+    grid, grid_kind = routes.paths(seg, routes.bucket(speed_mps, horizon_s), routes.speed_band(speed_mps))  # [R, G, 2]
+    j, frac = divmod(_projection_arc(seg_pts, pos) / cfg.spacing_m, 1.0)
+    j = int(j)
+    xy = grid[:, j:j + m] + frac * (grid[:, j + 1:j + m + 1] - grid[:, j:j + m])  # [R, M, 2]
+    blend = np.clip(1.0 - np.arange(m) * cfg.spacing_m / cfg.blend_m, 0.0, 1.0)[None, :, None]  # [1, M, 1]
+    return xy + blend * (pos - xy[:, :1]), grid_kind[:, j:j + m]
 
 
 def _projection_arc(seg_pts: np.ndarray, pos: np.ndarray) -> float:

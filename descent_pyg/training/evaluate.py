@@ -136,6 +136,7 @@ def score_all(predictors: Mapping[str, Predictor], dataset: AmeliaSceneDataset, 
 BEFORE_KEYS = {
     ("routes", "reach_brake_mps2"): None,  # before branch reachability: every branch enumerated
     ("routes", "branch_speed_floor_mps"): 0.0,  # before the branch speed floor: branch lengths by the agent's own speed
+    ("routes", "reverse_routes"): 0,  # before the pushback's paths behind the agent: forward paths only
     ("model", "route_flow"): False,  # before the route-flow embedding
     ("model", "route_goals"): False,  # before the goal head (its default became true in issue 13's round 11)
     ("model", "goal_lateral_weight"): 1.0,  # before the lateral weight of the goal selection: plain distances

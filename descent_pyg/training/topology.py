@@ -163,13 +163,13 @@ class TopologyScorer:
         self.airfields, self.cfg = dict(airfields), sampler_cfg
         self.graphs = {icao: SegmentGraph.of(af) for icao, af in self.airfields.items()}
 
-    def __call__(self, out: Mapping[str, torch.Tensor], gt: torch.Tensor, mask: torch.Tensor,
-                 airports: Sequence[str]) -> Dict[str, torch.Tensor]:
-        """Measures of a batch.
+    def sequences(self, out: Mapping[str, torch.Tensor], gt: torch.Tensor, mask: torch.Tensor,
+                  airports: Sequence[str]) -> List[List[List[int]]]:
+        """Directed-segment sequences of a batch: per sample ``[ground truth, mode 1, ..., mode K]``.
 
         Shapes:
             out["loc"] ``[B, K, F, D]`` (focal frame), out["focal_pos"] ``[B, 2]``, out["focal_yaw"] ``[B]``,
-            gt ``[B, F, D]``, mask ``[B, F]`` -> each measure ``[B]`` (NaN without a junction event).
+            gt ``[B, F, D]``, mask ``[B, F]`` -> ``B`` lists of ``1 + K`` segment-id lists.
         """
         b, k, f = out["loc"].shape[:3]
         trajs = torch.cat([gt[:, None, :, :2], out["loc"][..., :2]], 1).detach().double().cpu().numpy()  # [B, 1+K, F, 2]
@@ -183,12 +183,19 @@ class TopologyScorer:
         yaw0 = out["focal_yaw"].detach().double().cpu().numpy()
         world = to_world(trajs.reshape(b, -1, 2), pos, yaw0).reshape(b * (1 + k), f + 1, 2)
         yaw = heading + np.repeat(yaw0, 1 + k)[:, None]
-        res = {name: torch.full((b,), float("nan")) for name in MEASURES}
+        result: List[List[List[int]]] = [[] for _ in range(b)]
         for icao in set(airports):
             rows = np.array([i for i, a in enumerate(airports) if a == icao])
             sel = (rows[:, None] * (1 + k) + np.arange(1 + k)).reshape(-1)
             seqs = segment_sequences(self.airfields[icao], world[sel], yaw[sel], keep[sel], self.cfg)
             for j, i in enumerate(rows):
-                own = seqs[j * (1 + k):(j + 1) * (1 + k)]
-                res["branch_hit"][i], res["mode_diversity"][i] = scene_measures(own[0], own[1:], self.graphs[icao])
+                result[i] = seqs[j * (1 + k):(j + 1) * (1 + k)]
+        return result
+
+    def __call__(self, out: Mapping[str, torch.Tensor], gt: torch.Tensor, mask: torch.Tensor,
+                 airports: Sequence[str]) -> Dict[str, torch.Tensor]:
+        """Measures of a batch (shapes as :meth:`sequences`; each measure ``[B]``, NaN without a junction event)."""
+        res = {name: torch.full((len(airports),), float("nan")) for name in MEASURES}
+        for i, (own, icao) in enumerate(zip(self.sequences(out, gt, mask, airports), airports)):
+            res["branch_hit"][i], res["mode_diversity"][i] = scene_measures(own[0], own[1:], self.graphs[icao])
         return res
