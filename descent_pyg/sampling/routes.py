@@ -6,9 +6,10 @@ path is then extended along its straightest successors to the route length. Of t
 set is kept: the straightest first, then farthest-point sampling on the paths' positions (so branches
 that part at the first junctions are kept before ones that part late). Branches the agent cannot take at
 its speed are not enumerated (:func:`reachable_turn`: a landing roll at 50 m/s passes the first exits), so
-the enumeration budget goes to the exits it can reach. Candidate 0 is always the
-straight line along the agent's heading, the only candidate for agents far from the graph (airborne,
-off the map) and the fallback for vehicles on service roads that the map does not hold.
+the enumeration budget goes to the exits it can reach. For an agent being pushed back (slow, moving against its
+nose) up to ``reverse_routes`` of the paths come from the segment behind it, the way it will go on after the push.
+Candidate 0 is always the straight line along the agent's heading, the only candidate for agents far from the
+graph (airborne, off the map) and the fallback for vehicles on service roads that the map does not hold.
 
 Paths depend only on the current segment, the branch-length bucket and the speed band, so they are
 computed once per ``(segment, bucket, band)`` and cached; a scene only moves them to the agent's projection
