@@ -24,6 +24,7 @@ import torch
 
 from descent_pyg.core.config import SamplerConfig
 from descent_pyg.maps.airfield import Airfield
+from descent_pyg.metrics import last_valid_step
 from descent_pyg.training.topology import SegmentGraph, TopologyScorer, branch_taken, junction_event
 
 KINDS = ("twin", "elsewhere", "other_branch")
@@ -89,7 +90,7 @@ def branch_misses(predictions: Mapping[str, np.ndarray], airfields: Mapping[str,
         for own, icao in zip(seqs, airports[sl]):
             kinds.append(miss_kind(own[0], own[1:], scorer.graphs[icao], airfields[icao].segments.length, rejoin_m))
     n = len(gt)
-    last = np.where(mask.any(1), mask.shape[1] - 1 - np.argmax(mask[:, ::-1], axis=1), 0)
+    last = last_valid_step(torch.from_numpy(mask)).numpy()  # [N]
     gt_end_x = gt[np.arange(n), last, 0]
     behind = gt_end_x < -BEHIND_M
     uncovered = behind & ~(loc[:, :, -1, 0] < -BEHIND_M).any(1)
