@@ -122,6 +122,23 @@ def test_save_load_airport_index(gap_file: Path, tmp_path: Path) -> None:
     assert len(other) == 2
 
 
+def test_cached_index_reads_the_files_where_the_data_root_is_now(gap_file: Path, tmp_path: Path,
+                                                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    """An index built with a relative data root, loaded from another working directory after the data moved."""
+    import shutil
+    csv_dir = tmp_path / "work" / "out" / "data" / "raw_trajectories" / "kbos"
+    csv_dir.mkdir(parents=True)
+    shutil.copy2(gap_file, csv_dir / gap_file.name)
+    monkeypatch.chdir(tmp_path / "work")
+    ids = build_airport_index(Path("out/data"), "KBOS", SceneConfig(), NO_HOLD).scene(1).agent_ids.tolist()
+    shutil.move(str(tmp_path / "work" / "out"), str(tmp_path / "moved"))  # copy2/move keep sizes and mtimes
+    monkeypatch.chdir(tmp_path)
+    again = build_airport_index(Path("moved/data"), "KBOS", SceneConfig(), NO_HOLD)
+    assert again.stats == {}  # loaded from the cache, not rebuilt
+    assert again.paths == [Path("moved/data/raw_trajectories/kbos") / gap_file.name]
+    assert again.scene(1).agent_ids.tolist() == ids
+
+
 def test_bad_skip_raises(gap_file: Path) -> None:
     from descent_pyg.core.errors import DescentInputError
     with pytest.raises(DescentInputError, match="skip"):

@@ -354,6 +354,9 @@ def build_airport_index(data_root: Path, icao: str, cfg: SceneConfig, hold_lines
     cache = Path(cache_dir if cache_dir is not None else Path(data_root) / "scene_index") / f"{icao.lower()}.npz"
     index = SceneIndex.load(cache, loader, cfg, key)
     if index is not None and [p.name for p in index.paths] == [p.name for p in paths]:
+        # The saved paths are as the building run spelled them (relative to its working directory, or an old
+        # location of the data); read the files from where this data root has them now.
+        index.paths = list(paths)
         log.info("loaded scene index %s (%d scenes)", cache, len(index))
         return index
     index = SceneIndex.build_streaming(paths, loader, cfg, hold_lines_km)
