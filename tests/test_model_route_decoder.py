@@ -142,6 +142,27 @@ def test_silent_heads_move_every_candidate_along_its_route_and_mirror_with_it(va
     assert torch.allclose(mirrored["cand_loc"][..., 1], -out["cand_loc"][..., 1], atol=1e-3, rtol=1e-4)
 
 
+@pytest.mark.parametrize("route_flow", [None, True])
+def test_the_default_decoder_predicts_the_same_wherever_the_airfield_lies(sim_root_4days, route_flow):
+    """Rotating and shifting whole real scenes in the airport frame leaves the default route decoder's goals and
+    modes as they were (everything it reads is relative to the aircraft); with the route flows
+    (``model.route_flow: true``), which read a route's course in the airport frame, they change."""
+    from torch_geometric.data import Batch
+    from scene_fixtures import move_scene
+    extra = {} if route_flow is None else {"route_flow": route_flow}
+    cfg = _config(sim_root_4days, route_goals=True, **extra)
+    assert cfg.model.route_flow is (route_flow is True)  # None: the default, without the flows
+    ds = AmeliaSceneDataset(cfg, "val")
+    torch.manual_seed(0)
+    net = build_model(cfg).eval()
+    scenes = [ds[i] for i in range(4)]
+    moved = [move_scene(sc, angle=0.7 + i, shift=(1800.0, -900.0)) for i, sc in enumerate(scenes)]
+    with torch.no_grad():
+        ref, mov = net(Batch.from_data_list(scenes)), net(Batch.from_data_list(moved))
+    same = all(torch.allclose(mov[k], ref[k], atol=1e-3, rtol=1e-4) for k in ("goal_logits", "loc", "logits"))
+    assert same is (route_flow is None)
+
+
 def test_a_standing_agent_has_a_candidate_that_holds_still(val_ds):
     """A focal agent slower than STANDING_MPS: the heading line's keep-current-speed candidate (candidate 0) stays
     at the agent's position for the whole horizon, whatever the (random, untrained) residual heads say; the other

@@ -158,7 +158,9 @@ def test_checkpoints_from_before_branch_reachability_keep_their_routes(trained):
     assert "reach_brake_mps2" not in old["routes"]  # the checkpoint's own dict is left as it was
     older = {**raw, "routes": {k: v for k, v in raw["routes"].items() if k != "branch_speed_floor_mps"}}
     assert checkpoint_config(older, "older").routes.branch_speed_floor_mps == 0.0  # branch lengths by own speed
-    assert checkpoint_config(raw, "new").model.route_flow is Config().model.route_flow is True
+    assert checkpoint_config(raw, "new").model.route_flow is Config().model.route_flow is False
+    flows = {**raw, "model": {**raw["model"], "route_flow": True}}  # trained while the flows were the default
+    assert checkpoint_config(flows, "flows").model.route_flow is True
     plain = {**raw, "model": {k: v for k, v in raw["model"].items() if k != "route_flow"}}
     assert checkpoint_config(plain, "plain").model.route_flow is False  # the modules such a checkpoint holds
     assert checkpoint_config(raw, "new").model.route_goals is Config().model.route_goals is True

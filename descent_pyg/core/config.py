@@ -187,11 +187,14 @@ class ModelConfig:
     # Not in the paper (README "Deviations from the paper"): an MLP over the flattened history added to each motion
     # token, a direct path for the lateral drift (model/motion_encoder.py); false gives the paper's motion encoder.
     flat_history: bool = True
-    # Not in the paper (README "Deviations from the paper"): the route decoder adds each candidate route's course in
-    # the airport's frame to its token (model/route_flow.py), so it can learn where traffic goes from a junction;
-    # this breaks the rigid-motion invariance of the predictions, and an airport absent from training has no
-    # learned flows (the leave-one-airport-out runs switch it off). false: the relative-only route decoder.
-    route_flow: bool = True
+    # Not in the paper (README "Deviations from the paper"), off by default since BENCHMARKS.md issue 13 "Round 21":
+    # true adds each candidate route's course in the airport's frame to its token (model/route_flow.py), so the
+    # route decoder can learn where traffic goes from a junction. Those flows belong to the runway configurations of
+    # the training days: on simulated KSFO, whose test days use a runway no training day uses, they made
+    # critical mFDE@50 165 / 169 m against 99 / 94 m without them (fixed 8 epochs, two seeds); at KMDW they were level
+    # over three seeds (98.5 against 97.2 m without them). They also break the rigid-motion invariance, and an airport
+    # absent from training has no learned flows.
+    route_flow: bool = False
     # Not in the paper (README "Deviations from the paper"), on by default since BENCHMARKS.md issue 13 "Round 11": the
     # route decoder scores end points along its routes (a goal distribution over routes x arc-length bins,
     # model/route_goals.py, TNT/DenseTNT-style) and takes the k modes by coverage of it, each following its route to

@@ -13,7 +13,10 @@ focal frame), describes a subsample of its points by Fourier features of the pos
 the airport, and max-pools a point MLP over the route (PointNet style: "the route passes through here,
 heading this way"). The result is added to the route's token, so the confidence head can learn the
 airport's traffic flows. It deliberately breaks the rigid-motion invariance of the predictions: a route
-decoder with it predicts per airport frame (``model.route_flow: false`` restores the invariant model).
+decoder with it predicts per airport frame (``model.route_flow: false``, the default since issue 13's round 21,
+is the invariant model). The flows it learns are those of the training hours' runway configurations: at simulated
+KSFO, whose test hours use a runway no training hour uses, it more than doubled the take-offs' error (BENCHMARKS.md, issue 13
+"Round 21"), so it is for training data that covers an airport's configurations.
 """
 
 from __future__ import annotations
