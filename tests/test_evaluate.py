@@ -1,13 +1,15 @@
 """evaluate_predictor on real simulated scenes: the manoeuvre and operation breakdowns and the topology measures of the
 baselines."""
 
+from pathlib import Path
+
 from conftest import tiny_config_dict
 from descent_pyg.baselines import ConstantVelocity, MapFollowing
 from descent_pyg.core.config import Config
 from descent_pyg.data.dataset import AmeliaSceneDataset
 from descent_pyg.metrics import MANOEUVRES, OPERATIONS
 from descent_pyg.training.evaluate import (
-    Collected, evaluate_predictor, manoeuvre_table, markdown_table, turning_operation_table,
+    Collected, evaluate_predictor, file_table, manoeuvre_table, markdown_table, turning_operation_table,
 )
 
 
@@ -42,6 +44,11 @@ def test_baselines_get_the_breakdown(sim_root_4days):
     table = manoeuvre_table(mf, ["critical"])
     assert all(f"| critical | {name} |" in table for name in (*MANOEUVRES, "all"))
     assert "branch hit" in markdown_table(mf, ["critical"])
+    files = cv["KMDW"]["critical"]["by_file"]  # one row per test hour, every scene in exactly one
+    stems = [Path(f).stem for f in collect.meta["file"]]
+    assert {f: n["count"] for f, n in files.items()} == {f: stems.count(f) for f in set(stems)}
+    assert sum(n["count"] for n in files.values()) == cv["KMDW"]["critical"]["count"]
+    assert all(f"| critical | {f} | {n['count']} |" in file_table(cv, ["critical"]) for f, n in files.items())
 
 
 def test_one_pass_for_several_predictors_equals_separate_passes(sim_root_4days):

@@ -1,8 +1,8 @@
 """``descent evaluate --checkpoint C --data-root R --airport A|all --focal random critical --split test``.
 
-Prints the headline table, the breakdown by manoeuvre and the turning scenes by operation (``--json``: the nested
-results of :func:`descent_pyg.training.evaluate.evaluate_predictor`, with ``by_manoeuvre``, ``by_operation`` and
-``turning_by_operation`` under every strategy)."""
+Prints the headline table, the breakdown by manoeuvre, the turning scenes by operation and the scenes by track file
+(``--json``: the nested results of :func:`descent_pyg.training.evaluate.evaluate_predictor`, with ``by_manoeuvre``,
+``by_operation``, ``turning_by_operation`` and ``by_file`` under every strategy)."""
 
 from __future__ import annotations
 
@@ -34,7 +34,8 @@ def run(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
     from descent_pyg.training.evaluate import (
-        Collected, evaluate_predictor, manoeuvre_table, markdown_table, model_from_checkpoint, turning_operation_table,
+        Collected, evaluate_predictor, file_table, manoeuvre_table, markdown_table, model_from_checkpoint,
+        turning_operation_table,
     )
 
     model, cfg = model_from_checkpoint(Path(args.checkpoint))
@@ -57,4 +58,5 @@ def run(args: argparse.Namespace) -> int:
         print(markdown_table(results, args.focal, title=f"DESCENT on {args.split} (simulated traffic)"))
         print(manoeuvre_table(results, args.focal, title="by manoeuvre (all airports)"))
         print(turning_operation_table(results, args.focal, title="turning scenes by operation (all airports)"))
+        print(file_table(results, args.focal, title="by track file (one hour each; all airports)"))
     return 0

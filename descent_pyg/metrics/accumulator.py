@@ -12,7 +12,9 @@ ALL = "all"
 BY_CLASS = "by_manoeuvre"
 BY_OPERATION = "by_operation"  # metrics/operation.py
 TURNING_BY_OPERATION = "turning_by_operation"  # the turning scenes only, by operation
-BREAKDOWNS = (BY_CLASS, BY_OPERATION, TURNING_BY_OPERATION)
+# by the scene's track file (one hour of one airport: the runway configuration in use can change from one to the next)
+BY_FILE = "by_file"
+BREAKDOWNS = (BY_CLASS, BY_OPERATION, TURNING_BY_OPERATION, BY_FILE)
 
 
 class MetricAccumulator:

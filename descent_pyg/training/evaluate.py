@@ -1,8 +1,9 @@
 """Evaluation under the Amelia protocol: minADE/minFDE at 20 s and 50 s (k modes), miss rate, off-map
 rate, lateral hit and the topology measures (branch hit, mode diversity), per airport and focal strategy and
 broken down by manoeuvre class (:mod:`descent_pyg.metrics.manoeuvre`: turning, starting, stationary,
-straight) and by operation (:mod:`descent_pyg.metrics.operation`: take-off, landing, standing, taxiing; all
-scenes and the turning ones); markdown + JSON reports and an exportable prediction file.
+straight), by operation (:mod:`descent_pyg.metrics.operation`: take-off, landing, standing, taxiing; all
+scenes and the turning ones) and by track file (one hour each: a runway configuration that training never saw
+shows as the hours it is in use); markdown + JSON reports and an exportable prediction file.
 
 Any *predictor* (a callable ``batch -> {"loc": [B, k, F, 3], "logits": [B, k], ...}`` in the focal frame)
 can be scored: the DESCENT model and the baselines go through the same code.
@@ -23,10 +24,11 @@ from descent_pyg.core import keys as K
 from descent_pyg.core.config import Config
 from descent_pyg.core.errors import DescentInputError
 from descent_pyg.core.geometry import to_world_t
+from descent_pyg.data.amelia_csv import natural_key
 from descent_pyg.data.dataset import AmeliaSceneDataset
 from descent_pyg.losses import RasterSet
 from descent_pyg.metrics import (
-    BREAKDOWNS, BY_CLASS, BY_OPERATION, MANOEUVRES, OPERATIONS, TURNING_BY_OPERATION, MetricAccumulator,
+    BREAKDOWNS, BY_CLASS, BY_FILE, BY_OPERATION, MANOEUVRES, OPERATIONS, TURNING_BY_OPERATION, MetricAccumulator,
     classify_manoeuvre, classify_operation, compute_metrics, confidence_measures, lateral_hit, manoeuvre_names,
     operation_names,
 )
@@ -94,6 +96,13 @@ def off_map_fraction(out: Mapping[str, torch.Tensor], rasters: RasterSet, airpor
     return torch.where(has, frac, torch.full_like(frac, float("nan")))
 
 
+def track_stems(batch, size: int) -> List[str]:
+    """The stem of each scene's track file (``KMDW_7_1685880000``), ``size`` of them."""
+    files = batch["file"]
+    files = [files] * size if isinstance(files, (str, Path)) else list(files)
+    return [Path(f).stem for f in files]
+
+
 @torch.no_grad()
 def score(predictor: Predictor, dataset: AmeliaSceneDataset, strategy: str, acc: MetricAccumulator,
           batch_size: int = 64, collect: Optional[Collected] = None) -> None:
@@ -117,7 +126,8 @@ def score_all(predictors: Mapping[str, Predictor], dataset: AmeliaSceneDataset, 
         classes = manoeuvre_names(classify_manoeuvre(gt, mask, speed))
         operations = operation_names(classify_operation(gt, mask, speed))
         breakdowns = {BY_OPERATION: operations,
-                      TURNING_BY_OPERATION: [op if c == "turning" else "" for c, op in zip(classes, operations)]}
+                      TURNING_BY_OPERATION: [op if c == "turning" else "" for c, op in zip(classes, operations)],
+                      BY_FILE: track_stems(batch, gt.shape[0])}
         airport_idx = batch_airport_index(batch, dataset.airports, gt.device)
         for name, predictor in predictors.items():
             out = predictor(batch)
@@ -261,3 +271,9 @@ def turning_operation_table(results: Mapping, strategies: Sequence[str], airport
     """The turning scenes of ``airport`` by operation (take-off, landing, standing, taxiing), one row each."""
     return breakdown_table(results, strategies, TURNING_BY_OPERATION, OPERATIONS, "turning scenes by operation",
                            airport, title, total=False)
+
+
+def file_table(results: Mapping, strategies: Sequence[str], airport: str = "all", title: str = "") -> str:
+    """One row per (strategy, track file) of ``airport``, files in natural order (``KMDW_2`` before ``KMDW_10``)."""
+    names = {f for strategy in strategies for f in results.get(airport, {}).get(strategy, {}).get(BY_FILE, {})}
+    return breakdown_table(results, strategies, BY_FILE, sorted(names, key=natural_key), "track file", airport, title)
