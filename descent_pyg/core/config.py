@@ -94,8 +94,8 @@ class RouteConfig:
     # of fixed 5-epoch A/Bs the 89 critical test scenes it concerns got 172 -> 155 m of minFDE (better in each), the
     # turning lateral hit rose in each (mean 0.638 -> 0.651) and critical mFDE@50 moved by -2.6 / +1.4 / -0.8 m
     # (BENCHMARKS.md issue 13 "Round 20"). For every slow agent instead, without the pushback test, critical mFDE@50
-    # was 10.6 and 3.8 m worse. All KMDW: a KSFO quickstart got worse than round 19's, not yet A/B-tested there.
-    # 0: forward paths only (the routes before 2026-12-22).
+    # was 10.6 and 3.8 m worse. At KSFO (fixed 8 epochs, "Round 21") critical mFDE@50 was 175.3 m without them and
+    # 164.9 m with them. 0: forward paths only (the routes before 2026-12-22).
     reverse_routes: int = 2
     reverse_speed_mps: float = 3.0
     # Kinematic speed anchors of the route decoder (model/route_kinematics.py): each candidate's arc length is a

@@ -64,9 +64,7 @@ class Collected:
         for k in EXPORT_KEYS:
             self.arrays[k].append(vals[k].detach().cpu().numpy())
         for k in ("airport", "file", "frame", "agent_id"):
-            v = batch[k]
-            v = v.tolist() if torch.is_tensor(v) else v
-            self.meta[k].extend(v if isinstance(v, (list, tuple)) else [v])
+            self.meta[k].extend(per_scene(batch, k))
         self.meta["focal"].extend([strategy] * loc.shape[0])
         self.meta["manoeuvre"].extend(manoeuvre)
         self.meta["operation"].extend(operation)
@@ -96,11 +94,11 @@ def off_map_fraction(out: Mapping[str, torch.Tensor], rasters: RasterSet, airpor
     return torch.where(has, frac, torch.full_like(frac, float("nan")))
 
 
-def track_stems(batch, size: int) -> List[str]:
-    """The stem of each scene's track file (``KMDW_7_1685880000``), ``size`` of them."""
-    files = batch["file"]
-    files = [files] * size if isinstance(files, (str, Path)) else list(files)
-    return [Path(f).stem for f in files]
+def per_scene(batch, key: str) -> list:
+    """A graph-level attribute of a batch as one value per scene (PyG gives a tensor, a list, or one value)."""
+    v = batch[key]
+    v = v.tolist() if torch.is_tensor(v) else v
+    return list(v) if isinstance(v, (list, tuple)) else [v]
 
 
 @torch.no_grad()
@@ -127,7 +125,7 @@ def score_all(predictors: Mapping[str, Predictor], dataset: AmeliaSceneDataset, 
         operations = operation_names(classify_operation(gt, mask, speed))
         breakdowns = {BY_OPERATION: operations,
                       TURNING_BY_OPERATION: [op if c == "turning" else "" for c, op in zip(classes, operations)],
-                      BY_FILE: track_stems(batch, gt.shape[0])}
+                      BY_FILE: [Path(f).stem for f in per_scene(batch, "file")]}
         airport_idx = batch_airport_index(batch, dataset.airports, gt.device)
         for name, predictor in predictors.items():
             out = predictor(batch)
