@@ -167,6 +167,10 @@ class ModelConfig:
     # relation does. The paper's heterograph has segment -> agent edges only. Off: in fixed 5-epoch A/Bs it helped
     # straight and random scenes but lost take-offs and landing rolls with both seeds (BENCHMARKS.md "Round 14").
     agent_to_segment: bool = False
+    # The map-context control of the experiments (descent_pyg/experiments): false drops the segment -> agent
+    # relation from the scene encoder, so agent tokens hear no map; the route decoder's candidate routes still
+    # anchor the modes on the directed graph.
+    map_context: bool = True
     # "route" (not in the paper, README "Deviations from the paper"): mode candidates anchored on the directed
     # graph's routes (the dataset then builds routes.num_routes routes per scene); "query": the paper's k
     # learned mode queries.

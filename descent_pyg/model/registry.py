@@ -35,7 +35,10 @@ def build_scene_encoder(cfg: ModelConfig, output_types: Sequence[str]) -> nn.Mod
     if cfg.agent_to_segment and cls is not SceneEncoder:
         raise DescentInputError(f"needs scene_encoder: transformer_conv, got {cfg.scene_encoder!r}",
                                 field="model.agent_to_segment")
-    extra = {"agent_to_segment": True} if cfg.agent_to_segment else {}
+    if not cfg.map_context and cls is not SceneEncoder:
+        raise DescentInputError(f"needs scene_encoder: transformer_conv, got {cfg.scene_encoder!r}", field="model.map_context")
+    extra = {**({"agent_to_segment": True} if cfg.agent_to_segment else {}),
+             **({} if cfg.map_context else {"map_context": False})}
     return cls(cfg.hidden_dim, cfg.num_heads, cfg.scene_layers, cfg.dropout, output_types=output_types, **extra)
 
 

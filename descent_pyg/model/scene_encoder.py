@@ -60,6 +60,8 @@ class SceneEncoder(nn.Module):
         output_types: Node types whose final tokens are consumed downstream.
         agent_to_segment: Add the relation agent -> segment (:func:`agent_to_segment_edges`), so segment tokens
             carry the traffic on them; without it segments hear only their successors.
+        map_context: Keep the relation segment -> agent. ``False`` leaves it out: agent tokens then hear no
+            segment (the map-context control; :mod:`descent_pyg.experiments.grid`).
 
     Shapes:
         x_dict ``{agent: [A, D], segment: [S, D]}`` -> ``{agent: [A, D], segment: [S, D]}`` (node types
@@ -68,11 +70,12 @@ class SceneEncoder(nn.Module):
 
     def __init__(
         self, dim: int, heads: int, layers: int, dropout: float, output_types: Sequence[str] = (AGENT, SEGMENT),
-        agent_to_segment: bool = False,
+        agent_to_segment: bool = False, map_context: bool = True,
     ) -> None:
         super().__init__()
         self.output_types = tuple(output_types)
-        self.edge_types = EDGE_TYPES + ((AGENT_TO_SEG,) if agent_to_segment else ())
+        kept = tuple(et for et in EDGE_TYPES if map_context or et != SEG_TO_AGENT)
+        self.edge_types = kept + ((AGENT_TO_SEG,) if agent_to_segment else ())
         self.edge_emb = nn.ModuleDict({_key(et): mlp(EDGE_FEATURES, [dim], dim) for et in self.edge_types})
         self.convs = nn.ModuleList()
         self.norms = nn.ModuleList()
@@ -99,10 +102,10 @@ class SceneEncoder(nn.Module):
 
     def forward(self, x_dict: Dict[str, torch.Tensor], data: HeteroData) -> Dict[str, torch.Tensor]:
         edge_index, raw = {}, {}
-        for et in EDGE_TYPES:
+        for et in self.edge_types:
             if et in data.edge_types:
                 edge_index[et], raw[et] = data[et].edge_index, data[et].edge_attr
-        if AGENT_TO_SEG in self.edge_types and SEG_TO_AGENT in edge_index:
+        if AGENT_TO_SEG in self.edge_types and SEG_TO_AGENT in data.edge_types:
             edge_index[AGENT_TO_SEG], raw[AGENT_TO_SEG] = agent_to_segment_edges(data)
         edge_attr = {et: self.edge_emb[_key(et)](edge_features(attr)) for et, attr in raw.items()}
         x = dict(x_dict)

@@ -205,13 +205,15 @@ class Trainer:
             if hasattr(train_ds, "set_epoch"):  # data.focal_redraw: this epoch's focal agents
                 train_ds.set_epoch(epoch)
             tr = self._run_epoch(train_ds, True, epoch, deadline)
+            train_seconds = self.clock() - t0
             with torch.no_grad():
                 va = self._run_epoch(val_ds, False, epoch, None)
             if t.lr_schedule == "plateau":
                 self.sched.step(va[t.monitor])
             lr = self.opt.param_groups[0]["lr"]
             self.state.epoch = epoch + 1
-            record = {"epoch": epoch + 1, "lr": lr, "seconds": self.clock() - t0, "nonfinite_steps": self.state.nonfinite_steps,
+            record = {"epoch": epoch + 1, "lr": lr, "seconds": self.clock() - t0, "train_seconds": train_seconds,
+                      "train_samples": len(train_ds), "nonfinite_steps": self.state.nonfinite_steps,
                       **{f"train/{k}": v for k, v in tr.items()}, **{f"val/{k}": v for k, v in va.items()}}
             self.state.history.append(record)
             improved = va[t.monitor] < self.state.best_val
