@@ -36,8 +36,8 @@ MULTI_AIRPORTS = ("KMDW", "KSFO", "KBOS", "PANC")
 MULTI_HELD_OUT = ("KMDW", "PANC")
 # Scene caps of every multi-airport model, per airport and split: the joint model sees four airports' caps,
 # a single-airport model one, so the comparison is about what the other airports add.
-MULTI_MAX_SCENES = 1000
-MULTI_MAX_VAL_SCENES = 300
+MULTI_MAX_SCENES = 500
+MULTI_MAX_VAL_SCENES = 200
 DEFAULT_EPOCHS = 5
 BASELINES = "baselines"
 

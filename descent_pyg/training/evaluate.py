@@ -35,6 +35,7 @@ from descent_pyg.metrics import (
 from descent_pyg.metrics.confidence import MEASURES as CONFIDENCE_MEASURES
 from descent_pyg.training.checkpoints import load_checkpoint
 from descent_pyg.training.run import build_model, raster_set
+from descent_pyg.training.scene_values import SceneValues, per_scene
 from descent_pyg.training.step import batch_airport_index, focal_targets
 from descent_pyg.training.topology import TopologyScorer
 
@@ -94,13 +95,6 @@ def off_map_fraction(out: Mapping[str, torch.Tensor], rasters: RasterSet, airpor
     return torch.where(has, frac, torch.full_like(frac, float("nan")))
 
 
-def per_scene(batch, key: str) -> list:
-    """A graph-level attribute of a batch as one value per scene (PyG gives a tensor, a list, or one value)."""
-    v = batch[key]
-    v = v.tolist() if torch.is_tensor(v) else v
-    return list(v) if isinstance(v, (list, tuple)) else [v]
-
-
 @torch.no_grad()
 def score(predictor: Predictor, dataset: AmeliaSceneDataset, strategy: str, acc: MetricAccumulator,
           batch_size: int = 64, collect: Optional[Collected] = None) -> None:
@@ -111,9 +105,11 @@ def score(predictor: Predictor, dataset: AmeliaSceneDataset, strategy: str, acc:
 @torch.no_grad()
 def score_all(predictors: Mapping[str, Predictor], dataset: AmeliaSceneDataset, strategy: str,
               accs: Mapping[str, MetricAccumulator], batch_size: int = 64,
-              collect: Optional[Mapping[str, Collected]] = None) -> None:
+              collect: Optional[Mapping[str, Collected]] = None,
+              scene_values: Optional[Mapping[str, SceneValues]] = None) -> None:
     """:func:`score` for several predictors on one pass over ``dataset``: each batch is built once and given to
-    every predictor in turn (predictors read the batch and do not change it)."""
+    every predictor in turn (predictors read the batch and do not change it). ``scene_values`` keeps the
+    per-scene values of the predictors it names (for paired comparisons)."""
     rasters = raster_set(dataset.airfields(), dataset.airports)
     topology = TopologyScorer(dataset.airfields(), dataset.cfg.sampler)
     for batch in DataLoader(dataset, batch_size=batch_size, shuffle=False):
@@ -137,6 +133,8 @@ def score_all(predictors: Mapping[str, Predictor], dataset: AmeliaSceneDataset, 
             accs[name].update(values, airports, strategy, classes, breakdowns)
             if collect is not None and collect.get(name) is not None:
                 collect[name].add(out, gt, mask, batch, strategy, classes, operations)
+            if scene_values is not None and scene_values.get(name) is not None:
+                scene_values[name].add(values, batch, strategy, airports, classes)
 
 
 # Settings whose default changed after checkpoints were written without them: (section, key) -> the value that
@@ -202,13 +200,15 @@ def evaluate_predictor(predictor: Predictor, cfg: Config, data_root: Path, airpo
 
 def evaluate_predictors(predictors: Mapping[str, Predictor], cfg: Config, data_root: Path, airports: Sequence[str],
                         strategies: Sequence[str], split: str = "test",
-                        collect: Optional[Mapping[str, Collected]] = None, batch_size: int = 64) -> Dict[str, Dict]:
+                        collect: Optional[Mapping[str, Collected]] = None, batch_size: int = 64,
+                        scene_values: Optional[Mapping[str, SceneValues]] = None) -> Dict[str, Dict]:
     """:func:`evaluate_predictor` of several predictors on the same scenes, each scene built once:
-    ``{name: metrics}``; ``collect`` gathers the outputs of the predictors it names."""
+    ``{name: metrics}``; ``collect`` gathers the outputs of the predictors it names, ``scene_values`` their
+    per-scene values."""
     accs = {name: MetricAccumulator() for name in predictors}
     for strategy in strategies:
         ds = AmeliaSceneDataset(cfg, split, data_root=data_root, airports=airports, focal=strategy)
-        score_all(predictors, ds, strategy, accs, batch_size, collect)
+        score_all(predictors, ds, strategy, accs, batch_size, collect, scene_values)
     out = {}
     for name, acc in accs.items():
         results = out[name] = acc.compute()
