@@ -147,6 +147,7 @@ class DataConfig:
     balanced: bool = False
     max_scenes_per_split: Optional[int] = None
     max_val_scenes: Optional[int] = None  # a smaller validation split (it runs after every epoch)
+    max_test_scenes: Optional[int] = None  # a seeded subset of the test split (e.g. for many evaluations)
     scene_stride: int = 1
 
 

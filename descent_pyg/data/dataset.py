@@ -194,8 +194,9 @@ class AmeliaSceneDataset(Dataset):
         ids = split_scene_ids(index, icao, self.split, cfg.data.split_type, cfg.data.split_seed)
         ids = ids[:: max(1, cfg.data.scene_stride)]
         cap = cfg.data.max_scenes_per_split
-        if self.split == "val" and cfg.data.max_val_scenes is not None:
-            cap = cfg.data.max_val_scenes if cap is None else min(cap, cfg.data.max_val_scenes)
+        split_cap = {"val": cfg.data.max_val_scenes, "test": cfg.data.max_test_scenes}.get(self.split)
+        if split_cap is not None:
+            cap = split_cap if cap is None else min(cap, split_cap)
         if cap is not None and len(ids) > cap:
             keep = np.random.default_rng(cfg.data.split_seed).choice(len(ids), cap, replace=False)
             ids = ids[np.sort(keep)]

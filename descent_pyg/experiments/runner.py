@@ -13,14 +13,14 @@ import logging
 import statistics
 import subprocess
 import time
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Dict, List, Mapping, Optional
 
 from descent_pyg.baselines import ConstantVelocity, MapFollowing
 from descent_pyg.core.config import Config, load_config
 from descent_pyg.data.dataset import AmeliaSceneDataset
-from descent_pyg.experiments.grid import RunSpec, base_config_path
+from descent_pyg.experiments.grid import EVAL_MAX_TEST_SCENES, RunSpec, base_config_path
 from descent_pyg.training.evaluate import evaluate_predictors, model_from_checkpoint
 from descent_pyg.training.run import run_training
 from descent_pyg.training.scene_values import SceneValues
@@ -93,7 +93,10 @@ def source_commit() -> str:
 
 
 def score(predictors: Mapping, cfg: Config, data_root: Path, airports: List[str]) -> Dict[str, Dict]:
-    """``{name: {"results", "scenes"}}`` of each predictor on the test split, random and critical focal agents."""
+    """``{name: {"results", "scenes"}}`` of each predictor on the test split, random and critical focal agents
+    (the seeded subset of :data:`~descent_pyg.experiments.grid.EVAL_MAX_TEST_SCENES` scenes per airport, whatever
+    the config the model was trained with says)."""
+    cfg = replace(cfg, data=replace(cfg.data, max_test_scenes=EVAL_MAX_TEST_SCENES))
     values = {name: SceneValues() for name in predictors}
     results = evaluate_predictors(predictors, cfg, data_root, airports, STRATEGIES, "test", scene_values=values)
     return {name: {"results": _trim(results[name]), "scenes": values[name].to_dict()} for name in predictors}
@@ -112,7 +115,8 @@ def run_one(spec: RunSpec, data_root: Path, out: Path, epochs: int, force: bool 
     result_path = folder / RESULT_FILE
     if result_path.is_file() and not force:
         done = json.loads(result_path.read_text())
-        if done.get("epochs_planned") == epochs and done.get("extra_overrides", {}) == dict(extra or {}):
+        same = (done.get("epochs_planned"), done.get("extra_overrides", {}), done.get("max_test_scenes"))
+        if same == (epochs, dict(extra or {}), EVAL_MAX_TEST_SCENES):
             return done
     t0 = time.perf_counter()
     cfg = run_config(spec, data_root, out, epochs, extra)
@@ -129,7 +133,8 @@ def run_one(spec: RunSpec, data_root: Path, out: Path, epochs: int, force: bool 
         predictors = {"descent": model}
     scored = score(predictors, cfg, data_root, list(spec.test_airports))
     result = {"spec": {**asdict(spec), "run_id": spec.run_id, "overrides": dict(spec.overrides)},
-              "epochs_planned": epochs, "extra_overrides": dict(extra or {}), "status": status, "commit": source_commit(), "data_root": str(data_root),
+              "epochs_planned": epochs, "extra_overrides": dict(extra or {}), "max_test_scenes": EVAL_MAX_TEST_SCENES,
+              "status": status, "commit": source_commit(), "data_root": str(data_root),
               "wall_seconds": round(time.perf_counter() - t0, 1), "predictors": scored}
     tmp = result_path.with_suffix(".tmp")
     tmp.write_text(json.dumps(result, sort_keys=True))
