@@ -1,4 +1,4 @@
-"""Absent steps of an agent turning through north are filled on the circle (issue 15 part 3).
+"""Absent steps of an agent turning through north are filled on the circle.
 
 A crafted KBOS file: agent 1 turns clockwise at 2 deg/s from 300 deg through north while it crosses the
 -x axis south of the reference point (Bearing through +-pi); its rows are absent for frames 25..34, agent

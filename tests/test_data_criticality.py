@@ -1,4 +1,4 @@
-"""Criticality scores hand-checked on two-agent scenes (AMELIA_FORMAT.md §5)."""
+"""Criticality scores hand-checked on two-agent scenes (docs/format.md §5)."""
 
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""Plausible-range and number-spelling checks of the CSV reader (issue 15 part 2)."""
+"""Plausible-range and number-spelling checks of the CSV reader."""
 
 from __future__ import annotations
 

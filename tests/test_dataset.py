@@ -256,7 +256,7 @@ def test_getitems_equals_getitem_and_loader_batches(prs_ds):
 
 
 def test_test_focal_agents_do_not_move_with_the_training_seed(prs_ds):
-    """Random focal agents of val/test depend on data.eval_seed only, those of train on train.seed (issue 15)."""
+    """Random focal agents of val/test depend on data.eval_seed only, those of train on train.seed."""
     def focals(split, **data):
         cfg = Config.from_dict({"data": {"data_root": str(prs_ds.data_root), "airports": ["KMDW"], "scene_stride": 40,
                                          "focal": "random", **data.get("data", {})}, "train": data.get("train", {})})

@@ -1,4 +1,4 @@
-"""Scene edge cases handled per the Amelia protocol (AMELIA_FORMAT.md §3), on tiny hand-made KMDW files.
+"""Scene edge cases handled per the Amelia protocol (docs/format.md §3), on tiny hand-made KMDW files.
 
 Cases: an airborne agent 30 km off the map, a file shorter than one window, a single agent, one agent
 left after the "first and last frame" rule, 41 agents, 40 agents plus a short-lived 41st, all
@@ -39,7 +39,7 @@ MPS_PER_KT = K.KNOTS_TO_MPS
 FAR_KM = 30.0
 FAR_ALT_FT = 3000.0
 RULES = ("still", "no_aircraft", "agent_count", "no_valid_agent", "too_few_kept")
-# file -> (accepted window starts, rejected windows by rule) — hand counts from AMELIA_FORMAT.md §3
+# file -> (accepted window starts, rejected windows by rule) — hand counts from docs/format.md §3
 EXPECTED = {
     "far": ([0, 1, 2], {}),
     "short": ([], {}),  # 59 frames: no window at all

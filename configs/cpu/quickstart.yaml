@@ -13,7 +13,8 @@ data:
   # Training (and validation) focal agents as AmeliaTF's critical runs draw them: one of the scene's 5 most critical
   # agents, drawn anew every epoch. Fixed 5-epoch A/B against random focal agents, two seeds: critical mFDE@50
   # 110.9 -> 100.0 / 112.2 -> 95.7 m, random 65.9 -> 62.0 / 67.6 -> 61.4 m, turning lateral hit 0.655 -> 0.642 /
-  # 0.627 -> 0.619 (BENCHMARKS.md issue 13 "Round 19"). Testing is unchanged: random and critical focal agents.
+  # 0.627 -> 0.619 (docs/decisions.md, "Critical training agents"). Testing is unchanged: random and critical
+  # focal agents.
   focal: amelia_top5
   focal_redraw: true
 sampler:
@@ -32,7 +33,7 @@ train:
   max_epochs: 30
   # A time-bounded run: the lr is held, then annealed over the budget's last 30 % (warmup-stable-decay shape,
   # training/lr_schedule.py), so the run ends at a low lr instead of at its peak; fixed 5-epoch A/Bs of the route
-  # decoder: turning mFDE@50 and lateral hit better with each seed (BENCHMARKS.md issue 13 "Round 17").
+  # decoder: turning mFDE@50 and lateral hit better with each seed (docs/decisions.md, "Annealed lr").
   lr_schedule: cosine
   lr_decay_from: 0.7
   lr_patience: 1  # used by lr_schedule: plateau (the paper configs)

@@ -13,10 +13,10 @@ model:
   scene_layers: 4
   decoder_depth: 3
   num_modes: 4
-  # Not in the paper (README "Deviations from the paper"): mode candidates anchored on the directed graph's
+  # Not in the paper (docs/decisions.md): mode candidates anchored on the directed graph's
   # routes; `decoder: query` is the paper's learned-query decoder.
   decoder: route
-  # Not in the paper, off (README "Deviations from the paper"): modes as deviations from constant velocity.
+  # Not in the paper, off (docs/decisions.md): modes as deviations from constant velocity.
   velocity_anchor: false
 loss:
   nll_weight: 1.0

@@ -71,7 +71,7 @@ class RouteConfig:
     # shortest first. On a runway the fan-out behind the first exits uses up ``max_paths`` before the runway path
     # reaches the exits a landing roll takes; 300 m raised the validation route coverage of turning scenes from 0.885
     # to 0.913 (on a runway 0.754 -> 0.860), but in training A/Bs the turning lateral hit fell with both seeds
-    # (BENCHMARKS.md issue 13 "Round 12"), so it is off.
+    # (docs/decisions.md, "Tried and not adopted"), so it is off.
     branch_cost_m: float = 0.0
     max_graph_distance_m: float = 50.0
     # Reachability of branches (sampling.routes.reachable_turn): a branch whose turn an agent could not slow down
@@ -81,7 +81,7 @@ class RouteConfig:
     reach_band_mps: float = 10.0
     # The branch length of an agent slower than this is chosen as if it moved at this speed (m/s), since a standing
     # aircraft may set off and turn past its 150 m branches. 5 m/s raised the turning scenes' route coverage (validation
-    # 0.885 -> 0.904) but cost straight and starting scenes in training A/Bs, so it is off (BENCHMARKS.md "Round 6").
+    # 0.885 -> 0.904) but cost straight and starting scenes in training A/Bs, so it is off (docs/decisions.md).
     branch_speed_floor_mps: float = 0.0
     # Route 0 is the straight line along the agent's heading. false: only for agents away from the graph (elsewhere
     # route 0 repeats the straightest graph path), since a straight line between two branches leaves the map.
@@ -93,8 +93,8 @@ class RouteConfig:
     # it (the one heading-consistent with its yaw turned by 180°), in place of the last forward ones. Over three seeds
     # of fixed 5-epoch A/Bs the 89 critical test scenes it concerns got 172 -> 155 m of minFDE (better in each), the
     # turning lateral hit rose in each (mean 0.638 -> 0.651) and critical mFDE@50 moved by -2.6 / +1.4 / -0.8 m
-    # (BENCHMARKS.md issue 13 "Round 20"). For every slow agent instead, without the pushback test, critical mFDE@50
-    # was 10.6 and 3.8 m worse. At KSFO (fixed 8 epochs, "Round 21") critical mFDE@50 was 175.3 m without them and
+    # (docs/decisions.md, "Paths behind a pushback"). For every slow agent instead, without the pushback test,
+    # critical mFDE@50 was 10.6 and 3.8 m worse. At KSFO (fixed 8 epochs) critical mFDE@50 was 175.3 m without them and
     # 164.9 m with them. 0: forward paths only (the routes before 2026-12-22).
     reverse_routes: int = 2
     reverse_speed_mps: float = 3.0
@@ -109,7 +109,7 @@ class RouteConfig:
     anchor_brake_mps2: float = 1.2
     # With the anchors: for an agent slower than 0.5 m/s the heading line's keep-speed slot holds still (a "stays
     # where it is" candidate). Off by default: in single quickstarts it fixed standing aircraft but not the rest
-    # (BENCHMARKS.md, "Round 2").
+    # (docs/decisions.md, "Tried and not adopted").
     stay_candidate: bool = False
 
 
@@ -142,7 +142,7 @@ class DataConfig:
     # Training split: draw the random focal agents anew every epoch (seeded by train.seed, the epoch and the scene)
     # rather than once, so the epochs show the model other agents of the same scenes; data/dataset.py set_epoch.
     # In fixed 5-epoch A/Bs (two seeds) level or slightly better, turning lateral hit unchanged; the scene cache is
-    # refilled every epoch (BENCHMARKS.md issue 13 "Round 14").
+    # refilled every epoch (docs/decisions.md, "Critical training agents").
     focal_redraw: bool = False
     balanced: bool = False
     max_scenes_per_split: Optional[int] = None
@@ -152,7 +152,8 @@ class DataConfig:
 
 @dataclass
 class ModelConfig:
-    """DESCENT architecture (paper defaults)."""
+    """DESCENT architecture: the paper's sizes; the decoder and the options marked "not in the paper" are this
+    project's (docs/decisions.md)."""
 
     hidden_dim: int = 128
     num_heads: int = 8
@@ -165,15 +166,15 @@ class ModelConfig:
     # Not in the paper: the scene encoder also passes agent -> segment messages (each segment -> agent edge
     # reversed; model/scene_encoder.py), so a segment's token carries the traffic on it, as LaneGCN's actor-to-lane
     # relation does. The paper's heterograph has segment -> agent edges only. Off: in fixed 5-epoch A/Bs it helped
-    # straight and random scenes but lost take-offs and landing rolls with both seeds (BENCHMARKS.md "Round 14").
+    # straight and random scenes but lost take-offs and landing rolls with both seeds (docs/decisions.md).
     agent_to_segment: bool = False
-    # "route" (not in the paper, README "Deviations from the paper"): mode candidates anchored on the directed
+    # "route" (not in the paper, docs/decisions.md): mode candidates anchored on the directed
     # graph's routes (the dataset then builds routes.num_routes routes per scene); "query": the paper's k
     # learned mode queries.
     decoder: str = "route"
     # Route decoder: the k output modes are the most confident candidates whose end points lie at least this
     # far apart (non-maximum suppression; 50-60 m beat 10, 30, 100 and 150 m on turning scenes in CPU runs,
-    # BENCHMARKS.md).
+    # in development runs).
     mode_nms_m: float = 50.0
     # Route decoder: how the k modes are chosen from the candidates. "coverage": greedily the candidates that
     # minimise the expected end-point distance to the candidate distribution (the most confident first; each
@@ -182,12 +183,12 @@ class ModelConfig:
     min_std: float = 0.1  # floor of the predicted std of x, y (m)
     min_std_z: float = 1e-3  # floor of the predicted std of z (normalised altitude)
     # Not in the paper, off by default: predict the modes as deviations from constant velocity along the focal
-    # heading. Better at 20 s, worse at 50 s in our CPU runs (BENCHMARKS.md, "Loss and velocity anchor").
+    # heading. Better at 20 s, worse at 50 s in our CPU runs (docs/decisions.md, "Best-mode regression term").
     velocity_anchor: bool = False
-    # Not in the paper (README "Deviations from the paper"): an MLP over the flattened history added to each motion
+    # Not in the paper (docs/decisions.md): an MLP over the flattened history added to each motion
     # token, a direct path for the lateral drift (model/motion_encoder.py); false gives the paper's motion encoder.
     flat_history: bool = True
-    # Not in the paper (README "Deviations from the paper"), off by default since BENCHMARKS.md issue 13 "Round 21":
+    # Not in the paper (docs/decisions.md, "Route flows"), off by default since 2026-12-22:
     # true adds each candidate route's course in the airport's frame to its token (model/route_flow.py), so the
     # route decoder can learn where traffic goes from a junction. Those flows belong to the runway configurations of
     # the training days: on simulated KSFO, whose test days use a runway no training day uses, they made
@@ -195,43 +196,43 @@ class ModelConfig:
     # over three seeds (98.5 against 97.2 m without them). They also break the rigid-motion invariance, and an airport
     # absent from training has no learned flows.
     route_flow: bool = False
-    # Not in the paper (README "Deviations from the paper"), on by default since BENCHMARKS.md issue 13 "Round 11": the
+    # Not in the paper (docs/decisions.md, "Goals along the routes"), on by default since 2026-12-21: the
     # route decoder scores end points along its routes (a goal distribution over routes x arc-length bins,
     # model/route_goals.py, TNT/DenseTNT-style) and takes the k modes by coverage of it, each following its route to
     # its goal; false: the modes are the candidates chosen by mode_selection.
     route_goals: bool = True
     # With route_goals: the weight of sideways distances (agent frame) when the k goals are chosen by coverage, so a
     # side branch with some probability gets a mode before another distance along the heading does. 2 was chosen on
-    # the validation split over 1-4 (BENCHMARKS.md issue 13 "Round 12"); 1: plain end-point distances (before).
+    # the validation split over 1-4 (docs/decisions.md); 1: plain end-point distances (before).
     goal_lateral_weight: float = 2.0
     # With route_goals: metres added, in that coverage selection, for every goal whose sideways offset no chosen goal
     # reaches within the lateral hit's tolerance (max(25 m, 30 %), taken with that goal as the ground truth), so the
     # selection also lowers the expected lateral miss rate (DenseTNT-style). 150 was chosen on the validation split
     # over 0 / 150 / 300 / 600 with two checkpoints; on the test split of seven checkpoints it raised the turning
-    # lateral hit by 0.020-0.065 for -2.4 to +1.3 m of critical FDE (BENCHMARKS.md issue 13 "Round 15"). 0: off.
+    # lateral hit by 0.020-0.065 for -2.4 to +1.3 m of critical FDE (docs/decisions.md). 0: off.
     goal_miss_penalty_m: float = 150.0
     # With route_goals: the selection chooses among this many of the most probable goals (of R x A). With the miss
     # penalty, 128 beat 64 on both splits and every checkpoint tried, and 256 on the validation split's turning
-    # scenes (BENCHMARKS.md issue 13 "Round 15"; without the penalty 128 had lowered the lateral hit, round 12).
+    # scenes (docs/decisions.md; without the penalty 128 had lowered the lateral hit).
     goal_prune: int = 128
     # With route_goals: the goal bins reach this far along every route (m), past its last point on the straight
     # continuation of its last piece (the route's linear extrapolation), so a take-off's climb-out or a fast landing
     # roll can get a goal beyond the route's 1.59 km. With the bins ending at the route's end (null), 0.54 / 0.22 of
     # the summed critical-test FDE at KSFO / KMDW came from the scenes whose ground truth ends beyond it
-    # (BENCHMARKS.md issue 13 "Round 18").
+    # (docs/decisions.md, "Goals past the end of a route").
     goal_max_arc_m: Optional[float] = 4500.0
     # With route_goals: score each goal also from its own features (kind and direction of its route there, the point,
     # its arc, the runway share so far; model/route_goals.py goal_features), TNT-style, not only from its route's
     # token. Over four seeds of fixed 5-epoch A/Bs it lowered straight (135.5 -> 130.3 m), turning (136.9 -> 132.3 m)
     # and random FDE (72.5 -> 69.5 m) but raised starting (128.7 -> 161.6 m), critical FDE in one seed by 21 m, and
-    # off-map (0.6 -> 1.8 %); BENCHMARKS.md issue 13 "Round 14". So it is off. (Round 13's feature set also held each
+    # off-map (0.6 -> 1.8 %); docs/decisions.md. So it is off. (An earlier feature set also held each
     # goal's distance past the speed candidates' ends, and did worse.)
     goal_point_features: bool = False
-    # Not in the paper, off by default (README "Deviations from the paper"): band edges in m/s of the focal agent's
+    # Not in the paper, off by default (docs/decisions.md): band edges in m/s of the focal agent's
     # current speed, e.g. [1.0, 15.0] (standing, taxi, runway speeds); after training, a temperature and a bias
     # toward shorter modes per band are fitted on the validation split (model/mode_calibration.py,
-    # training/calibration.py). It improves the best-mode NLL but not the live alerts (BENCHMARKS.md "Calibration
-    # of the mode probabilities"). None: the network's own probabilities.
+    # training/calibration.py). It improves the best-mode NLL but not the live alerts (docs/decisions.md, "Calibrated
+    # mode probabilities"). None: the network's own probabilities.
     calibration_speeds_mps: Optional[List[float]] = None
 
 
@@ -241,7 +242,7 @@ class LossConfig:
 
     ``reg_weight`` is not in the paper. A Gaussian NLL alone moves the means only through
     ``error / variance``, and with the wide variances of the first epochs the means barely moved in our CPU runs
-    (BENCHMARKS.md, "Loss and velocity anchor"). A smooth-L1 term on the best mode's x, y gives them a
+    (docs/decisions.md, "Best-mode regression term"). A smooth-L1 term on the best mode's x, y gives them a
     variance-free gradient; ``reg_weight: 0`` restores the paper's loss exactly.
     """
 
@@ -263,8 +264,9 @@ class LossConfig:
     # Route decoder with model.route_goals: weight of the goal cross-entropy (the ground truth's end point's arc bin
     # on the routes it follows, model/route_goals.py). The goals are the output modes, so their head weighs four times
     # the others: 1 -> 2 lowered turning (129.5 -> 123.6 m) and critical mFDE@50 over four seeds of fixed 5-epoch
-    # A/Bs (BENCHMARKS.md issue 13 "Round 16"); 2 -> 4 with the quickstart's annealed lr, over three seeds, turning
-    # 128.5 -> 119.1 m, lateral hit 0.636 -> 0.649, critical 113.2 -> 108.4 m; starting scenes 128.7 -> 141.6 m ("Round 17").
+    # A/Bs (docs/decisions.md, "Goals along the routes"); 2 -> 4 with the quickstart's annealed lr, over three
+    # seeds, turning 128.5 -> 119.1 m, lateral hit 0.636 -> 0.649, critical 113.2 -> 108.4 m; starting scenes
+    # 128.7 -> 141.6 m.
     goal_weight: float = 4.0
 
 

@@ -1,6 +1,6 @@
 """Geodesy in one place: WGS84 lat/lon <-> Amelia x/y (km) <-> the internal metric frame (m).
 
-Amelia's frame (AMELIA_FORMAT.md §1.2): ``Range`` is the WGS84 geodesic distance from the airport
+Amelia's frame (docs/format.md §1.2): ``Range`` is the WGS84 geodesic distance from the airport
 reference point and ``Bearing`` the forward azimuth there (radians, clockwise from north);
 ``x = Range·cos(Bearing)`` is the **north** component and ``y = Range·sin(Bearing)`` the **east**
 component, both in km. The inverse goes through the geodesic *direct* problem.

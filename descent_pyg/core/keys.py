@@ -64,10 +64,10 @@ AIRCRAFT, GROUND_VEHICLE = 0, 1
 # Amelia Type codes: 0 aircraft, 1 vehicle, 2 unknown. Unknown tracks are treated as ground vehicles
 # (they are slow, surface-bound and mostly airside service traffic in the real data).
 AMELIA_TYPE_TO_CLASS = {0: AIRCRAFT, 1: GROUND_VEHICLE, 2: GROUND_VEHICLE}
-# Criticality weights by Amelia Type (AMELIA_FORMAT.md §5).
+# Criticality weights by Amelia Type (docs/format.md §5).
 AMELIA_TYPE_WEIGHT = {0: 1.0, 1: 0.1, 2: 0.2}
 
-# The lateral hit (issue 13's turning check, metrics/manoeuvre.py): a mode ends within max(25 m, 30 % of |y|) of
+# The lateral hit (metrics/manoeuvre.py, docs/format.md "Metrics"): a mode ends within max(25 m, 30 % of |y|) of
 # the ground truth's lateral offset y (focal frame); the goal selection's miss penalty uses the same tolerance.
 LATERAL_HIT_MIN_M = 25.0
 LATERAL_HIT_FRACTION = 0.3
@@ -77,7 +77,7 @@ FUT_LEN = 50
 SEQ_LEN = HIST_LEN + FUT_LEN
 EVAL_HORIZONS = (20, 50)
 
-# Amelia scene feature order (SEQ_IDX, AMELIA_FORMAT.md §3): agent_sequences[..., i].
+# Amelia scene feature order (SEQ_IDX, docs/format.md §3): agent_sequences[..., i].
 SEQ_FIELDS = ("Speed", "Heading", "Lat", "Lon", "Range", "Bearing", "x", "y", "z")
 SEQ_SPEED, SEQ_HEADING, SEQ_LAT, SEQ_LON, SEQ_RANGE, SEQ_BEARING, SEQ_X, SEQ_Y, SEQ_Z = range(9)
 KNOTS_TO_MPS = 0.51444445

@@ -1,9 +1,9 @@
-"""Amelia's ``assets/<icao>/limits.json`` (AMELIA_FORMAT.md §2.2) and the plausible range of every CSV value.
+"""Amelia's ``assets/<icao>/limits.json`` (docs/format.md §2.2) and the plausible range of every CSV value.
 
 :func:`plausible_ranges` gives the inclusive ``[lo, hi]`` that the trajectory reader accepts per numeric
 column. Positions are bounded by the airport's geofence (the registry's SWIM fence, which the Amelia
 pipeline applies to every row) widened by :data:`POSITION_MARGIN_KM`; the bounds do not depend on a
-limits.json, whose statistics come from one file only (AMELIA_FORMAT.md §2.2, quirk).
+limits.json, whose statistics come from one file only (docs/format.md §2.2, quirk).
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ REQUIRED_KEYS = ("airport_name", "airport_id", "ref_lat", "ref_lon", "range_scal
 BOX_KEYS = ("north", "east", "south", "west")
 STAT_KEYS = ("min", "max", "mean", "std")
 
-# Plausible values (documented in RELIABILITY.md). The margin is ~2.5x the 3-degree glide-path distance
+# Plausible values (documented in docs/reliability.md). The margin is ~2.5x the 3-degree glide-path distance
 # at the highest Amelia-10 ceiling (2620 ft ~ 15 km), so rows from wider fences or one's own processing
 # are kept; the check catches corrupt cells and unit mix-ups (metres written as km), not the geofence.
 POSITION_MARGIN_KM = 40.0

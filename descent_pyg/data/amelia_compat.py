@@ -13,7 +13,7 @@ not as frames. Where the agent has no row at some frames of the window this shif
   ``[ORG]`` ones. Past frame ``L`` of a file every empty row lands at the end: the agent's later reports
   move to earlier steps and are scored against the other agents' reports of other times.
 
-This project reads windows by frame (``scene_index`` and AMELIA_FORMAT.md §3); the functions here rebuild
+This project reads windows by frame (``scene_index`` and docs/format.md §3); the functions here rebuild
 the reference's layout only for the agent-windows where it differs, so that ``amelia_compat`` reproduces
 the reference's validity flags, scores and scene arrays exactly.
 """

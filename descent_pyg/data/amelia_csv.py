@@ -1,4 +1,4 @@
-"""Reader for Amelia raw trajectory CSVs (``raw_trajectories/<icao>/*.csv``, AMELIA_FORMAT.md §1).
+"""Reader for Amelia raw trajectory CSVs (``raw_trajectories/<icao>/*.csv``, docs/format.md §1).
 
 A file is parsed once into dense per-agent arrays (:class:`TrackFile`); scenes are windows over it.
 Damaged rows are dropped and counted by reason (never silently), each reason logged with its first row
@@ -32,7 +32,7 @@ COLUMNS = ("Frame", "ID", "Altitude", "Speed", "Heading", "Lat", "Lon", "Range",
 # Amelia's scene feature order (SEQ_IDX, D = 9); z = normalised altitude.
 SPEED, HEADING, LAT, LON, RANGE, BEARING, X, Y, Z = range(9)
 # Angle features: index -> (period, low end, low end included): Heading in [0, 360) degrees, Bearing in
-# (-pi, pi] radians (AMELIA_FORMAT.md §1.2).
+# (-pi, pi] radians (docs/format.md §1.2).
 ANGLE_COLUMNS = {HEADING: (360.0, 0.0, True), BEARING: (2 * np.pi, -np.pi, False)}
 FLOAT_COLUMNS = ("Altitude", "Speed", "Heading", "Lat", "Lon", "Range", "Bearing", "Type", "x", "y")
 INTERP_ORG, INTERP_INT = "[ORG]", "[INT]"

@@ -1,4 +1,4 @@
-"""Minimum time to conflict point (mttcp) of agent pairs over many overlapping windows (AMELIA_FORMAT.md §5).
+"""Minimum time to conflict point (mttcp) of agent pairs over many overlapping windows (docs/format.md §5).
 
 Banded evaluation: windows overlap by L-1 steps, so every step of a pair's flat track gets one band of
 partner steps ``|k - a| < L``; the conflict test, the first-argmin of the distances and the ttcp minimum

@@ -1,4 +1,4 @@
-"""Amelia criticality scores (AMELIA_FORMAT.md §5), vectorised over many agent-windows at once.
+"""Amelia criticality scores (docs/format.md §5), vectorised over many agent-windows at once.
 
 Inputs follow Amelia's units: positions x/y in km, Speed in knots (converted with
 :data:`KNOTS_TO_MPS`), hold lines ``[M, 2]`` km. Per agent: kinematic ``s_kin`` (valid agents only),

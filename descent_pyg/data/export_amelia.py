@@ -1,4 +1,4 @@
-"""Write Amelia scene pickles (AMELIA_FORMAT.md §3) from a :class:`SceneIndex`.
+"""Write Amelia scene pickles (docs/format.md §3) from a :class:`SceneIndex`.
 
 Layout: ``OUT/proc_full_scenes/<icao>/<csv_stem>/NNNNNN_n-N.pkl`` (running index of written scenes per
 file); files without scenes are listed in ``OUT/proc_full_scenes/blacklist/<icao>.txt``.

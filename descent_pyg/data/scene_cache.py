@@ -3,7 +3,7 @@
 A scene of :class:`~descent_pyg.data.dataset.AmeliaSceneDataset` is a pure function of its index (the
 training split's focal draws are seeded per scene), so a cached graph is the one the dataset would
 build again. Building a batch of 32 scenes took 0.26 s against 0.51 s for its forward and backward pass
-at the quickstart settings (BENCHMARKS.md, "Round 2"); a KMDW scene with its routes takes ~60-140 kB, so
+at the quickstart settings (RESULTS.md, "Training throughput"); a KMDW scene with its routes takes ~60-140 kB, so
 the cache is bounded by a scene count.
 The cache lives in the process that indexes it: it helps with ``train.num_workers: 0`` (each worker
 process of a loader would fill and drop its own copy every epoch).

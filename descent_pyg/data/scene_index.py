@@ -1,4 +1,4 @@
-"""Amelia scene windows over track files, with validity and criticality (AMELIA_FORMAT.md §3, §5).
+"""Amelia scene windows over track files, with validity and criticality (docs/format.md §3, §5).
 
 Windows are ``frames[i : i + L]`` over the file's *unique* frames (``L = hist + fut = 60``), ``i`` every
 ``skip``; their count is ``ceil((T - L + 1) / skip)`` (Amelia's one extra, shorter window is always
@@ -35,7 +35,7 @@ log = logging.getLogger(__name__)
 PAIR_BLOCK = 4096
 # Track files kept in memory by an index that re-reads them on demand, least recently used first out. A shuffled
 # epoch touches every file of its split at random; with 8 files kept, a 12-file training split re-read a CSV for a
-# large share of its scenes (3.7-3.9 s per batch of 32 against 0.7 s, BENCHMARKS.md "Dataset throughput"). An hour
+# large share of its scenes (3.7-3.9 s per batch of 32 against 0.7 s, RESULTS.md "Dataset throughput"). An hour
 # of KMDW traffic holds ~18 MB, so the default keeps ~100 such files.
 TRACK_CACHE_BYTES = 2 << 30
 

@@ -1,4 +1,4 @@
-"""Amelia train/val/test split lists (AMELIA_FORMAT.md §4).
+"""Amelia train/val/test split lists (docs/format.md §4).
 
 Entries are ``<icao>/<csv_stem>`` of the files that yield scenes. Files are natural-sorted and shuffled
 with ``random.Random(seed)`` (= ``random.seed(seed); random.shuffle``). ``day``: the unique UTC

@@ -11,7 +11,7 @@ between the paved ends; 30 m is half of a 60 m runway and the simulator's own ru
 within ``final_zone_m`` (900 m, about 13 s at approach speed) of a paved end on the extended
 centreline, moving towards the runway faster than ``final_min_speed_mps``.
 
-Alert gating (measured on simulated KMDW replays with injected errors, BENCHMARKS.md "Live alerts"): an
+Alert gating (measured on simulated KMDW replays with injected errors, docs/live.md): an
 incursion waits until its entrant moves (``entrant_moving_mps``, the ``moving_mps`` of separation): aircraft
 standing still (< 1 m/s) took part in 70 % of the false incursion alerts (329 of 470), and the injected
 incursions' entrants are already moving off their hold line 10 s before they enter. Conflicts open an

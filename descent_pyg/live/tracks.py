@@ -1,6 +1,6 @@
 """Per-agent tracks resampled to Amelia's 1 Hz, with the data pipeline's interpolation flags.
 
-AmeliaSWIM's processing (AMELIA_FORMAT.md §1.1), per track: reports in one second are averaged; a second
+AmeliaSWIM's processing (docs/format.md §1.1), per track: reports in one second are averaged; a second
 holding a report is ``[ORG]``, any other second is ``[INT]`` and filled by linear interpolation (heading
 unwrapped first); raw feeds then get the centred rolling mean of 5 (``min_periods=1``) on altitude,
 speed, heading, lat and lon, and x/y are recomputed from the smoothed lat/lon. Amelia CSV rows are

@@ -1,4 +1,4 @@
-"""Amelia's ``semantic_graph.pkl`` (AMELIA_FORMAT.md §2.5): reader and writer.
+"""Amelia's ``semantic_graph.pkl`` (docs/format.md §2.5): reader and writer.
 
 Security: unpickling can run arbitrary code. :func:`read_semantic_graph` therefore uses
 :class:`RestrictedUnpickler`, whose ``find_class`` admits only the numpy array/dtype/scalar

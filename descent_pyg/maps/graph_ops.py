@@ -40,7 +40,7 @@ class NodeGraph:
 
 
 def amelia_semantic_type(type_u: np.ndarray, type_v: np.ndarray) -> np.ndarray:
-    """AMELIA_FORMAT §2.5 edge rule on node codes, vectorised; returns Amelia codes ``[E]``.
+    """docs/format.md §2.5 edge rule on node codes, vectorised; returns Amelia codes ``[E]``.
 
     Equal end types give that type; otherwise the end that is not a runway (u unless u is a runway);
     a hold line at either end then forces 1 and an exit at either end forces 2.

@@ -1,4 +1,4 @@
-"""Reader of the shipped OSMnx XML semantic graphs (``assets/maps/<icao>.osm.gz``, AMELIA_FORMAT.md §2.6).
+"""Reader of the shipped OSMnx XML semantic graphs (``assets/maps/<icao>.osm.gz``, docs/format.md §2.6).
 
 Each ``<node>`` has ``lat``/``lon`` and one tag ``node_type``; each ``<way>`` is one undirected edge
 (two ``<nd ref>``; a longer way is read as its chain of consecutive pairs). Plain ``.osm`` files are read

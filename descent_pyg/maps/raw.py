@@ -17,7 +17,7 @@ import numpy as np
 from descent_pyg.core.errors import DescentInputError
 from descent_pyg.core.geodesy import AirportFrame
 
-# Amelia node type codes (AMELIA_FORMAT.md §2.3).
+# Amelia node type codes (docs/format.md §2.3).
 NODE_BOUNDING, NODE_HOLD_LINE, NODE_EXIT, NODE_RUNWAY, NODE_TAXIWAY, NODE_RAMP = 0, 1, 2, 3, 4, 5
 VALID_NODE_TYPES = (0, 1, 2, 3, 4, 5)
 

@@ -4,7 +4,7 @@ Order: drop duplicate ways; merge near-coincident nodes (< ``merge_tol_m``); fin
 rebuild each as one straight chain (ghost pieces collapsed, see :mod:`descent_pyg.maps.runways`);
 insert junction nodes where edges cross without a shared node; keep the largest connected component.
 
-Edge types follow AMELIA_FORMAT §2.5's rule on the raw node codes, mapped to ``keys`` codes (hold
+Edge types follow docs/format.md §2.5's rule on the raw node codes, mapped to ``keys`` codes (hold
 line, runway; exit/ramp/taxiway -> taxiway) and are carried explicitly through every repair.
 Crossings joined: taxiway or hold-line edges with runway edges (``junction_runway_taxiway``) or with
 each other (``junction_taxiway_taxiway``), and runway with runway edges inside the fence only

@@ -1,4 +1,4 @@
-"""Trajectory metrics (AMELIA_FORMAT.md §6): minADE / minFDE at 20 s and 50 s, miss rate, accumulator,
+"""Trajectory metrics (docs/format.md §6): minADE / minFDE at 20 s and 50 s, miss rate, accumulator,
 manoeuvre classes and airport operations, the lateral hit and the mode confidences' ranking and calibration."""
 
 from descent_pyg.metrics.accumulator import (

@@ -1,4 +1,4 @@
-"""Displacement metrics over K modes, masked to ``[ORG]`` ground-truth steps (AMELIA_FORMAT.md §6).
+"""Displacement metrics over K modes, masked to ``[ORG]`` ground-truth steps (docs/format.md §6).
 
 Inputs are future tracks in metres for x/y and normalised altitude for z (the scene schema's ``fut``).
 Variants (named, both reported):

@@ -11,7 +11,7 @@ says what the aircraft is doing, from its speeds alone (m/s, 1 Hz ground truth i
   set off within the horizon).
 - ``taxiing``: everything else.
 
-A landing roll's exit and a take-off's line-up are where the turning scenes are hardest (BENCHMARKS.md, issue 13),
+A landing roll's exit and a take-off's line-up are where the turning scenes are hardest (RESULTS.md, by operation),
 so the evaluation reports the turning scenes by operation too. The future speeds are the distances between
 consecutive valid steps, the first one from the agent's current position (the focal frame's origin).
 """

@@ -8,7 +8,7 @@ that travel less, so mode ``j`` gets the logit
 
 with ``d_j`` the distance of the mode's end point (the last horizon step) from the present position. The bias is a
 Platt-style correction with one feature of the mode: the network over-predicts that a standing aircraft sets off
-(BENCHMARKS.md, "Calibration of the mode probabilities"), which a temperature alone cannot undo. The classes are
+(docs/decisions.md, "Calibrated mode probabilities"), which a temperature alone cannot undo. The classes are
 bands of the current speed because the miscalibration differs by motion. The modes themselves, and so every
 displacement metric, are unchanged; only their probabilities (and possibly their order) move.
 

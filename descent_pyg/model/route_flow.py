@@ -5,7 +5,7 @@ not which of them traffic takes from here: departures taxi towards the runway in
 the aprons, along an airport's usual flows, and that depends on *where* the junction is. On simulated KMDW a
 table of how often each candidate route was taken from the same segment in training picks the route the
 aircraft follows first in 0.74 of the turning test scenes where the segment was seen, against 0.45-0.55 for the
-relative-only route decoder on the same scenes (BENCHMARKS.md, issue 13 "Round 6").
+relative-only route decoder on the same scenes (docs/decisions.md, "Route flows").
 
 :class:`RouteFlowEncoder` turns every candidate route into world coordinates (the focal pose undoes the
 focal frame), describes a subsample of its points by Fourier features of the position (scaled by
@@ -13,10 +13,10 @@ focal frame), describes a subsample of its points by Fourier features of the pos
 the airport, and max-pools a point MLP over the route (PointNet style: "the route passes through here,
 heading this way"). The result is added to the route's token, so the confidence head can learn the
 airport's traffic flows. It deliberately breaks the rigid-motion invariance of the predictions: a route
-decoder with it predicts per airport frame (``model.route_flow: false``, the default since issue 13's round 21,
+decoder with it predicts per airport frame (``model.route_flow: false``, the default since 2026-12-22,
 is the invariant model). The flows it learns are those of the training hours' runway configurations: at simulated
-KSFO, whose test hours use a runway no training hour uses, it more than doubled the take-offs' error (BENCHMARKS.md, issue 13
-"Round 21"), so it is for training data that covers an airport's configurations.
+KSFO, whose test hours use a runway no training hour uses, it more than doubled the take-offs' error (docs/decisions.md,
+"Route flows"), so it is for training data that covers an airport's configurations.
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
 The route decoder's speed slots give each route a few fixed progress hypotheses, and a confidence over
 them. How far an aircraft gets in 50 s is itself multimodal (it waits at a hold line or goes, starts
-now or in 20 s), and the slots' confidences did not tell those cases apart (BENCHMARKS.md, round 6). The
+now or in 20 s), and the slots' confidences did not tell those cases apart (docs/decisions.md). The
 goal head scores instead a dense set of end points: every route sampled at ``A`` arc lengths, a joint
 ``R x A`` distribution trained by cross-entropy toward the goal nearest the ground truth's end point, in the manner of
 TNT / DenseTNT's target candidates (here on the directed graph's routes rather than on lanes or a
@@ -16,7 +16,7 @@ The training target is in :mod:`descent_pyg.losses.goal_target`.
 
 By default a route's bins are scored from the route's token alone. With ``model.goal_point_features`` each goal
 also gets a term from its own features (:func:`goal_features`), as TNT scores each target candidate; off by
-default (BENCHMARKS.md, issue 13 "Round 13" and "Round 14").
+default (docs/decisions.md, "Tried and not adopted").
 """
 
 from __future__ import annotations
@@ -59,8 +59,8 @@ def goal_features(pts: torch.Tensor, kind: torch.Tensor, centres: torch.Tensor, 
     the kind of the route there, the route's travel direction there and the point itself (agent frame), its
     arc length (log scale) and the share of the route so far that ran on the runway.
 
-    How far a goal lies past the end of each of the route's speed candidates was a feature too (round 13), and
-    made the starting and straight scenes worse (BENCHMARKS.md, issue 13 "Round 14"); it is left out.
+    How far a goal lies past the end of each of the route's speed candidates was a feature too, and
+    made the starting and straight scenes worse (docs/decisions.md); it is left out.
 
     Shapes:
         pts ``[B, R, M, 2]``, kind ``[B, R, M]`` long, centres ``[A]``, goal_xy ``[B, R, A, 2]``

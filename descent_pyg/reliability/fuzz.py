@@ -43,7 +43,7 @@ _STRUCTURE: Dict[str, Tuple[mut.Mutator, ...]] = {
     "csv": mut.CSV_MUTATORS, "osm": formats.OSM_MUTATORS, "pkl": formats.PKL_MUTATORS,
     "limits": formats.LIMITS_MUTATORS, "yaml": formats.YAML_MUTATORS, "checkpoint": formats.CKPT_MUTATORS,
 }
-# Per kind: structure-aware, value-level (issue 15) and byte-level mutators.
+# Per kind: structure-aware, value-level and byte-level mutators.
 MUTATORS: Dict[str, Tuple[mut.Mutator, ...]] = {
     kind: structure + values.VALUE_MUTATORS[kind] + mut.BYTE_MUTATORS for kind, structure in _STRUCTURE.items()
 }

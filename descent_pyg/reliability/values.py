@@ -1,4 +1,4 @@
-"""Value-level mutators for every reader (issue 15): numbers that parse but are absurd or odd.
+"""Value-level mutators for every reader: numbers that parse but are absurd or odd.
 
 Huge and tiny finite numbers, negative zero, values one step outside each plausible range
 (:func:`~descent_pyg.core.limits.plausible_ranges` for the trajectory CSV; ±90/±180 degrees for the

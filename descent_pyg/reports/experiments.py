@@ -1,4 +1,4 @@
-"""Benchmark experiments on simulated traffic (issue 7): the sampler ablation, joint multi-airport training
+"""Benchmark experiments on simulated traffic: the sampler ablation, joint multi-airport training
 and leave-one-airport-out, each trained with a CPU-scale config and scored with the Amelia protocol against
 the two baselines. Every run writes ``<out>/<name>/`` (checkpoints, ``log.jsonl``) and a ``results.json``.
 """

@@ -1,4 +1,4 @@
-"""Probes of what reaches a trained model's motion tokens (issue 13): lateral mirroring and a linear read-out.
+"""Probes of what reaches a trained model's motion tokens: lateral mirroring and a linear read-out.
 
 - **Mirror sensitivity**: the relative change of each focal agent's motion token when its history is mirrored
   laterally (y and sin(dyaw) negated), over all focal agents and over those whose history moves > 2 m sideways.

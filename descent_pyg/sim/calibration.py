@@ -1,4 +1,4 @@
-"""Calibration statistics of simulated traffic (issue 3, item 3) and one PNG per airport.
+"""Calibration statistics of simulated traffic (RESULTS.md, "Simulator") and one PNG per airport.
 
 Statistics come from the simulator's own written rows (:attr:`SimReport.hour_rows`, exactly what the
 CSVs hold), so this module needs nothing above ``sim`` in the import order; the speed histogram by

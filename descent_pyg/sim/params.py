@@ -4,7 +4,7 @@ All distances are metres, speeds m/s, accelerations m/s², times seconds, altitu
 simulator (converted to feet/knots only by the writer). Ranges ``(lo, hi)`` are sampled uniformly per
 agent.
 
-Calibration (issue 3; ``descent simulate --airport all --hours 1 --seed 0 --calibrate``): the values
+Calibration (``descent simulate --airport all --hours 1 --seed 0 --calibrate``): the values
 below were tuned so that departures are not starved at the busy airports (takeoffs per hour track the
 departure demand) and the mean 50 s path of a full-window agent lands near the 300-900 m band:
 

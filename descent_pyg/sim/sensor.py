@@ -1,6 +1,6 @@
 """Sensor model: noise-free 1 Hz truth -> Amelia-processed surveillance rows.
 
-Mimics what AmeliaSWIM's processing leaves in a CSV (AMELIA_FORMAT.md §1.1): reports at 1 Hz with
+Mimics what AmeliaSWIM's processing leaves in a CSV (docs/format.md §1.1): reports at 1 Hz with
 correlated position noise (a few metres), heading and speed noise; dropout bursts whose rows become
 ``[INT]`` and are filled by linear interpolation; heading unwrapped, then every smoothed field gets a
 centred rolling mean of 5 (``min_periods=1``); Range/Bearing from the reference point; rows with

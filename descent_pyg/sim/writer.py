@@ -1,4 +1,4 @@
-"""Writers of the Amelia-10 on-disk layout (AMELIA_FORMAT.md §1.2, §1.3, §2.1, §2.2).
+"""Writers of the Amelia-10 on-disk layout (docs/format.md §1.2, §1.3, §2.1, §2.2).
 
 - ``ROOT/raw_trajectories/<icao>/<ICAO>_<count>_<unix_start>.csv``: header, no index, columns
   :data:`CSV_COLUMNS`, fixed float precision so the same rows give byte-identical files;

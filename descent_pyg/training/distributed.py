@@ -85,7 +85,7 @@ def same_on_all_ranks(values: Sequence[float], ctx: DistContext) -> bool:
 
 
 def cleanup_distributed(ctx: DistContext) -> None:
-    """Barrier + destroy (avoids the exit hangs measured on CPU/gloo, ENVIRONMENT.md)."""
+    """Barrier + destroy (avoids the exit hangs measured on CPU/gloo, docs/environment.md)."""
     if ctx.enabled and dist.is_initialized():
         dist.barrier()
         dist.destroy_process_group()

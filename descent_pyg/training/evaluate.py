@@ -146,7 +146,7 @@ BEFORE_KEYS = {
     ("routes", "branch_speed_floor_mps"): 0.0,  # before the branch speed floor: branch lengths by the agent's own speed
     ("routes", "reverse_routes"): 0,  # before the pushback's paths behind the agent: forward paths only
     ("model", "route_flow"): False,  # before the route-flow embedding
-    ("model", "route_goals"): False,  # before the goal head (its default became true in issue 13's round 11)
+    ("model", "route_goals"): False,  # before the goal head (default true since 2026-12-21)
     ("model", "goal_lateral_weight"): 1.0,  # before the lateral weight of the goal selection: plain distances
     ("model", "goal_point_features"): False,  # before the goals' own features: scored from their route's token
     ("model", "goal_miss_penalty_m"): 0.0,  # before the goal selection's lateral-miss penalty
