@@ -67,7 +67,7 @@ AMELIA_TYPE_TO_CLASS = {0: AIRCRAFT, 1: GROUND_VEHICLE, 2: GROUND_VEHICLE}
 # Criticality weights by Amelia Type (docs/format.md §5).
 AMELIA_TYPE_WEIGHT = {0: 1.0, 1: 0.1, 2: 0.2}
 
-# The lateral hit (metrics/manoeuvre.py, docs/format.md "Metrics"): a mode ends within max(25 m, 30 % of |y|) of
+# The lateral hit (metrics/manoeuvre.py, docs/format.md §6): a mode ends within max(25 m, 30 % of |y|) of
 # the ground truth's lateral offset y (focal frame); the goal selection's miss penalty uses the same tolerance.
 LATERAL_HIT_MIN_M = 25.0
 LATERAL_HIT_FRACTION = 0.3
