@@ -26,7 +26,7 @@ class MotionEncoder(nn.Module):
 
     With ``flat_history`` an MLP over the whole flattened history (features, displacements, lateral position
     in tens of metres and the validity mask) is added to the token: a direct path for the lateral drift that
-    a plain MLP on these features reads well (a linear probe: correlation 0.69 with the lateral offset at 10 s)
+    a plain MLP on these features reads well (an MLP probe: correlation 0.69 with the lateral offset at 10 s)
     and that the attention-and-pooling path passes on only weakly.
 
     In evaluation each distinct history is encoded once (as the segment encoder does with point sets): a
