@@ -23,7 +23,7 @@ PATTERNS = {
     "a round of work": r"\b(?:this|that|next|previous|earlier|later|last|same|each|every) round\b|\bround[’']s\b",
     "tracker number": r"\bissues?[ -]?#?[0-9]+|#[0-9]+'s\b",
     "work item number": r"\bitems? [0-9]+\b",
-    "ordinal work period": rf"\b(?:{ORDINALS}) (?:session|round|sitting|work period|iteration)\b",
+    "ordinal work period": rf"\b(?:{ORDINALS}) (?:session|round|sitting|work period)\b",
     "work session": r"\b(?:this|that|the previous|the next|an earlier|a later|each|every|one) session\b",
 }
 COMPILED = {name: re.compile(pattern, re.IGNORECASE) for name, pattern in PATTERNS.items()}
@@ -82,7 +82,7 @@ def test_the_patterns_catch_narration(line: str) -> None:
 @pytest.mark.parametrize("line", [
     "class LiveSession:", '@pytest.fixture(scope="session")', "map tokens are encoded once per live session",
     "from descent_pyg.live.session import run_session", "rounded to 0.1 m", "the first item of the list",
-    "a session's airfield", "surround 30 m",
+    "a session's airfield", "surround 30 m", "DDP fails on the second iteration",
 ])
 def test_the_patterns_leave_software_alone(line: str) -> None:
     assert not narration_hits(line, "x.py"), line

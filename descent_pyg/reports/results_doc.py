@@ -145,7 +145,13 @@ def fill_text(text: str, results_dir: Path, source: str = "<text>",
     messages: List[str] = []
 
     def replace(match: re.Match) -> str:
-        body, message = render_block(match.group("name"), results_dir, registry)
+        try:
+            body, message = render_block(match.group("name"), results_dir, registry)
+        except DescentInputError as exc:
+            if exc.file is not None:
+                raise
+            raise DescentInputError(exc.message, file=source, row=text.count("\n", 0, match.start()) + 1,
+                                    field=exc.field) from None
         messages.append(f"{source}: {message}")
         body = match.group("body") if body is None else body
         name = match.group("name")
