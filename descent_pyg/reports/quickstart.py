@@ -73,7 +73,7 @@ def prs_example_png(cfg: Config, data_root: Path, out: Path) -> Path:
 
 def run_quickstart(out_dir: Path, airports: Sequence[str] = ("KMDW",), days: int = 6, hours: int = 2,
                    minutes: Optional[float] = None, seed: int = 0, config: Optional[Path] = None) -> Dict:
-    """Run the whole pipeline; returns the summary dict also written to ``out_dir/results.json``."""
+    """Run the whole pipeline; returns the summary dict also written to ``out_dir/report/results.json``."""
     t0 = time.monotonic()
     out_dir = Path(out_dir)
     data_root, report = out_dir / "data", out_dir / "report"
