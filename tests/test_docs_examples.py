@@ -1,7 +1,7 @@
 """Every ``descent ...`` example in README.md and docs/*.md parses with the real CLI, and reads what came before.
 
 Commands are taken from the fenced code blocks of README.md and then docs/*.md (in name order), and from the
-first cell of each row of README.md's command table ( optional parts in ``[...]`` are unbracketed). Each is parsed
+first cell of each row of README.md's command table (optional parts in ``[...]`` are unbracketed). Each is parsed
 with the parser of ``descent_pyg.cli.main``: an unknown subcommand, flag or choice fails. Placeholders in
 capitals (``ROOT``, ``RUN/best.pt``, ``ICAO``) pass where the parser takes a string.
 
