@@ -1,7 +1,8 @@
 """Typed configuration: dataclasses per concern, loaded from YAML with strict key checking.
 
 One YAML file per experiment under ``configs/``; every section is optional and falls back to the
-defaults below (the paper's settings). Unknown keys and wrongly typed values raise
+defaults below: the paper's sizes and training protocol, with the decoder and the options marked "Not in the
+paper" chosen by this project (docs/decisions.md). Unknown keys and wrongly typed values raise
 :class:`~descent_pyg.core.errors.DescentInputError` naming the file and the dotted key.
 """
 
