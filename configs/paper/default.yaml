@@ -1,6 +1,6 @@
 # The paper's scale (DESCENT, Amelia-10) with this project's route decoder (below): D = 128, 4+4 encoder layers,
-# 3 decoder layers, k = 4 modes,
-# PRS depth 20, AdamW lr 1e-4, batch 128, ReduceLROnPlateau x0.1 until lr 1e-8. Meant for a GPU machine.
+# 3 decoder layers, k = 4 modes, PRS depth 20, AdamW lr 1e-4, batch 128, ReduceLROnPlateau x0.1 until lr 1e-8.
+# Meant for a GPU machine.
 name: paper_default
 data:
   data_root: data/amelia10
