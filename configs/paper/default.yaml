@@ -1,5 +1,6 @@
-# Paper settings (DESCENT, Amelia-10): D = 128, 4+4 encoder layers, 3 decoder layers, k = 4 modes,
-# PRS depth 20, AdamW lr 1e-4, batch 128, ReduceLROnPlateau x0.1 until lr 1e-8. Meant for a GPU machine.
+# The paper's scale (DESCENT, Amelia-10) with this project's route decoder (below): D = 128, 4+4 encoder layers,
+# 3 decoder layers, k = 4 modes, PRS depth 20, AdamW lr 1e-4, batch 128, ReduceLROnPlateau x0.1 until lr 1e-8.
+# Meant for a GPU machine.
 name: paper_default
 data:
   data_root: data/amelia10
@@ -13,10 +14,10 @@ model:
   scene_layers: 4
   decoder_depth: 3
   num_modes: 4
-  # Not in the paper (README "Deviations from the paper"): mode candidates anchored on the directed graph's
+  # Not in the paper (docs/decisions.md): mode candidates anchored on the directed graph's
   # routes; `decoder: query` is the paper's learned-query decoder.
   decoder: route
-  # Not in the paper, off (README "Deviations from the paper"): modes as deviations from constant velocity.
+  # Not in the paper, off (docs/decisions.md): modes as deviations from constant velocity.
   velocity_anchor: false
 loss:
   nll_weight: 1.0
