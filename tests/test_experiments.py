@@ -154,3 +154,25 @@ def test_sampler_coverage_cli(sim_root_4days, tmp_path):
         assert row["agents"] >= 1
     assert cov["topk"]["segments"] == 50
     assert cov["prs"]["coverage@20"] > 0.5  # the reachable set holds where agents are 20 s later
+
+
+def test_committed_results_hold_every_cell_at_equal_work():
+    """docs/results/experiments.json: >= 3 seeds per (airport, sampler) cell, >= 2 per multi-airport cell, every
+    run trained to the same planned epoch count and completed, and the paired comparisons computable."""
+    from descent_pyg.experiments.compare import comparisons, families
+    from descent_pyg.experiments.grid import ABLATION_AIRPORTS, MULTI_HELD_OUT
+
+    results = json.loads((REPO / "docs" / "results" / "experiments.json").read_text())
+    fams = families(results)
+    for airport in ABLATION_AIRPORTS:
+        for cell in ("prs", "radius", "topk", "no_map"):
+            assert len(fams.get((airport, cell), {})) >= 3, (airport, cell)
+    assert len(fams[("KMDW", "query")]) >= 3
+    for cell in ["joint", *(f"loo-{a.lower()}" for a in MULTI_HELD_OUT)]:
+        assert len(fams[("MULTI", cell)]) >= 2, cell
+    trained = [r for r in results["runs"].values() if r["spec"]["seed"] is not None]
+    assert len({r["epochs_planned"] for r in trained}) == 1
+    assert all(r["status"]["ended"] == "completed" and r["status"]["epochs"] == r["epochs_planned"] for r in trained)
+    names = {(c.name, c.airport) for c in comparisons(fams)}
+    assert {("PRS - radius", "KSFO"), ("PRS - top-K", "KMDW"), ("route - query decoder", "KMDW"),
+            ("left out - single", "PANC")} <= names

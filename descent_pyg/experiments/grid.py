@@ -40,8 +40,8 @@ MULTI_MAX_SCENES = 500
 MULTI_MAX_VAL_SCENES = 200
 DEFAULT_EPOCHS = 5
 # Every model is scored on the same seeded subset of at most this many test scenes per airport and focal
-# strategy (data.max_test_scenes): enough for paired intervals, and half the scoring time of KMDW's full test day.
-EVAL_MAX_TEST_SCENES = 1200
+# strategy (data.max_test_scenes): enough for paired intervals at a quarter of the scoring time of KMDW's test day.
+EVAL_MAX_TEST_SCENES = 600
 BASELINES = "baselines"
 
 CELL_OVERRIDES: Dict[str, Dict[str, object]] = {
