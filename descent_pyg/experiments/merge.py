@@ -3,7 +3,7 @@
 The merged file::
 
     {"runs": {run id: {"spec", "status", "epochs_planned", "commit", "data_root", "wall_seconds",
-                       "predictors": {name: {"results": {...},
+                       "predictors": {name: {"results": {airport: {strategy: {metric, "by_manoeuvre"}}},
                                              "scenes": {airport: {strategy: {"set": digest, <metric>: [N],
                                                                              "segments_mean", "agents_mean"}}}}}}},
      "scene_sets": {digest: {"airport", "strategy", "keys": [N], "manoeuvre": [N]}},
@@ -39,6 +39,15 @@ def _compact_scenes(scenes: Dict, sets: Dict) -> Dict:
     return out
 
 
+def _compact_results(results: Dict) -> Dict:
+    """Aggregate metrics with only the manoeuvre breakdown (the run's own ``result.json`` keeps the others), and
+    without the pooled ``all`` entry of a single-airport evaluation (it repeats that airport)."""
+    airports = [a for a in results if a != "all"]
+    keep = airports if len(airports) == 1 else list(results)
+    return {a: {strategy: {k: v for k, v in node.items() if not isinstance(v, dict) or k == "by_manoeuvre"}
+                for strategy, node in results[a].items()} for a in keep}
+
+
 def merge_runs(out: Path) -> Dict:
     """Every ``<out>/runs/*/result.json`` (and ``<out>/coverage.json``) as one results dict.
 
@@ -54,7 +63,7 @@ def merge_runs(out: Path) -> Dict:
             result = json.loads(path.read_text())
         except (OSError, json.JSONDecodeError) as exc:
             raise DescentInputError(f"cannot read run result ({exc})", file=path) from None
-        predictors = {name: {"results": p["results"], "scenes": _compact_scenes(p["scenes"], sets)}
+        predictors = {name: {"results": _compact_results(p["results"]), "scenes": _compact_scenes(p["scenes"], sets)}
                       for name, p in result["predictors"].items()}
         runs[result["spec"]["run_id"]] = {**{k: v for k, v in result.items() if k != "predictors"}, "predictors": predictors}
     merged: Dict = {"runs": runs, "scene_sets": sets}
