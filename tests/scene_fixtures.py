@@ -13,7 +13,7 @@ import numpy as np
 import torch
 from torch_geometric.data import HeteroData
 
-from descent_pyg.core.geometry import relative_pose_t
+from descent_pyg.core.geometry_t import relative_pose_t
 from descent_pyg.core.keys import (
     AGENT,
     AGENT_CLASSES,

@@ -10,8 +10,9 @@ from torch_geometric.loader import DataLoader
 from descent_pyg.core import keys as K
 from descent_pyg.core.config import Config, SceneConfig
 from descent_pyg.core.geometry import relative_pose, to_local, wrap_angle
-from descent_pyg.data.dataset import AirportScenes, AmeliaSceneDataset, build_item, pushed_back
-from descent_pyg.data.heterograph import agent_tensors, segment_agent_edges
+from descent_pyg.data.dataset import AirportScenes, AmeliaSceneDataset, build_item
+from descent_pyg.data.scene_arrays import agent_tensors, segment_agent_edges
+from descent_pyg.data.scene_items import pushed_back
 from descent_pyg.sampling.association import current_segments
 from descent_pyg.sampling.routes import candidate_routes, route_table
 from descent_pyg.sampling.samplers import build_sampler

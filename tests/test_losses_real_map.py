@@ -9,6 +9,7 @@ import torch
 
 from descent_pyg.core.config import LossConfig
 from descent_pyg.losses import RasterSet, compute_losses
+from descent_pyg.losses.sdf import raster_lookup
 
 K, F = 2, 8
 
@@ -44,7 +45,7 @@ def test_real_raster_on_and_off_the_airfield(kbos):
     off = torch.zeros(1, K, F, 3, requires_grad=True)
     out = {"loc": off, "var": torch.ones_like(off), "logits": torch.zeros(1, K)}
     losses = compute_losses(out, target[:1], mask[:1], cfg, sdf=rasters, focal_pos=corner[None], focal_yaw=torch.zeros(1))
-    expected = float(kbos.sdf.lookup(corner[None])) - cfg.sdf_free_m
+    expected = float(raster_lookup(kbos.sdf, corner[None])) - cfg.sdf_free_m
     assert expected > 50.0
     assert float(losses["sdf"]) == pytest.approx(expected, rel=1e-4)
     losses["total"].backward()

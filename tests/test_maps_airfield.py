@@ -10,6 +10,8 @@ from torch_geometric.data import Batch
 from descent_pyg.core import keys
 from descent_pyg.core.airports import AIRPORTS
 from descent_pyg.core.config import MapConfig
+from descent_pyg.data.heterograph import airfield_to_pyg
+from descent_pyg.losses.sdf import raster_lookup
 from descent_pyg.maps.airfield import load_airfield
 
 # Runway lines present in each shipped map, counted on `descent maps render` plots (one red line per
@@ -102,11 +104,11 @@ def test_ksfo_crossings_joined(fields):
 def test_sdf_lookup(fields):
     f = fields["KBOS"]
     centres = torch.tensor(f.segments.center, dtype=torch.float64, requires_grad=True)
-    d = f.sdf.lookup(centres)
+    d = raster_lookup(f.sdf, centres)
     # on the centreline: bilinear over 5 m cells whose corners are up to a half diagonal away
     assert d.median().item() < 2.0 and d.max().item() < 1.5 * f.sdf.resolution
     off = centres + torch.tensor([40.0, 0.0], dtype=torch.float64)
-    d_off = f.sdf.lookup(off)
+    d_off = raster_lookup(f.sdf, off)
     assert d_off.max().item() <= 45.0 and d_off.mean().item() > d.mean().item()
     d_off.sum().backward()
     assert torch.isfinite(centres.grad).all() and centres.grad.abs().sum() > 0
@@ -114,7 +116,7 @@ def test_sdf_lookup(fields):
 
 
 def test_pyg_batch_offsets(fields):
-    a, b = fields["KMSY"].to_pyg(), fields["KDCA"].to_pyg()
+    a, b = airfield_to_pyg(fields["KMSY"]), airfield_to_pyg(fields["KDCA"])
     batch = Batch.from_data_list([a, b])
     n_a = a[keys.SEGMENT].num_nodes
     ei = batch[keys.SUCC].edge_index

@@ -286,7 +286,7 @@ def test_attention_block_equals_multihead_attention_module(cross):
 def test_agent_to_segment_edges_reverse_the_segment_to_agent_edges(scenes):
     """model.agent_to_segment: every (segment, to, agent) edge reversed in the batch, with the agent's pose seen from
     the segment; segment tokens then depend on the agents (without it they cannot); other encoders refuse it."""
-    from descent_pyg.core.geometry import relative_pose_t
+    from descent_pyg.core.geometry_t import relative_pose_t
     from descent_pyg.core.keys import SEG_TO_AGENT, SEGMENT
     from descent_pyg.model.registry import build_scene_encoder
     from descent_pyg.model.scene_encoder import agent_to_segment_edges

@@ -13,7 +13,7 @@ from torch_geometric.loader import DataLoader
 
 from descent_pyg.core.config import Config
 from descent_pyg.core.errors import DescentInputError
-from descent_pyg.core.geometry import to_local_t, to_world_t
+from descent_pyg.core.geometry_t import to_local_t, to_world_t
 from descent_pyg.core.keys import AGENT, ROUTE, SEGMENT
 from descent_pyg.data.dataset import AmeliaSceneDataset
 from descent_pyg.model.route_decoder import along_route, routes_dense

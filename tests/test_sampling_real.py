@@ -11,6 +11,7 @@ import pytest
 
 from descent_pyg.core.config import SamplerConfig
 from descent_pyg.core.geometry import point_segment_distance, relative_pose, wrap_angle
+from descent_pyg.data.heterograph import airfield_to_pyg
 from descent_pyg.maps.airfield import load_airfield
 from descent_pyg.sampling import association
 from descent_pyg.sampling.association import current_segments
@@ -122,7 +123,7 @@ def test_prs_depth_limit(fields) -> None:
 def test_csr_equals_k_hop_subgraph(fields, prs, icao) -> None:
     af, table = fields[icao], prs[icao]
     seg = af.segments
-    edge_index = af.to_pyg()["segment", "succ", "segment"].edge_index
+    edge_index = airfield_to_pyg(af)["segment", "succ", "segment"].edge_index
     sets = prs_khop(edge_index, seg.seg_type, seg.runway_id, np.arange(len(seg.seg_type)), CFG)
     for s, ref in enumerate(sets):
         assert np.array_equal(table.row(s), ref), s

@@ -59,8 +59,8 @@ def cmd_inspect(args: argparse.Namespace) -> int:
 
     from descent_pyg.core.airports import parse_airports
     from descent_pyg.core.config import Config
-    from descent_pyg.data.dataset import AirportScenes, build_item
     from descent_pyg.data.scene_index import build_airport_index
+    from descent_pyg.data.scene_items import AirportScenes, build_scene_items
     from descent_pyg.maps.airfield import load_airfield
     from descent_pyg.sampling.samplers import build_sampler
     from descent_pyg.viz.subgraph import plot_scenes, subgraph_stats, write_graphml
@@ -73,7 +73,8 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     sid, focal, how = locate_scene(index, cfg.scenes.hist_len, args.file, args.frame, args.agent)
     names = SAMPLER_NAMES if args.compare else (args.sampler,)
     part = AirportScenes(icao, af, build_sampler(af, cfg.sampler), index, np.array([sid]), np.array([focal]))
-    scenes = {n: build_item(part, sid, focal, cfg, build_sampler(af, replace(cfg.sampler, name=n))) for n in names}
+    scenes = {n: build_scene_items(part, [sid], [focal], cfg, build_sampler(af, replace(cfg.sampler, name=n)))[0]
+              for n in names}
     out = Path(args.out)
     main = scenes[args.sampler] if args.sampler in scenes else scenes[names[0]]
     tag = f"{icao}_{Path(main.file).stem}_{main.frame}_{main.agent_id}"

@@ -25,7 +25,8 @@ from torch_geometric.loader import DataLoader
 
 from descent_pyg.core.config import Config, load_config
 from descent_pyg.data.dataset import AmeliaSceneDataset
-from descent_pyg.data.heterograph import agent_tensors, build_scene_graph
+from descent_pyg.data.heterograph import build_scene_graph
+from descent_pyg.data.scene_arrays import agent_tensors
 from descent_pyg.sampling.association import current_segments
 
 

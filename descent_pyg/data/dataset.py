@@ -10,7 +10,6 @@ critical score; with ``data.focal_redraw`` the training split draws again every 
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
 from pathlib import Path
 from types import SimpleNamespace
 from typing import Callable, Dict, List, Optional, Sequence, Tuple, Union
@@ -21,29 +20,16 @@ from torch_geometric.data import Dataset, HeteroData
 from descent_pyg.core.config import Config
 from descent_pyg.data.criticality import scoring_hold_lines_km
 from descent_pyg.data.focal import select_focal
-from descent_pyg.data.heterograph import agent_tensors, build_scene_graph
+from descent_pyg.data.heterograph import to_heterodata
 from descent_pyg.data.scene_index import SceneIndex, build_airport_index
+from descent_pyg.data.scene_items import AirportScenes, build_scene_items
 from descent_pyg.data.splits import make_splits
 from descent_pyg.maps.airfield import Airfield, load_airfield
-from descent_pyg.sampling.association import current_segments
-from descent_pyg.sampling.routes import candidate_routes, route_table
 from descent_pyg.sampling.samplers import ContextSampler, build_sampler
 
 log = logging.getLogger(__name__)
 
 SPLITS = ("train", "val", "test")
-
-
-@dataclass
-class AirportScenes:
-    """Everything needed to build one airport's samples."""
-
-    icao: str
-    airfield: Airfield
-    sampler: ContextSampler
-    index: SceneIndex
-    scenes: np.ndarray  # [S'] scene ids of this split
-    focal: np.ndarray   # [S'] focal agent position within each scene
 
 
 def split_scene_ids(index: SceneIndex, icao: str, split: str, split_type: str, seed: int) -> np.ndarray:
@@ -93,65 +79,11 @@ def build_items(part: AirportScenes, sids: Sequence[int], focals: Sequence[int],
                 sampler: Optional[ContextSampler] = None) -> List[HeteroData]:
     """:func:`build_item` of several scenes of one airport, with the per-agent work done once for all.
 
-    The agents of all scenes go through :func:`agent_tensors` (row-wise) and
-    :func:`current_segments` (grouped by scene) in one call each; every item equals the one built
-    alone.
+    The agents of all scenes go through :func:`~descent_pyg.data.scene_arrays.agent_tensors` (row-wise) and
+    :func:`~descent_pyg.sampling.association.current_segments` (grouped by scene) in one call each
+    (:func:`~descent_pyg.data.scene_items.build_scene_items`); every item equals the one built alone.
     """
-    scenes, metas = [], []
-    for sid, focal in zip(sids, focals):  # the metadata is read while the scene's track file is cached
-        scene = part.index.scene(int(sid))
-        frames = part.index.track(int(part.index.scene_file[sid])).frames
-        scenes.append(scene)
-        metas.append({"airport": part.icao, "file": scene.file.name,
-                      "frame": int(frames[scene.start + cfg.scenes.hist_len - 1]),
-                      "agent_id": int(scene.agent_ids[focal])})
-    if not scenes:
-        return []
-    ptr = np.cumsum([0] + [sc.num_agents for sc in scenes])
-    agents_all = agent_tensors(np.concatenate([sc.seq for sc in scenes]), np.concatenate([sc.mask for sc in scenes]),
-                               np.concatenate([sc.agent_types for sc in scenes]), cfg.scenes)
-    pos_all, yaw_all = agents_all["pos"].astype(np.float64), agents_all["yaw"].astype(np.float64)
-    groups = np.repeat(np.arange(len(scenes)), np.diff(ptr))
-    cur_all = current_segments(part.airfield.segments, pos_all, yaw_all, cfg.sampler, groups=groups)
-    items = []
-    for i, (focal, meta) in enumerate(zip(focals, metas)):
-        rows = slice(int(ptr[i]), int(ptr[i + 1]))
-        agents = {name: value[rows] for name, value in agents_all.items()}
-        cur = cur_all[rows]
-        seg_ids = (sampler or part.sampler).sample(pos_all[rows], yaw_all[rows], int(focal), cur=cur)
-        routes = focal_routes(part, agents, int(focal), int(cur[focal]), cfg)
-        items.append(build_scene_graph(agents, int(focal), seg_ids, cur, part.airfield.segments, cfg.scenes, meta,
-                                       routes))
-    return items
-
-
-PUSHBACK_MIN_M = 3.0  # net motion against the nose over the history that counts as a pushback
-MOVING_MPS = 0.5  # ... while the reported speed reached this (position noise alone does not count)
-
-
-def pushed_back(hist: np.ndarray, hist_mask: np.ndarray) -> bool:
-    """Has the agent moved backwards over its history (a pushback): its first valid position lies more than
-    ``PUSHBACK_MIN_M`` ahead of its current one along its current heading, and its reported speed reached
-    ``MOVING_MPS``? ``hist [H, D]`` (columns as :func:`~descent_pyg.data.heterograph.agent_tensors`), ``hist_mask [H]``."""
-    valid = np.flatnonzero(hist_mask)
-    if len(valid) < 2:
-        return False
-    return bool(hist[valid[0], 0] > PUSHBACK_MIN_M and hist[valid, 3].max() >= MOVING_MPS)
-
-
-def focal_routes(part: AirportScenes, agents: dict, focal: int, cur: int, cfg: Config) -> Optional[tuple]:
-    """Candidate routes of the focal agent (:func:`~descent_pyg.sampling.routes.candidate_routes`) for the
-    route decoder; ``None`` for the other decoders."""
-    if cfg.model.decoder != "route":
-        return None
-    speed = float(agents["hist"][focal, -1, 3]) if agents["hist_mask"][focal, -1] else 0.0
-    pos, yaw = agents["pos"][focal].astype(np.float64), float(agents["yaw"][focal])
-    behind = None
-    if cfg.routes.reverse_routes > 0 and speed < cfg.routes.reverse_speed_mps and pushed_back(agents["hist"][focal],
-                                                                                             agents["hist_mask"][focal]):
-        behind = int(current_segments(part.airfield.segments, pos[None], np.array([yaw + np.pi]), cfg.sampler)[0])
-    return candidate_routes(route_table(part.airfield.segments, cfg.routes), cur, pos, yaw, speed,
-                            float(cfg.scenes.fut_len), behind)
+    return [to_heterodata(scene) for scene in build_scene_items(part, sids, focals, cfg, sampler)]
 
 
 class AmeliaSceneDataset(Dataset):

@@ -6,7 +6,7 @@ from typing import Any, Callable, NamedTuple, Optional, Sequence, Tuple, Union
 
 import torch
 
-from descent_pyg.core.geometry import bilinear_lookup, to_world_t
+from descent_pyg.core.geometry_t import bilinear_lookup, to_world_t
 
 
 class Raster(NamedTuple):
@@ -33,6 +33,23 @@ def _as_raster(r: Any) -> Raster:
     ``SDFRaster``) as float32 tensors (a float64 raster would be converted, i.e. copied, on every lookup)."""
     grid, origin, resolution = (r.grid, r.origin, r.resolution) if hasattr(r, "grid") else r
     return Raster(torch.as_tensor(grid, dtype=torch.float32), torch.as_tensor(origin, dtype=torch.float32), float(resolution))
+
+
+def raster_lookup(raster: Any, xy: torch.Tensor) -> torch.Tensor:
+    """Bilinear, differentiable distance of one raster at world points (clamped to the raster border).
+
+    Args:
+        raster: a :class:`Raster`, a ``(grid, origin, resolution)`` tuple or an object with those attributes
+            (``maps.sdf.SDFRaster``); the grid is used in ``xy``'s dtype and device.
+        xy: query points (m, internal frame).
+
+    Shapes:
+        xy ``[..., 2]`` -> ``[...]``.
+    """
+    grid, origin, resolution = (raster.grid, raster.origin, raster.resolution) if hasattr(raster, "grid") else raster
+    grid = torch.as_tensor(grid, device=xy.device, dtype=xy.dtype)
+    origin = torch.as_tensor(origin, device=xy.device, dtype=xy.dtype)
+    return bilinear_lookup(grid, origin, float(resolution), xy)
 
 
 class RasterSet:

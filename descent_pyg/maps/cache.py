@@ -20,6 +20,7 @@ from typing import Dict, Optional
 import numpy as np
 
 from descent_pyg.core.config import MapConfig
+from descent_pyg.maps.airfield_data import Airfield, Runway, SegmentTable, make_graph
 from descent_pyg.maps.sdf import SDFRaster
 
 log = logging.getLogger(__name__)
@@ -51,7 +52,7 @@ def _file(src: "object", cfg: MapConfig, key: str) -> Path:
     return cache_dir(cfg) / f"{src.icao.lower()}_{src.kind}_{key}.npz"
 
 
-def save(field_: "object", src: "object", cfg: MapConfig) -> Optional[Path]:
+def save(field_: Airfield, src: "object", cfg: MapConfig) -> Optional[Path]:
     """Write the airfield's arrays; an unwritable cache only logs a warning."""
     key = cache_key(src, cfg)
     out = _file(src, cfg, key)
@@ -84,10 +85,8 @@ def save(field_: "object", src: "object", cfg: MapConfig) -> Optional[Path]:
     return out
 
 
-def load(src: "object", cfg: MapConfig) -> Optional["object"]:
+def load(src: "object", cfg: MapConfig) -> Optional[Airfield]:
     """The cached airfield, or ``None`` when there is no current cache file (or it is unreadable)."""
-    from descent_pyg.maps.airfield import Airfield, Runway, SegmentTable, make_graph
-
     path = _file(src, cfg, cache_key(src, cfg))
     if not path.is_file():
         return None

@@ -1,4 +1,6 @@
-"""Distance raster to the segment centrelines, with a differentiable torch lookup.
+"""Distance raster to the segment centrelines (looked up, differentiably, by
+:func:`descent_pyg.losses.sdf.raster_lookup`).
+
 
 Built with ``scipy.ndimage.distance_transform_edt``: dense centreline samples (1 m apart) are
 rasterised into cells, each marked cell remembers one exact sample, the transform finds every cell's
@@ -13,11 +15,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import torch
 from scipy.ndimage import distance_transform_edt
 from scipy.spatial import cKDTree
-
-from descent_pyg.core.geometry import bilinear_lookup
 
 BAND_CELLS = 2.0  # cells nearer the centreline than this get the exact distance to the samples
 
@@ -36,16 +35,6 @@ class SDFRaster:
     grid: np.ndarray
     origin: np.ndarray
     resolution: float
-
-    def lookup(self, xy: torch.Tensor) -> torch.Tensor:
-        """Bilinear, differentiable distance at world points (clamped to the raster border).
-
-        Shapes:
-            xy ``[..., 2]`` -> ``[...]``.
-        """
-        grid = torch.as_tensor(self.grid, device=xy.device, dtype=xy.dtype)
-        origin = torch.as_tensor(self.origin, device=xy.device, dtype=xy.dtype)
-        return bilinear_lookup(grid, origin, self.resolution, xy)
 
 
 def build_sdf(samples: np.ndarray, bounds: np.ndarray, margin_m: float, resolution: float) -> SDFRaster:

@@ -19,7 +19,7 @@ from typing import List
 
 import torch
 
-from descent_pyg.core.geometry import lateral_tolerance
+from descent_pyg.core.geometry_t import lateral_tolerance
 from descent_pyg.metrics.displacement import last_valid_step
 
 MANOEUVRES = ("turning", "starting", "stationary", "straight")

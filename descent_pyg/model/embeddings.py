@@ -8,7 +8,7 @@ import torch
 from torch import nn
 from torch_geometric.data import HeteroData
 
-from descent_pyg.core.geometry import to_local_t, wrap_angle_t
+from descent_pyg.core.geometry_t import to_local_t, wrap_angle_t
 from descent_pyg.core.keys import AGENT, AGENT_CLASSES, SEGMENT, SEGMENT_TYPES
 from descent_pyg.model.layers import POS_SCALE_M, mlp, reset_module
 from descent_pyg.model.tokens import batch_vector

@@ -31,7 +31,7 @@ from torch_geometric.data import HeteroData
 from torch_geometric.utils import to_dense_batch
 
 from descent_pyg.core.errors import DescentInputError
-from descent_pyg.core.geometry import lateral_tolerance
+from descent_pyg.core.geometry_t import lateral_tolerance
 from descent_pyg.core.keys import ROUTE, ROUTE_POINT_KINDS
 from descent_pyg.model.decoder import ModeDecoder
 from descent_pyg.model.heads import OUT_DIMS

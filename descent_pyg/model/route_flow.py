@@ -29,7 +29,7 @@ from torch import nn
 from torch_geometric.data import HeteroData
 
 from descent_pyg.core.airports import AIRPORTS, airport_indices
-from descent_pyg.core.geometry import to_world_t
+from descent_pyg.core.geometry_t import to_world_t
 from descent_pyg.core.keys import AGENT
 from descent_pyg.model.layers import mlp, reset_module
 from descent_pyg.model.tokens import focal_index

@@ -21,7 +21,7 @@ from typing import Optional, Sequence
 
 import torch
 
-from descent_pyg.core.geometry import wrap_angle_t
+from descent_pyg.core.geometry_t import wrap_angle_t
 
 MAX_GROUND_SPEED_MPS = 100.0  # above any take-off or landing roll; keeps straight pieces' caps finite
 

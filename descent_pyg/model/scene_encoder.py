@@ -9,7 +9,7 @@ from torch import nn
 from torch_geometric.data import HeteroData
 from torch_geometric.nn import HeteroConv, TransformerConv
 
-from descent_pyg.core.geometry import relative_pose_t, wrap_angle_t
+from descent_pyg.core.geometry_t import relative_pose_t, wrap_angle_t
 from descent_pyg.core.keys import AGENT, AGENT_TO_SEG, EDGE_TYPES, SEG_TO_AGENT, SEGMENT
 from descent_pyg.model.layers import POS_SCALE_M, FeedForward, mlp, reset_module
 

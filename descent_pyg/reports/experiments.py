@@ -16,7 +16,7 @@ import torch
 from descent_pyg.baselines import ConstantVelocity, MapFollowing
 from descent_pyg.core.airports import AIRPORTS
 from descent_pyg.core.config import Config, load_config
-from descent_pyg.core.geometry import to_world_t
+from descent_pyg.core.geometry_t import to_world_t
 from descent_pyg.core.keys import AGENT, SEGMENT
 from descent_pyg.data.dataset import AmeliaSceneDataset
 from descent_pyg.training.evaluate import evaluate_predictor, evaluate_predictors, model_from_checkpoint

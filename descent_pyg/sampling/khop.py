@@ -59,7 +59,7 @@ def prs_khop(
     """PRS of each seed via ``k_hop_subgraph`` (the reference for the CSR precompute).
 
     Args:
-        edge_index: ``succ`` edges a -> b of the whole airfield (``af.to_pyg()`` or ``segments.succ``).
+        edge_index: ``succ`` edges a -> b of the whole airfield (``airfield_to_pyg(af)`` or ``segments.succ``).
         seg_type: Segment types (depth limit by the seed's type).
         runway_id: Runway index per segment, -1 if none.
         seeds: Start segments.

@@ -23,7 +23,7 @@ from torch_geometric.loader import DataLoader
 from descent_pyg.core import keys as K
 from descent_pyg.core.config import Config
 from descent_pyg.core.errors import DescentInputError
-from descent_pyg.core.geometry import to_world_t
+from descent_pyg.core.geometry_t import to_world_t
 from descent_pyg.data.amelia_csv import natural_key
 from descent_pyg.data.dataset import AmeliaSceneDataset
 from descent_pyg.losses import RasterSet

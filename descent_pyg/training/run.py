@@ -23,7 +23,7 @@ from descent_pyg.training.trainer import Trainer
 
 log = logging.getLogger(__name__)
 
-BASE_HIST_FEATURES = 6  # x, y, z, speed, cos dyaw, sin dyaw (see data.heterograph.agent_tensors)
+BASE_HIST_FEATURES = 6  # x, y, z, speed, cos dyaw, sin dyaw (see data.scene_arrays.agent_tensors)
 
 
 def seed_everything(seed: int) -> None:

@@ -1,4 +1,8 @@
-"""Statistics, GraphML export and pictures of one scene heterograph (``descent inspect``)."""
+"""Statistics, GraphML export and pictures of one scene heterograph (``descent inspect``).
+
+Every function takes the scene as :class:`~descent_pyg.data.scene_arrays.SceneArrays` (numpy) or as the
+``HeteroData`` made from it: attributes are read through ``np.asarray``, so torch is not needed.
+"""
 
 from __future__ import annotations
 
@@ -7,7 +11,6 @@ from typing import Any, Dict, Sequence, Tuple
 
 import networkx as nx
 import numpy as np
-from torch_geometric.data import HeteroData
 
 from descent_pyg.core import keys as K
 from descent_pyg.core.geometry import to_world
@@ -15,18 +18,19 @@ from descent_pyg.viz.figures import save_figure
 
 TYPE_COLORS = {K.TAXIWAY: "tab:blue", K.RUNWAY: "tab:red", K.HOLD_LINE: "tab:orange"}
 CURRENT_COLOR = "lime"
+Scene = Any  # SceneArrays or the HeteroData made from it
 
 
-def focal_row(data: HeteroData) -> int:
+def focal_row(data: Scene) -> int:
     """Row of the (single) focal agent."""
-    return int(data[K.AGENT].focal.nonzero()[0, 0])
+    return int(np.flatnonzero(np.asarray(data[K.AGENT].focal))[0])
 
 
-def subgraph_stats(data: HeteroData, segments: Any) -> Dict[str, Any]:
+def subgraph_stats(data: Scene, segments: Any) -> Dict[str, Any]:
     """JSON-ready statistics of a scene: segments by type, reach, edge counts, focal state.
 
     Args:
-        data: The scene (schema in :mod:`descent_pyg.core.keys`).
+        data: The scene (schema in :mod:`descent_pyg.core.keys`; :class:`SceneArrays` or ``HeteroData``).
         segments: The airfield's ``SegmentTable`` (for the segment polylines).
 
     Returns:
@@ -36,9 +40,8 @@ def subgraph_stats(data: HeteroData, segments: Any) -> Dict[str, Any]:
     """
     seg, ag = data[K.SEGMENT], data[K.AGENT]
     f = focal_row(data)
-    gid = seg.global_id.numpy()
-    types = seg.seg_type.numpy()
-    pos = ag.pos[f].double().numpy()
+    gid, types = np.asarray(seg.global_id), np.asarray(seg.seg_type)
+    pos = np.asarray(ag.pos[f], dtype=np.float64)
     far = float(np.linalg.norm(segments.points[gid] - pos, axis=-1).max()) if len(gid) else 0.0
     cur = int(ag.cur_seg[f])
     focal = {"row": f, "agent_id": data.agent_id, "pos_m": [round(float(v), 2) for v in pos],
@@ -48,22 +51,22 @@ def subgraph_stats(data: HeteroData, segments: Any) -> Dict[str, Any]:
                                  "type": K.SEGMENT_TYPES[int(types[cur])] if cur >= 0 else None}}
     return {"num_agents": int(ag.num_nodes), "num_segments": int(seg.num_nodes),
             "segments_by_type": {name: int((types == t).sum()) for t, name in enumerate(K.SEGMENT_TYPES)},
-            "reach_m": round(float(seg.length.double().sum()), 1), "farthest_segment_m": round(far, 1),
+            "reach_m": round(float(np.asarray(seg.length, dtype=np.float64).sum()), 1), "farthest_segment_m": round(far, 1),
             "edges": {"__".join(et): int(data[et].edge_index.shape[1]) for et in K.EDGE_TYPES}, "focal": focal}
 
 
-def to_networkx_segments(data: HeteroData) -> nx.DiGraph:
+def to_networkx_segments(data: Scene) -> nx.DiGraph:
     """Segment nodes (``global_id``, ``seg_type`` name, ``length``, ``x``, ``y``, ``yaw``) and ``succ`` edges."""
     seg = data[K.SEGMENT]
     g = nx.DiGraph()
     for i in range(int(seg.num_nodes)):
         g.add_node(i, global_id=int(seg.global_id[i]), seg_type=K.SEGMENT_TYPES[int(seg.seg_type[i])],
                    length=float(seg.length[i]), x=float(seg.pos[i, 0]), y=float(seg.pos[i, 1]), yaw=float(seg.yaw[i]))
-    g.add_edges_from(data[K.SUCC].edge_index.t().tolist())
+    g.add_edges_from(np.asarray(data[K.SUCC].edge_index).T.tolist())
     return g
 
 
-def write_graphml(data: HeteroData, path: Path) -> Path:
+def write_graphml(data: Scene, path: Path) -> Path:
     """Write :func:`to_networkx_segments` of ``data`` as GraphML."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -71,7 +74,7 @@ def write_graphml(data: HeteroData, path: Path) -> Path:
     return path
 
 
-def draw_scene(ax: Any, data: HeteroData, segments: Any, title: str) -> None:
+def draw_scene(ax: Any, data: Scene, segments: Any, title: str) -> None:
     """One panel: map (grey), selected segments by type, histories, focal future, current segment.
 
     Plot axes: y = east horizontal, x = north vertical (metres), equal aspect.
@@ -81,7 +84,7 @@ def draw_scene(ax: Any, data: HeteroData, segments: Any, title: str) -> None:
     pts = segments.points  # [N, P, 2] x north, y east
     ax.add_collection(LineCollection(pts[..., ::-1], colors="0.85", linewidths=0.6))
     seg, ag = data[K.SEGMENT], data[K.AGENT]
-    gid, types = seg.global_id.numpy(), seg.seg_type.numpy()
+    gid, types = np.asarray(seg.global_id), np.asarray(seg.seg_type)
     for t, color in TYPE_COLORS.items():
         sel = gid[types == t]
         if len(sel):
@@ -92,13 +95,14 @@ def draw_scene(ax: Any, data: HeteroData, segments: Any, title: str) -> None:
     if cur >= 0:
         c = pts[gid[cur]]
         ax.plot(c[:, 1], c[:, 0], color=CURRENT_COLOR, linewidth=4, zorder=4, label="current segment")
-    apos, ayaw = ag.pos.double().numpy(), ag.yaw.double().numpy()
+    apos, ayaw = np.asarray(ag.pos, dtype=np.float64), np.asarray(ag.yaw, dtype=np.float64)
+    hist, hist_mask = np.asarray(ag.hist, dtype=np.float64), np.asarray(ag.hist_mask)
     for a in range(int(ag.num_nodes)):
-        h = ag.hist[a, :, :2].double().numpy()[ag.hist_mask[a].numpy()]
+        h = hist[a, :, :2][hist_mask[a]]
         w = to_world(h, apos[a], ayaw[a])
         ax.plot(w[:, 1], w[:, 0], color="k" if a == f else "0.4", linewidth=1.5 if a == f else 0.8, zorder=5)
         ax.plot(apos[a, 1], apos[a, 0], "o", color="k" if a == f else "0.4", markersize=4, zorder=6)
-    fut = ag.fut[f, :, :2].double().numpy()[ag.fut_mask[f].numpy()]
+    fut = np.asarray(ag.fut, dtype=np.float64)[f, :, :2][np.asarray(ag.fut_mask)[f]]
     if len(fut):
         w = to_world(fut, apos[f], ayaw[f])
         ax.plot(w[:, 1], w[:, 0], color="magenta", linewidth=2, zorder=6, label="focal future")
@@ -113,7 +117,7 @@ def draw_scene(ax: Any, data: HeteroData, segments: Any, title: str) -> None:
     ax.legend(fontsize=6, loc="best")
 
 
-def plot_scenes(panels: Sequence[Tuple[str, HeteroData]], segments: Any, path: Path) -> Path:
+def plot_scenes(panels: Sequence[Tuple[str, Scene]], segments: Any, path: Path) -> Path:
     """Side-by-side panels ``(title, scene)`` written as one PNG."""
     import matplotlib
 
