@@ -1,7 +1,10 @@
-"""Imports point one way: core -> maps -> sampling -> data -> training -> reports/cli (parsed with ast)."""
+"""Imports point one way: core -> maps -> sampling -> data -> training -> reports/cli, and no module imports itself
+back through others (parsed with ast)."""
 
 import ast
 from pathlib import Path
+
+import networkx as nx
 
 PKG = Path(__file__).resolve().parents[1] / "descent_pyg"
 
@@ -52,3 +55,73 @@ def test_imports_point_one_way():
                 if target != layer and target not in allowed:
                     bad.append(f"{path.relative_to(PKG)} imports descent_pyg.{target}")
     assert not bad, "\n".join(bad)
+
+
+# Import circles being taken apart elsewhere; each entry is one strongly connected set of modules. Keep it empty.
+CYCLES_BEING_REMOVED = [
+    {"descent_pyg.reliability.feed_fuzz", "descent_pyg.reliability.mutators", "descent_pyg.reliability.seeds"},
+]
+
+
+def module_names(root: Path) -> dict:
+    """Dotted module name -> file, for every ``.py`` under the package directory ``root``."""
+    out = {}
+    for path in root.rglob("*.py"):
+        parts = list(path.relative_to(root.parent).with_suffix("").parts)
+        if parts[-1] == "__init__":
+            parts = parts[:-1]
+        out[".".join(parts)] = path
+    return out
+
+
+def import_graph(root: Path) -> nx.DiGraph:
+    """Module -> imported module edges inside the package ``root``, from every import statement (module level
+    and inside functions alike; ``from pkg import mod`` points at ``pkg.mod`` when that is a module)."""
+    mods = module_names(root)
+    graph = nx.DiGraph()
+    for name, path in mods.items():
+        graph.add_node(name)
+        is_pkg = path.name == "__init__.py"
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                targets = [alias.name for alias in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                base = node.module or ""
+                if node.level:
+                    anchor = name.split(".")[: len(name.split(".")) - node.level + (1 if is_pkg else 0)]
+                    base = ".".join(anchor + ([node.module] if node.module else []))
+                targets = [f"{base}.{a.name}" if f"{base}.{a.name}" in mods else base for a in node.names]
+            else:
+                continue
+            graph.add_edges_from((name, t) for t in targets if t in mods and t != name)
+    return graph
+
+
+def import_cycles(root: Path) -> list:
+    """The strongly connected sets of more than one module of :func:`import_graph`, each with one circle in it."""
+    graph = import_graph(root)
+    out = []
+    for scc in nx.strongly_connected_components(graph):
+        if len(scc) > 1:
+            out.append((set(scc), nx.find_cycle(graph.subgraph(scc))))
+    return out
+
+
+def test_no_import_cycles():
+    found = [(scc, cycle) for scc, cycle in import_cycles(PKG) if scc not in CYCLES_BEING_REMOVED]
+    assert not found, "import circles:\n" + "\n".join(" -> ".join(u for u, _ in cycle) + f" -> {cycle[-1][1]}"
+                                                      for _, cycle in found)
+    still = [scc for scc in CYCLES_BEING_REMOVED if scc in [s for s, _ in import_cycles(PKG)]]
+    assert len(still) == len(CYCLES_BEING_REMOVED), "a circle in CYCLES_BEING_REMOVED is gone: remove it from the list"
+
+
+def test_cycle_finder_sees_function_level_and_package_imports(tmp_path):
+    pkg = tmp_path / "pkgx"
+    (pkg / "sub").mkdir(parents=True)
+    (pkg / "__init__.py").write_text("")
+    (pkg / "sub" / "__init__.py").write_text("")
+    (pkg / "sub" / "a.py").write_text("from pkgx.sub import b\n")
+    (pkg / "sub" / "b.py").write_text("def f():\n    from pkgx.sub.a import g\n")
+    (pkg / "c.py").write_text("from . import sub\n")
+    cycles = import_cycles(pkg)
+    assert [scc for scc, _ in cycles] == [{"pkgx.sub.a", "pkgx.sub.b"}]
