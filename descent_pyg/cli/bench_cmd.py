@@ -1,5 +1,5 @@
-"""``descent bench latency --agents 32 64 128 [--json]``, ``descent bench train --batch-size 128`` and
-``descent bench live --agents 10 20 40``."""
+"""``descent bench latency --agents 32 64 128 [--json]``, ``descent bench train --batch-size 128``,
+``descent bench live --agents 10 20 40`` and ``descent bench scenes --data-root R --airport KSFO --amelia-scenes DIR``."""
 
 from __future__ import annotations
 
@@ -28,6 +28,39 @@ def register(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("--config", default=None, help="experiment YAML (default: paper settings)")
     tr.set_defaults(func=run_train)
     register_live(bsub)
+    register_scenes(bsub)
+
+
+def register_scenes(bsub: argparse._SubParsersAction) -> None:
+    sc = bsub.add_parser("scenes", help="whole-process descent scenes against AmeliaScenes' SceneProcessor, side by side")
+    sc.add_argument("--data-root", required=True, help="Amelia-layout root with the airport's CSVs, limits.json and pickle")
+    sc.add_argument("--airport", required=True, help="ICAO code")
+    sc.add_argument("--skip", type=int, default=1, help="window stride of both (default 1)")
+    sc.add_argument("--repeats", type=int, default=3, help="runs of each, interleaved (medians reported)")
+    sc.add_argument("--amelia-scenes", default=None, metavar="DIR",
+                    help="an AmeliaScenes checkout (without it only descent scenes is timed)")
+    sc.add_argument("--amelia-python", default=None, metavar="PY",
+                    help="interpreter with AmeliaScenes' requirements (default: this one)")
+    sc.add_argument("--json", action="store_true", help="print JSON instead of the markdown table")
+    sc.set_defaults(func=run_scenes_bench)
+
+
+def run_scenes_bench(args: argparse.Namespace) -> int:
+    from descent_pyg.data.bench_amelia import bench_scenes_vs_amelia
+
+    res = bench_scenes_vs_amelia(Path(args.data_root), args.airport, args.skip, args.repeats,
+                                 Path(args.amelia_scenes) if args.amelia_scenes else None, args.amelia_python)
+    if args.json:
+        print(json.dumps(res, sort_keys=True))
+        return 0
+    print(f"{res['airport']}, skip {res['skip']}, {res['repeats']} runs each, scenes {res['scenes']}")
+    print("| process | wall median | CPU median |\n|---|---|---|")
+    for tool in ("descent", "amelia"):
+        if tool in res:
+            print(f"| {tool} | {res[tool]['wall_s']:.2f} s | {res[tool]['cpu_s']:.2f} s |")
+    if "ratio_wall" in res:
+        print(f"AmeliaScenes / descent: {res['ratio_wall']:.1f}x wall, {res['ratio_cpu']:.1f}x CPU")
+    return 0
 
 
 def register_live(bsub: argparse._SubParsersAction) -> None:

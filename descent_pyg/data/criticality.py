@@ -20,8 +20,6 @@ import logging
 from typing import Any, Dict, Optional, Tuple
 
 import numpy as np
-from scipy import ndimage
-from scipy.spatial import cKDTree
 
 from descent_pyg.core.keys import AMELIA_TYPE_WEIGHT, KNOTS_TO_MPS
 from descent_pyg.data.conflict_time import CLOSE_M, EPS, _mttcp
@@ -31,6 +29,7 @@ log = logging.getLogger(__name__)
 KM = 1000.0
 WAIT_STEP_KM = 0.01
 FAR_M = 4000.0
+HOLD_BLOCK = 1 << 20  # point-hold line pairs per block of the hold-line distance
 SLOW_MPS = 2.0
 CLIP_WAIT, CLIP_ACC, CLIP_SPEED, CLIP_JERK, CLIP_TTCP = 20.0, 70.0, 100.0, 10.0, 10.0
 KIN_SCALE = 0.1
@@ -54,9 +53,15 @@ def hold_line_distance_m(xy_km: np.ndarray, hold_lines_km: np.ndarray) -> np.nda
     hold = np.asarray(hold_lines_km, dtype=np.float64).reshape(-1, 2)
     flat = xy_km.reshape(-1, 2)
     out = np.full(flat.shape[0], np.inf)
-    ok = np.isfinite(flat).all(1)
-    if hold.shape[0] and ok.any():
-        out[ok] = cKDTree(hold * KM).query(flat[ok] * KM)[0]
+    ok = np.flatnonzero(np.isfinite(flat).all(1))
+    if hold.shape[0] and ok.size:
+        hx, hy = hold[:, 0] * KM, hold[:, 1] * KM
+        step = max(1, HOLD_BLOCK // hold.shape[0])
+        for lo in range(0, ok.size, step):
+            rows = ok[lo:lo + step]
+            dx = flat[rows, 0, None] * KM - hx  # [B, M]
+            dy = flat[rows, 1, None] * KM - hy
+            out[rows] = np.sqrt((dx * dx + dy * dy).min(axis=1))
     return out.reshape(xy_km.shape[:-1])
 
 
@@ -209,9 +214,20 @@ def _wsum(a: np.ndarray, start: np.ndarray, end: np.ndarray) -> np.ndarray:
 
 
 def _sliding(a: np.ndarray, n: int, s: np.ndarray, fn: str) -> np.ndarray:
-    """min/max of ``a[s : s + n]`` for each window start ``s``, from one O(F) filter. ``[F] -> [P]``."""
-    filt = ndimage.minimum_filter1d if fn == "min" else ndimage.maximum_filter1d
-    return filt(a, n, mode="constant", cval=np.inf if fn == "min" else -np.inf)[s + n // 2]
+    """min/max of ``a[s : s + n]`` for each window start ``s`` (steps past the end count as +-inf). ``[F] -> [P]``.
+
+    One O(F) pass (van Herk / Gil-Werman): ``a`` is cut into blocks of ``n``; a window ending in the next
+    block is the running min/max from ``s`` to its block's end, combined with the one from that next block's
+    start to ``s + n - 1``.
+    """
+    op, fill = (np.minimum, np.inf) if fn == "min" else (np.maximum, -np.inf)
+    blocks = -(-(a.size + n) // n)
+    pad = np.full(blocks * n, fill)
+    pad[: a.size] = a
+    grid = pad.reshape(blocks, n)
+    ahead = op.accumulate(grid, axis=1).ravel()  # block start .. i
+    behind = op.accumulate(grid[:, ::-1], axis=1)[:, ::-1].ravel()  # i .. block end
+    return op(behind[s], ahead[s + n - 1])
 
 
 def interactive_windows(xy_i_km: np.ndarray, xy_j_km: np.ndarray, v_i_kt: np.ndarray, v_j_kt: np.ndarray,
@@ -309,7 +325,6 @@ def scoring_hold_lines_km(data_root: Path, icao: str, airfield: Optional[Any] = 
     Every caller that builds a scene index (``descent scenes``, ``descent inspect``, the dataset) goes
     through here, so they share one cached index. Shapes: ``-> [M, 2]`` float64 km.
     """
-    from descent_pyg.maps.airfield import load_airfield
     from descent_pyg.maps.sources import find_semantic_graph
 
     data_root = Path(data_root)
@@ -322,5 +337,8 @@ def scoring_hold_lines_km(data_root: Path, icao: str, airfield: Optional[Any] = 
     else:
         log.warning("%s has no graph_data_*/%s/semantic_graph.pkl: hold lines from the shipped map", data_root,
                     icao.lower())
-    field = airfield if airfield is not None else load_airfield(icao, data_root if has_pkl else None)
-    return np.asarray(field.hold_line_xy, dtype=np.float64) / 1000.0
+    if airfield is None:
+        from descent_pyg.maps.airfield import load_airfield
+
+        airfield = load_airfield(icao, data_root if has_pkl else None)
+    return np.asarray(airfield.hold_line_xy, dtype=np.float64) / 1000.0

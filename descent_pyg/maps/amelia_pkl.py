@@ -30,8 +30,7 @@ import numpy as np
 from descent_pyg.core.airports import get_airport
 from descent_pyg.core.errors import DescentInputError
 from descent_pyg.core.geodesy import AirportFrame
-from descent_pyg.maps.graph_ops import amelia_semantic_type
-from descent_pyg.maps.raw import RawGraph, build_raw_graph
+from descent_pyg.maps.raw import RawGraph, amelia_semantic_type, build_raw_graph
 
 SEMANTIC_NAMES = ("bounding", "hold_line", "exit", "thr_id", "taxiway", "ramp")
 _LIST_KEYS = ("hold_line", "exit", "thr_id", "taxiway", "ramp")

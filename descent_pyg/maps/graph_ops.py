@@ -14,7 +14,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from descent_pyg.core import keys
-from descent_pyg.maps.raw import NODE_EXIT, NODE_HOLD_LINE, NODE_RUNWAY
+from descent_pyg.maps.raw import NODE_HOLD_LINE, NODE_RUNWAY
 
 # Which node type survives when nodes merge (lower rank wins), indexed by Amelia node code 0..5.
 _NODE_RANK_LUT = np.array([5, 1, 2, 0, 3, 4])
@@ -37,17 +37,6 @@ class NodeGraph:
     @property
     def num_nodes(self) -> int:
         return len(self.xy)
-
-
-def amelia_semantic_type(type_u: np.ndarray, type_v: np.ndarray) -> np.ndarray:
-    """AMELIA_FORMAT §2.5 edge rule on node codes, vectorised; returns Amelia codes ``[E]``.
-
-    Equal end types give that type; otherwise the end that is not a runway (u unless u is a runway);
-    a hold line at either end then forces 1 and an exit at either end forces 2.
-    """
-    sem = np.where(type_u == type_v, type_u, np.where(type_u == NODE_RUNWAY, type_v, type_u))
-    sem = np.where((type_u == NODE_HOLD_LINE) | (type_v == NODE_HOLD_LINE), NODE_HOLD_LINE, sem)
-    return np.where((type_u == NODE_EXIT) | (type_v == NODE_EXIT), NODE_EXIT, sem)
 
 
 def keys_edge_type(amelia_code: np.ndarray) -> np.ndarray:

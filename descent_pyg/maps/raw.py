@@ -103,3 +103,14 @@ def _check_nodes(osm_id: np.ndarray, lat: np.ndarray, lon: np.ndarray, node_type
     if len(bad):
         raise DescentInputError(f"unknown node_type {int(node_type[bad[0]])}", file=source,
                                 row=int(order[bad[0]]) + 1, field="node_type")
+
+
+def amelia_semantic_type(type_u: np.ndarray, type_v: np.ndarray) -> np.ndarray:
+    """AMELIA_FORMAT §2.5 edge rule on node codes, vectorised; returns Amelia codes ``[E]``.
+
+    Equal end types give that type; otherwise the end that is not a runway (u unless u is a runway);
+    a hold line at either end then forces 1 and an exit at either end forces 2.
+    """
+    sem = np.where(type_u == type_v, type_u, np.where(type_u == NODE_RUNWAY, type_v, type_u))
+    sem = np.where((type_u == NODE_HOLD_LINE) | (type_v == NODE_HOLD_LINE), NODE_HOLD_LINE, sem)
+    return np.where((type_u == NODE_EXIT) | (type_v == NODE_EXIT), NODE_EXIT, sem)

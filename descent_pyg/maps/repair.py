@@ -23,7 +23,7 @@ from scipy.spatial import cKDTree
 from descent_pyg.core import keys
 from descent_pyg.maps import graph_ops as go
 from descent_pyg.maps import runways as rw
-from descent_pyg.maps.raw import NODE_RUNWAY, NODE_TAXIWAY, RawGraph
+from descent_pyg.maps.raw import NODE_RUNWAY, NODE_TAXIWAY, RawGraph, amelia_semantic_type
 
 log = logging.getLogger(__name__)
 _EPS = 1e-9
@@ -42,7 +42,7 @@ class RepairedGraph:
 def initial_graph(raw: RawGraph, xy: np.ndarray) -> go.NodeGraph:
     """Working graph of a raw map with §2.5 edge types."""
     nt = raw.node_type
-    etype = go.keys_edge_type(go.amelia_semantic_type(nt[raw.edges[:, 0]], nt[raw.edges[:, 1]]))
+    etype = go.keys_edge_type(amelia_semantic_type(nt[raw.edges[:, 0]], nt[raw.edges[:, 1]]))
     return go.NodeGraph(xy.copy(), nt.copy(), raw.edges.copy(), etype, np.full(len(etype), -1, dtype=np.int64))
 
 
