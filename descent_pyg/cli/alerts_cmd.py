@@ -25,7 +25,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--operating-points", nargs="+", default=[], metavar="P:N",
                    help="also score these settings of the alert logic in the same replay: joint probability P "
                         "(--min-probability) and N consecutive ticks (confirm_ticks), e.g. 0.3:1 0.7:2")
-    p.add_argument("--no-figures", action="store_true")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNGs")
     p.set_defaults(func=run_alerts_eval)
 
 

@@ -20,14 +20,14 @@ from descent_pyg.core.errors import DescentInputError
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("calibrate", help="fit a checkpoint's mode-probability temperatures on held-out scenes")
-    p.add_argument("--checkpoint", required=True)
-    p.add_argument("--data-root", required=True)
+    p.add_argument("--checkpoint", required=True, help="checkpoint to calibrate (written by descent train)")
+    p.add_argument("--data-root", required=True, help="Amelia-layout data root whose --split scenes to fit on")
     p.add_argument("--out", default=None, help="where to write the calibrated checkpoint (default: over --checkpoint)")
     p.add_argument("--split", default="val", choices=("train", "val", "test"),
                    help="the scenes to fit on (default val; test would score the figures on the fitting scenes)")
     p.add_argument("--speeds", type=float, nargs="*", default=None, metavar="MPS",
                    help="speed-band edges in m/s (default: the checkpoint's, or 1 15 where it has none)")
-    p.add_argument("--batch-size", type=int, default=64)
+    p.add_argument("--batch-size", type=int, default=64, help="scenes per forward pass")
     p.set_defaults(func=run)
 
 

@@ -16,15 +16,15 @@ from descent_pyg.core.errors import DescentInputError
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("evaluate", help="score a checkpoint under the Amelia protocol")
-    p.add_argument("--checkpoint", required=True)
-    p.add_argument("--data-root", required=True)
+    p.add_argument("--checkpoint", required=True, help="checkpoint written by descent train (e.g. RUN/best.pt)")
+    p.add_argument("--data-root", required=True, help="Amelia-layout data root to score on")
     p.add_argument("--airport", nargs="+", default=None, help="ICAO codes or 'all' (default: the training airports)")
     p.add_argument("--focal", nargs="+", default=["random", "critical"], help="random, critical, amelia_top5")
-    p.add_argument("--split", default="test", choices=("train", "val", "test"))
+    p.add_argument("--split", default="test", choices=("train", "val", "test"), help="which split to score (default test)")
     p.add_argument("--json", action="store_true", help="print JSON instead of the markdown table")
     p.add_argument("--export-predictions", default=None, metavar="F.npz", help="write every prediction (documented arrays)")
     p.add_argument("--plots", default=None, metavar="DIR", help="write PNGs of sample predictions")
-    p.add_argument("--batch-size", type=int, default=64)
+    p.add_argument("--batch-size", type=int, default=64, help="scenes per forward pass")
     p.add_argument("--max-scenes", type=int, default=None,
                    help="cap on test scenes per airport (default: the checkpoint's data.max_scenes_per_split)")
     p.set_defaults(func=run)

@@ -97,7 +97,7 @@ def register(subparsers: "argparse._SubParsersAction") -> None:
     p.add_argument("--file", default=None, help="track CSV name (with or without .csv)")
     p.add_argument("--frame", type=int, default=None, help="Frame value at the last history step")
     p.add_argument("--agent", type=int, default=None, help="focal agent ID")
-    p.add_argument("--sampler", default="prs", choices=SAMPLER_NAMES)
+    p.add_argument("--sampler", default="prs", choices=SAMPLER_NAMES, help="context sampler of the main panel (default prs)")
     p.add_argument("--compare", action="store_true", help="PRS, radius and top-K side by side")
     p.add_argument("--out", required=True, help="output directory (PNG, GraphML)")
     p.add_argument("--json", action="store_true", help="compact one-line JSON")

@@ -20,8 +20,8 @@ log = logging.getLogger(__name__)
 
 
 def _common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--checkpoint", required=True)
-    p.add_argument("--airport", required=True)
+    p.add_argument("--checkpoint", required=True, help="checkpoint written by descent train (e.g. RUN/best.pt)")
+    p.add_argument("--airport", required=True, help="ICAO code of the feed's airport")
     p.add_argument("--data-root", default=None, help="Amelia root whose map and limits.json to use (as in training)")
     p.add_argument("--silence-s", type=float, default=None, help="drop an agent after this many seconds without a report")
     p.add_argument("--min-probability", type=float, default=None, help="alert threshold on the joint probability")
@@ -36,7 +36,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("live", help="predict every agent each second on a live feed; separation / runway-incursion alerts")
     _common(p)
     p.add_argument("--input", required=True, help="feed: a file, a growing file with --follow, or - for stdin")
-    p.add_argument("--format", default="auto", choices=("auto", "csv", "adsb"))
+    p.add_argument("--format", default="auto", choices=("auto", "csv", "adsb"),
+                   help="feed format: Amelia CSV rows or ADS-B JSON lines (default: from the first line)")
     p.add_argument("--follow", action="store_true", help="keep reading the file as it grows (like tail -f)")
     p.add_argument("--out", default="-", help="predictions, JSON lines (default stdout)")
     p.add_argument("--alerts", default=None, help="alerts, JSON lines")

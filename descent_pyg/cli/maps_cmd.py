@@ -60,13 +60,14 @@ def register(subparsers: "argparse._SubParsersAction") -> None:
     parser = subparsers.add_parser("maps", help="airport registry and airfield maps")
     sub = parser.add_subparsers(dest="maps_command", required=True)
     p = sub.add_parser("list", help="registry airports")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--json", action="store_true", help="one JSON object per airport per line")
     p.set_defaults(func=cmd_list)
     for name, func, helptext in (("stats", cmd_stats, "segment graph statistics"), ("render", cmd_render, "draw a map")):
         p = sub.add_parser(name, help=helptext)
         p.add_argument("--airport", default="all" if name == "stats" else "KSFO", help="ICAO code, list or 'all'")
         p.add_argument("--data-root", default=None, help="Amelia data root (semantic_graph.pkl + limits.json)")
-        p.add_argument("--cache-dir", default=None)
+        p.add_argument("--cache-dir", default=None,
+                       help="map cache folder (default $DESCENT_CACHE, else ~/.cache/descent_pyg)")
         p.set_defaults(func=func)
     stats = sub.choices["stats"]
     stats.add_argument("--json", action="store_true", help="one JSON object per airport per line")

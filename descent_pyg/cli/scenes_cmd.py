@@ -20,8 +20,8 @@ PERCENTILES = (1, 5, 10, 25, 50, 75, 90, 95, 99)
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("scenes", help="build the Amelia scene index of an airport and report statistics")
-    p.add_argument("--data-root", type=Path, required=True)
-    p.add_argument("--airport", required=True)
+    p.add_argument("--data-root", type=Path, required=True, help="Amelia-layout data root (raw_trajectories/<icao>/*.csv)")
+    p.add_argument("--airport", required=True, help="ICAO code")
     p.add_argument("--skip", type=int, default=1, help="window stride (Amelia default 1)")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.add_argument("--export-amelia", type=Path, default=None, metavar="OUT", help="write Amelia scene pickles")

@@ -30,7 +30,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--days", type=int, default=1, help="number of days")
     p.add_argument("--start", default="2023-01-01", help="first day, YYYY-MM-DD (UTC)")
     p.add_argument("--start-hour", type=int, default=12, help="first UTC hour of each day (default 12)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="random seed of the traffic (same seed, same files)")
     p.add_argument("--out", required=True, help="data root to write")
     p.add_argument("--no-graph", action="store_true", help="do not write semantic_graph.pkl")
     p.add_argument("--calibrate", action="store_true", help="also compute calibration statistics and PNGs")
