@@ -9,8 +9,12 @@ setup(
     long_description=open("README.md", encoding="utf-8").read(),
     long_description_content_type="text/markdown",
     python_requires=">=3.10",
-    packages=find_packages(include=["descent_pyg", "descent_pyg.*"]),
-    package_data={"descent_pyg": ["assets/*", "assets/maps/*.osm.gz", "assets/airports/*.yaml"]},
+    # The repository's configs/ ships inside the package as descent_pyg/configs (one copy, read by
+    # descent_pyg.core.config_files).
+    packages=find_packages(include=["descent_pyg", "descent_pyg.*"]) + ["descent_pyg.configs"],
+    package_dir={"descent_pyg.configs": "configs"},
+    package_data={"descent_pyg": ["assets/*", "assets/maps/*.osm.gz", "assets/airports/*.yaml"],
+                  "descent_pyg.configs": ["cpu/*.yaml", "paper/*.yaml"]},
     include_package_data=True,
     install_requires=[
         "torch>=2.2,<3",

@@ -3,15 +3,12 @@
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import yaml
 
 from conftest import tiny_config_dict
 from descent_pyg.core.config import Config
 from descent_pyg.reports.latency import bench_latency, bench_train
-
-REPO = Path(__file__).resolve().parents[1]
 
 
 def test_quickstart_cli_end_to_end(tmp_path):
@@ -81,10 +78,6 @@ def test_experiment_tables_render_paper_layout(tmp_path):
     assert curves_png(ablation, multi, tmp_path / "curves.png").stat().st_size > 1000
 
 
-def test_packaged_quickstart_config_is_the_repo_config():
-    """The wheel carries a copy of configs/cpu/quickstart.yaml (package data cannot reach configs/)."""
-    assert (REPO / "configs" / "cpu" / "quickstart.yaml").read_text() == \
-        (REPO / "descent_pyg" / "assets" / "quickstart.yaml").read_text()
 
 
 def test_ablation_gives_every_sampler_the_same_epochs(sim_root_4days, tmp_path):

@@ -66,8 +66,8 @@ def run_scenes_bench(args: argparse.Namespace) -> int:
 def register_live(bsub: argparse._SubParsersAction) -> None:
     lv = bsub.add_parser("live", help="per-tick latency of the live path (scenes, predictor, alerts) for N agents")
     lv.add_argument("--agents", type=int, nargs="+", default=[10, 20, 40], help="agents per tick, one row each")
-    lv.add_argument("--configs", nargs="+", default=["configs/cpu/quickstart.yaml", "configs/paper/default.yaml"],
-                    help="experiment YAMLs, each built untrained")
+    lv.add_argument("--configs", nargs="+", default=["cpu/quickstart.yaml", "paper/default.yaml"],
+                    help="experiment YAMLs (paths or shipped config names), each built untrained")
     lv.add_argument("--checkpoint", default=None, help="also time this trained checkpoint")
     lv.add_argument("--data-root", default=None, help="recorded root (default: simulate one hour at --airport)")
     lv.add_argument("--airport", default="KSFO", help="ICAO code (default KSFO)")

@@ -16,7 +16,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--days", type=int, default=6, help="simulated days (the day split needs >= 4)")
     p.add_argument("--hours", type=int, default=2, help="simulated hours per day")
     p.add_argument("--minutes", type=float, default=None, help="training time budget (default: the config's)")
-    p.add_argument("--config", default=None, help="training YAML (default configs/cpu/quickstart.yaml)")
+    p.add_argument("--config", default=None, help="training YAML (default: the shipped configs/cpu/quickstart.yaml)")
     p.add_argument("--seed", type=int, default=0, help="seed of the simulated traffic")
     p.set_defaults(func=run)
 

@@ -17,6 +17,7 @@ from typing import Any, Dict, List, Optional, Union
 import yaml
 
 from descent_pyg.core.airports import normalize_icao
+from descent_pyg.core.config_files import resolve_config
 from descent_pyg.core.errors import DescentInputError
 
 LR_SCHEDULES = ("plateau", "cosine")  # train.lr_schedule (training/lr_schedule.py)
@@ -462,8 +463,9 @@ def _build(cls: Any, raw: Any, source: str, prefix: str) -> Any:
 
 
 def load_config(path: Union[str, Path], overrides: Optional[Dict[str, Any]] = None) -> Config:
-    """Read a YAML experiment file; ``overrides`` maps dotted keys (``train.lr``) to values."""
-    path = Path(path)
+    """Read a YAML experiment file (a path, or a shipped config's name: :func:`resolve_config`); ``overrides``
+    maps dotted keys (``train.lr``) to values."""
+    path = resolve_config(path)
     try:
         raw = yaml.safe_load(path.read_text())
     except FileNotFoundError:

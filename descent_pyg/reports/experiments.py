@@ -16,6 +16,7 @@ import torch
 from descent_pyg.baselines import ConstantVelocity, MapFollowing
 from descent_pyg.core.airports import AIRPORTS
 from descent_pyg.core.config import Config, load_config
+from descent_pyg.core.config_files import config_path
 from descent_pyg.core.geometry_t import to_world_t
 from descent_pyg.core.keys import AGENT, SEGMENT
 from descent_pyg.data.dataset import AmeliaSceneDataset
@@ -28,8 +29,9 @@ ABLATION_AIRPORTS = ("KBOS", "KSFO", "PANC")
 SAMPLER_NAMES = ("prs", "radius", "topk")
 
 
-def configs_dir() -> Path:
-    return Path(__file__).resolve().parents[2] / "configs" / "cpu"
+def ablation_config(sampler: str) -> Path:
+    """The shipped ``cpu/ablation_<sampler>.yaml``."""
+    return config_path(f"cpu/ablation_{sampler}.yaml")
 
 
 def train_and_score(name: str, cfg_path: Path, data_root: Path, out: Path, train_airports: Sequence[str],
@@ -70,7 +72,7 @@ def run_overrides(max_scenes: Optional[int], epochs: Optional[int]) -> Dict:
 
 def airport_config(name: str, data_root: Path, airport: str, max_scenes: Optional[int]) -> Config:
     """``configs/cpu/ablation_<name>.yaml`` on one airport's data (for scoring and statistics, not training)."""
-    return load_config(configs_dir() / f"ablation_{name}.yaml", {"data.data_root": str(data_root), "data.airports": [airport],
+    return load_config(ablation_config(name), {"data.data_root": str(data_root), "data.airports": [airport],
                                                                   **run_overrides(max_scenes, None)})
 
 
@@ -88,7 +90,7 @@ def run_ablation(data_root: Path, out: Path, minutes: float, airports: Sequence[
     results: Dict = {}
     for icao in airports:
         for s in samplers:
-            r = train_and_score(f"ablation_{s}_{icao.lower()}", configs_dir() / f"ablation_{s}.yaml", data_root, out,
+            r = train_and_score(f"ablation_{s}_{icao.lower()}", ablation_config(s), data_root, out,
                                 [icao], [icao], ("random", "critical"), minutes, cap, resume)
             results = merge_json(out / "ablation.json", {"ablation": {icao: {s: r}}}, depth=2)
         cfg = airport_config("prs", data_root, icao, max_scenes)
@@ -105,7 +107,7 @@ def run_multi(data_root: Path, out: Path, minutes: float, held_out: Sequence[str
     for ``held_out``; and one model per airport in ``single``, trained on that airport's share of the joint
     model's scenes (same caps, same test scenes), for the joint-against-single comparison.
     Results merge into ``<out>/multi.json``; returns the merged file."""
-    cfg_path = configs_dir() / "ablation_prs.yaml"
+    cfg_path = ablation_config("prs")
     ov = {"data.balanced": True, **run_overrides(max_scenes, epochs), **(overrides or {})}
     results: Dict = {}
     if joint:

@@ -9,7 +9,6 @@ from __future__ import annotations
 import json
 import logging
 import time
-from importlib import resources
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence
 
@@ -17,6 +16,7 @@ import numpy as np
 
 from descent_pyg.baselines import ConstantVelocity, MapFollowing
 from descent_pyg.core.config import Config, load_config
+from descent_pyg.core.config_files import config_path
 from descent_pyg.data.dataset import AmeliaSceneDataset
 from descent_pyg.sim.simulate import simulate
 from descent_pyg.training.checkpoints import load_checkpoint
@@ -30,12 +30,7 @@ log = logging.getLogger(__name__)
 STRATEGIES = ("random", "critical")
 HEADLINE_METRIC = "xy_2d/fde@50"
 OVERVIEW_SCENES = 12
-
-
-def default_config_path() -> Path:
-    """The CPU-scale quickstart YAML shipped in ``configs/cpu/quickstart.yaml`` (repo) or the package copy."""
-    repo = Path(__file__).resolve().parents[2] / "configs" / "cpu" / "quickstart.yaml"
-    return repo if repo.is_file() else Path(str(resources.files("descent_pyg") / "assets" / "quickstart.yaml"))
+QUICKSTART_CONFIG = "cpu/quickstart.yaml"  # the shipped config (core/config_files.py)
 
 
 def learning_curve_png(log_path: Path, out: Path) -> None:
@@ -82,7 +77,7 @@ def run_quickstart(out_dir: Path, airports: Sequence[str] = ("KMDW",), days: int
     overrides = {"data.data_root": str(data_root), "data.airports": list(airports), "train.out_dir": str(out_dir / "run")}
     if minutes is not None:
         overrides["train.max_minutes"] = float(minutes)
-    cfg = load_config(config or default_config_path(), overrides)
+    cfg = load_config(config or config_path(QUICKSTART_CONFIG), overrides)
     t_sim = time.monotonic() - t0
     record = run_training(cfg)
     t_train = time.monotonic() - t0 - t_sim
