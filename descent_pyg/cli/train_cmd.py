@@ -24,7 +24,8 @@ def parse_overrides(items: list) -> dict:
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("train", help="train DESCENT from a YAML config (single process or torchrun DDP)")
-    p.add_argument("--config", required=True, help="experiment YAML: a path, or a shipped config such as configs/cpu/quickstart.yaml")
+    p.add_argument("--config", required=True,
+                   help="experiment YAML: a path, or a shipped config such as configs/cpu/quickstart.yaml")
     p.add_argument("--resume", action="store_true", help="continue from <out_dir>/last.pt when it exists")
     p.add_argument("--out", default=None, help="output folder (default: train.out_dir)")
     p.add_argument("--data-root", default=None, help="data root (default: data.data_root)")
