@@ -52,6 +52,7 @@ def sim_root(tmp_path_factory) -> Path:
 @pytest.mark.parametrize("args", [
     ["maps", "list"],
     ["maps", "stats", "--airport", "KMDW", "--no-cache"],
+    ["maps", "render", "--airport", "KMDW", "--out", "kmdw.png"],
     ["scenes", "--data-root", "root", "--airport", "KMDW", "--skip", "5"],
     ["inspect", "--data-root", "root", "--airport", "KMDW", "--out", "inspect_out", "--compare"],
 ], ids=lambda a: " ".join(a[:2]))
