@@ -3,15 +3,12 @@
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import yaml
 
 from conftest import tiny_config_dict
 from descent_pyg.core.config import Config
 from descent_pyg.reports.latency import bench_latency, bench_train
-
-REPO = Path(__file__).resolve().parents[1]
 
 
 def test_quickstart_cli_end_to_end(tmp_path):
@@ -52,9 +49,3 @@ def test_latency_and_training_benchmarks(sim_root_4days):
     tr = bench_train(batch_size=4, steps=1, data_root=sim_root_4days, airport="KMDW",
                      cfg=Config.from_dict(tiny_config_dict(sim_root_4days, "unused")))
     assert tr["samples_per_s"] > 0
-
-
-def test_packaged_quickstart_config_is_the_repo_config():
-    """The wheel carries a copy of configs/cpu/quickstart.yaml (package data cannot reach configs/)."""
-    assert (REPO / "configs" / "cpu" / "quickstart.yaml").read_text() == \
-        (REPO / "descent_pyg" / "assets" / "quickstart.yaml").read_text()

@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Dict, List, Sequence, Tuple
 
+from descent_pyg.core.config_files import config_path
 from descent_pyg.core.errors import DescentInputError
 
 EXPERIMENTS = ("ablation", "decoder", "multi")
@@ -54,8 +55,8 @@ CELL_OVERRIDES: Dict[str, Dict[str, object]] = {
 
 
 def base_config_path() -> Path:
-    """The config every experiment model starts from."""
-    return Path(__file__).resolve().parents[2] / "configs" / "cpu" / "quickstart.yaml"
+    """The config every experiment model starts from (the shipped ``cpu/quickstart.yaml``)."""
+    return config_path("cpu/quickstart.yaml")
 
 
 @dataclass(frozen=True)
