@@ -24,8 +24,9 @@ ALLOWED = {
     "live": {"core", "maps", "sampling", "data", "sim", "model", "losses", "metrics", "training", "baselines"},
     "reliability": {"core", "maps", "sampling", "data", "sim", "model", "losses", "metrics", "training", "live"},
     "reports": {"core", "maps", "sampling", "data", "sim", "model", "losses", "metrics", "training", "baselines", "viz"},
+    "experiments": {"core", "maps", "sampling", "data", "model", "losses", "metrics", "training", "baselines", "viz"},
     "cli": set(ALLOWED_ALL := {"core", "maps", "sampling", "data", "sim", "model", "losses", "metrics", "training",
-                               "baselines", "viz", "reports", "reliability", "live"}),
+                               "baselines", "viz", "reports", "reliability", "live", "experiments"}),
 }
 
 

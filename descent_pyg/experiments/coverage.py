@@ -8,7 +8,7 @@ from typing import Dict, List, Mapping, Optional, Sequence
 import torch
 
 from descent_pyg.core.config import load_config
-from descent_pyg.core.geometry import to_world_t
+from descent_pyg.core.geometry_t import to_world_t
 from descent_pyg.core.keys import AGENT, SEGMENT
 from descent_pyg.data.dataset import AmeliaSceneDataset
 from descent_pyg.experiments.grid import CELL_OVERRIDES, base_config_path
