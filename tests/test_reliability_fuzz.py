@@ -12,7 +12,8 @@ from descent_pyg.core.limits import read_limits
 from descent_pyg.data.amelia_csv import read_track_file
 from descent_pyg.reliability.fuzz import OracleError, check_track, fuzz
 from descent_pyg.reliability.mutators import csv_good_values
-from descent_pyg.reliability.seeds import KINDS, make_seed_files
+from descent_pyg.reliability.kinds import KINDS
+from descent_pyg.reliability.seeds import make_seed_files
 
 CI_CASES = 1400
 

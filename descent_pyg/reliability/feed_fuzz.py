@@ -1,4 +1,5 @@
-"""Fuzzing the live feed reader (``descent live``): seeds, ADS-B line mutators and the oracle.
+"""Fuzzing the live feed reader (``descent live``): ADS-B line mutators and the oracle (seed files:
+:mod:`descent_pyg.reliability.feed_seeds`).
 
 Kinds ``feed_csv`` (Amelia CSV rows) and ``feed_adsb`` (ADS-B JSON lines). The reader must never raise on
 a bad line: a case passes when every non-blank line is accounted for (the header, an accepted report
@@ -16,39 +17,16 @@ from typing import Any, Callable, Dict, List, Mapping, Tuple
 
 import numpy as np
 
-from descent_pyg.data.amelia_csv import parse_track_name
+from descent_pyg.live.session import scan_feed
 from descent_pyg.reliability import mutators as mut
+from descent_pyg.reliability.kinds import SEED_AIRPORT
 from descent_pyg.reliability.mutators import GARBAGE_TOKENS, Mutation, Mutator
-from descent_pyg.reliability.seeds import SEED_AIRPORT
 
-FEED_SEED_LINES = 120
 ADSB_FIELDS = ("timestamp", "icao24", "latitude", "longitude", "altitude", "groundspeed", "track")
 
 
 class FeedOracleError(AssertionError):
     """The feed reader lost or invented a line."""
-
-
-def write_feed_seeds(csv_seed: Path, out_dir: Path, lines: int = FEED_SEED_LINES) -> Mapping[str, Path]:
-    """A short Amelia CSV feed and the same reports as ADS-B JSON lines (``[ORG]`` rows only)."""
-    rows = csv_seed.read_text().splitlines()
-    header, body = rows[0], rows[1:lines + 1]
-    csv_path = Path(out_dir) / csv_seed.name
-    csv_path.write_text("\n".join([header] + body) + "\n")
-    base = parse_track_name(csv_seed)[1]
-    out = []
-    for line in body:
-        c = line.split(",")
-        if c[10] != "[ORG]":
-            continue
-        alt = float(c[2])
-        out.append(json.dumps({"timestamp": base + int(c[0]), "icao24": format(int(c[1]) & 0xFFFFFF, "06x"),
-                               "latitude": float(c[5]), "longitude": float(c[6]), "altitude": alt,
-                               "groundspeed": float(c[3]), "track": float(c[4]), "onground": alt <= 0.0,
-                               "category": "C1" if float(c[9]) == 1.0 else "A3", "callsign": f"T{c[1][-4:]}"}))
-    adsb_path = Path(out_dir) / "adsb_feed.jsonl"
-    adsb_path.write_text("\n".join(out) + "\n")
-    return {"feed_csv": csv_path, "feed_adsb": adsb_path}
 
 
 def _lines(data: bytes) -> List[str]:
@@ -139,8 +117,6 @@ def _lenient(mutator: Mutator) -> Mutator:
 
 def read_feed(path: Path, data: bytes, expect: Mapping[str, Any], ctx: Mapping[str, Any]) -> None:
     """Fuzz target: the feed reader over one mutated file, then the oracle."""
-    from descent_pyg.live.session import scan_feed  # the live package imports the training stack
-
     check_feed(scan_feed(path, SEED_AIRPORT), data)
 
 

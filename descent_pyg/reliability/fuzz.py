@@ -33,7 +33,7 @@ from descent_pyg.reliability import formats
 from descent_pyg.reliability import mutators as mut
 from descent_pyg.reliability import values
 from descent_pyg.reliability.feed_fuzz import FEED_MUTATORS, FEED_TARGETS
-from descent_pyg.reliability.seeds import KINDS, SEED_AIRPORT
+from descent_pyg.reliability.kinds import KINDS, SEED_AIRPORT
 from descent_pyg.training.evaluate import model_from_checkpoint
 
 log = logging.getLogger(__name__)

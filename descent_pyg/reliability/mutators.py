@@ -19,7 +19,7 @@ import numpy as np
 from descent_pyg.core.airports import get_airport
 from descent_pyg.core.limits import plausible_ranges
 from descent_pyg.data.amelia_csv import COLUMNS
-from descent_pyg.reliability.seeds import SEED_AIRPORT
+from descent_pyg.reliability.kinds import SEED_AIRPORT
 
 GARBAGE_TOKENS = ("nan", "NaN", "inf", "-inf", "", "abc", "1e400", "0x1F", "--", "None")
 NUMERIC_VALUE_COLUMNS = ("Altitude", "Speed", "Heading", "Lat", "Lon", "Range", "Bearing", "x", "y")

@@ -2,7 +2,7 @@
 
 Seeds: a simulated trajectory CSV (cut to its first frames), a shipped OSM map (gunzipped), the
 simulator's ``semantic_graph.pkl`` and ``limits.json``, a YAML experiment config, a tiny checkpoint, and
-the live feed's two formats (:mod:`descent_pyg.reliability.feed_fuzz`).
+the live feed's two formats (:mod:`descent_pyg.reliability.feed_seeds`).
 """
 
 from __future__ import annotations
@@ -16,13 +16,15 @@ import yaml
 
 from descent_pyg.core.config import Config
 from descent_pyg.maps.osm import shipped_map_path
+from descent_pyg.reliability.feed_seeds import write_feed_seeds
+from descent_pyg.reliability.kinds import SEED_AIRPORT
+from descent_pyg.sim.simulate import simulate
 from descent_pyg.training.checkpoints import save_checkpoint
+from descent_pyg.training.run import build_model
 
 log = logging.getLogger(__name__)
 
-SEED_AIRPORT = "KMSY"
 SEED_FRAMES = 300
-KINDS = ("csv", "osm", "pkl", "limits", "yaml", "checkpoint", "feed_csv", "feed_adsb")
 TINY_MODEL = {"hidden_dim": 8, "num_heads": 2, "motion_layers": 1, "scene_layers": 1, "decoder_depth": 1}
 
 
@@ -48,10 +50,7 @@ def _cut_csv(text: str, frames: int) -> str:
 
 
 def make_seed_files(work_dir: Path, seed: int = 0) -> Dict[str, Path]:
-    """Write one valid file per kind under ``work_dir``; returns ``{kind: path}`` (see :data:`KINDS`)."""
-    from descent_pyg.sim.simulate import simulate  # heavy: imported only when seeds are made
-    from descent_pyg.training.run import build_model
-
+    """Write one valid file per kind under ``work_dir``; returns ``{kind: path}`` (see :data:`~descent_pyg.reliability.kinds.KINDS`)."""
     work_dir = Path(work_dir)
     root = work_dir / "sim"
     report = simulate([SEED_AIRPORT], hours=1, days=1, start_date="2023-01-01", seed=seed, out_root=root)
@@ -72,8 +71,6 @@ def make_seed_files(work_dir: Path, seed: int = 0) -> Dict[str, Path]:
     model = build_model(cfg)
     save_checkpoint(paths["checkpoint"], {"model": model.state_dict(), "config": cfg.to_dict(), "epoch": 1,
                                           "airports": [SEED_AIRPORT], "metrics": {"val/loss": 1.0}})
-    from descent_pyg.reliability.feed_fuzz import write_feed_seeds
-
     (seeds_dir / "feed").mkdir(exist_ok=True)
     paths.update(write_feed_seeds(paths["csv"], seeds_dir / "feed"))
     log.info("fuzz seeds written to %s", seeds_dir)
