@@ -439,6 +439,8 @@ def _check_value(tp: Any, value: Any, source: str, key: str) -> Any:
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise DescentInputError(f"expected a number, got {value!r}", file=source, field=key)
+        if not math.isfinite(value):  # YAML .nan/.inf: no setting means anything with them
+            raise DescentInputError(f"must be a finite number, got {value!r}", file=source, field=key)
         return float(value)
     if tp is str:
         if not isinstance(value, str):
