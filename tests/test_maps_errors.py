@@ -58,6 +58,22 @@ def test_number_spellings_python_would_read_are_refused(tmp_path):
     read_osm(path)
 
 
+@pytest.mark.parametrize("field, node, ref", [
+    ("id", NODE.format(id="1_000", lat="42.0"), "1000"),
+    ("lon", '<node id="1000" lat="42.0" lon="-7_1.0"><tag k="node_type" v="4" /></node>', "1000"),
+    ("node_type", '<node id="1000" lat="42.0" lon="-71.0"><tag k="node_type" v="1_0" /></node>', "1000"),
+    ("nd ref", NODE.format(id=1000, lat="42.0"), "1_000"),
+    ("nd ref", NODE.format(id=1000, lat="42.0"), "\u0661\u0660\u0660\u0660"),
+])
+def test_underscored_or_non_ascii_numbers_are_refused_in_every_numeric_field(tmp_path, field, node, ref):
+    path = tmp_path / "digits.osm"
+    way = f'<way id="1"><nd ref="2" /><nd ref="{ref}" /></way>'
+    path.write_text(f'<osm>{NODE.format(id=2, lat="42.0")}{node}{way}</osm>', encoding="utf-8")
+    with pytest.raises(DescentInputError, match="not a plain decimal") as info:
+        read_osm(path)
+    assert info.value.field == field and info.value.file == str(path) and info.value.row in (1, 2)
+
+
 def test_unknown_node_ref(tmp_path):
     path = tmp_path / "ref.osm"
     path.write_text(f'<osm>{NODE.format(id=1, lat="42.0")}<way id="1"><nd ref="1" /><nd ref="7" /></way></osm>')

@@ -88,6 +88,9 @@ def _read_ways(root: ET.Element, path: Union[str, Path]) -> np.ndarray:
         refs = [nd.get("ref") for nd in way.iter("nd")]
         if len(refs) < 2 or any(r is None for r in refs):
             raise DescentInputError("way needs at least two <nd ref=...>", file=path, row=row, field="nd ref")
+        bad = next((r for r in refs if not INTEGER_TEXT.fullmatch(r)), None)
+        if bad is not None:  # int() would read 1_000 as 1000 and non-ASCII digits as theirs
+            raise DescentInputError(f"not a plain decimal integer: {bad!r}", file=path, row=row, field="nd ref")
         pairs.extend([refs[i], refs[i + 1]] for i in range(len(refs) - 1))
     try:
         return np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
