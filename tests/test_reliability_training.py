@@ -4,25 +4,29 @@ from __future__ import annotations
 
 import json
 import os
-import signal
 import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Dict
+from typing import Callable, Dict, Tuple
 
 import numpy as np
 import pytest
 import torch
+import yaml
 
 from descent_pyg.core.config import Config
 from descent_pyg.core.errors import DescentInputError
 from descent_pyg.data.amelia_csv import list_track_files, read_track_file
 from descent_pyg.reliability.seeds import tiny_config_dict
 from descent_pyg.sim.simulate import simulate
+from descent_pyg.live.runtime import load_runtime
+from descent_pyg.training.calibration import calibrate_checkpoint
 from descent_pyg.training.checkpoints import load_checkpoint
-from descent_pyg.training.run import run_training
-from descent_pyg.training.trainer import TrainingDiverged
+from descent_pyg.training.distributed import DistContext
+from descent_pyg.training.evaluate import checkpoint_config, model_from_checkpoint
+from descent_pyg.training.run import build_model, run_training
+from descent_pyg.training.trainer import Trainer, TrainingDiverged
 
 EPOCHS = 3
 CHILD = """
@@ -68,14 +72,22 @@ def reference_run(sim_root: Path, tmp_path_factory: pytest.TempPathFactory) -> P
 def test_sigkill_resume_matches_uninterrupted(sim_root: Path, reference_run: Path, tmp_path: Path) -> None:
     arg = json.dumps(_cfg_dict(sim_root))
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    proc = subprocess.Popen([sys.executable, "-c", CHILD, arg, str(tmp_path)], env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.monotonic() + 120
-    while not (tmp_path / "last.pt").exists() and proc.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.02)
-    assert proc.poll() is None, "run finished before it could be killed"
-    proc.send_signal(signal.SIGKILL)  # epoch 1 written, epoch 2 in progress
-    proc.wait()
+    log_path = tmp_path / "child.log"
+    with open(log_path, "wb") as log_file:
+        proc = subprocess.Popen([sys.executable, "-c", CHILD, arg, str(tmp_path)], env=env, stdout=log_file,
+                                stderr=subprocess.STDOUT)
+        try:
+            deadline = time.monotonic() + 120
+            while not (tmp_path / "last.pt").exists() and proc.poll() is None and time.monotonic() < deadline:
+                time.sleep(0.02)
+            running = proc.poll() is None
+            wrote = (tmp_path / "last.pt").exists()
+        finally:
+            proc.kill()  # SIGKILL: epoch 1 written, epoch 2 in progress
+            proc.wait(timeout=30)
+    output = log_path.read_text(errors="replace")[-3000:]
+    assert wrote, f"no last.pt within 120 s (exit code {proc.returncode}):\n{output}"
+    assert running, f"run finished (exit code {proc.returncode}) before it could be killed:\n{output}"
     assert load_checkpoint(tmp_path / "last.pt")["epoch"] < EPOCHS
     done = subprocess.run([sys.executable, "-c", CHILD, arg, str(tmp_path)], env=env, capture_output=True, timeout=180)
     assert done.returncode == 0, done.stderr.decode()[-2000:]
@@ -146,18 +158,74 @@ def test_out_of_range_lr_is_refused_naming_the_key(sim_root: Path, lr: float) ->
         Config.from_dict(d, source="exp.yaml")
 
 
-def test_checkpoint_with_nonfinite_weights_or_lr_is_refused(reference_run: Path, tmp_path: Path) -> None:
-    from descent_pyg.training.evaluate import model_from_checkpoint
-
+def _damaged(reference_run: Path, out_dir: Path, where: str, value: float = float("nan")) -> Tuple[Path, str]:
+    """``best.pt`` written to ``out_dir/last.pt`` with one weight (``where="model"``) or one optimiser moment filled
+    with ``value``; returns the path and the field the refusal must name."""
     state = torch.load(reference_run / "best.pt", map_location="cpu", weights_only=True)
-    key = next(k for k, v in state["model"].items() if v.is_floating_point())
-    state["model"][key] = torch.full_like(state["model"][key], float("nan"))
-    torch.save(state, tmp_path / "nan.pt")
-    with pytest.raises(DescentInputError, match=f"nan.pt.*model.{key}|model.{key}.*nan.pt"):
-        model_from_checkpoint(tmp_path / "nan.pt")
+    if where == "model":
+        key = next(k for k, v in state["model"].items() if v.is_floating_point())
+        state["model"][key] = torch.full_like(state["model"][key], value)
+        field = f"model.{key}"
+    else:
+        slot = sorted(state["optimizer"]["state"])[0]
+        state["optimizer"]["state"][slot]["exp_avg"] = torch.full_like(state["optimizer"]["state"][slot]["exp_avg"], value)
+        field = f"optimizer.state.{slot}.exp_avg"
+    path = out_dir / "last.pt"
+    torch.save(state, path)
+    return path, field
+
+
+def _resume(path: Path) -> None:
+    cfg = checkpoint_config(torch.load(path, map_location="cpu", weights_only=True)["config"], str(path))
+    Trainer(cfg, build_model(cfg), None, ["KMDW"], path.parent, DistContext()).resume(path)
+
+
+LOADERS: Dict[str, Callable[[Path], object]] = {
+    "load_checkpoint": load_checkpoint,
+    "evaluate": lambda p: model_from_checkpoint(p),
+    "trainer_resume": _resume,
+    "calibrate_checkpoint": lambda p: calibrate_checkpoint(p, build_model(Config()), None, 8),
+    "live": lambda p: load_runtime(p, "KMDW"),
+}
+
+
+@pytest.mark.parametrize("loader", sorted(LOADERS))
+@pytest.mark.parametrize("where, value", [("model", float("nan")), ("model", float("-inf")), ("optimizer", float("nan"))])
+def test_every_checkpoint_load_path_refuses_nonfinite_values(reference_run: Path, tmp_path: Path, loader: str,
+                                                              where: str, value: float) -> None:
+    path, field = _damaged(reference_run, tmp_path, where, value)
+    with pytest.raises(DescentInputError, match="NaN or inf") as info:
+        LOADERS[loader](path)
+    assert info.value.field == field and info.value.file == str(path)
+
+
+def test_every_checkpoint_load_path_takes_the_untouched_checkpoint(reference_run: Path, tmp_path: Path) -> None:
+    path = tmp_path / "last.pt"
+    path.write_bytes((reference_run / "best.pt").read_bytes())
+    for name in ("load_checkpoint", "evaluate", "trainer_resume", "live"):
+        LOADERS[name](path)
+
+
+def test_checkpoint_with_nan_config_lr_is_refused(reference_run: Path, tmp_path: Path) -> None:
     state = torch.load(reference_run / "best.pt", map_location="cpu", weights_only=True)
     state["config"]["train"]["lr"] = float("nan")
     torch.save(state, tmp_path / "nan_lr.pt")
-    with pytest.raises(DescentInputError, match="train.lr"):
+    with pytest.raises(DescentInputError, match="nan_lr.pt.*train.lr"):
         model_from_checkpoint(tmp_path / "nan_lr.pt")
-    model_from_checkpoint(reference_run / "best.pt")  # the untouched one still loads
+
+
+def test_train_resume_from_a_nan_checkpoint_exits_naming_the_weight(sim_root: Path, reference_run: Path,
+                                                                    tmp_path: Path) -> None:
+    """``descent train --resume --out --data-root --set`` in a subprocess: a NaN weight in ``<out>/last.pt`` ends the
+    run with exit 2 and one line naming the checkpoint and the weight, before any epoch."""
+    (tmp_path / "run").mkdir()
+    path, field = _damaged(reference_run, tmp_path / "run", "model")
+    config = tmp_path / "exp.yaml"
+    config.write_text(yaml.safe_dump(_cfg_dict(tmp_path / "elsewhere")))
+    before = path.read_bytes()
+    proc = subprocess.run([sys.executable, "-m", "descent_pyg.cli.main", "train", "--config", str(config), "--resume",
+                           "--out", str(tmp_path / "run"), "--data-root", str(sim_root), "--set", "train.max_epochs=5"],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 2, proc.stdout[-2000:] + proc.stderr[-3000:]
+    assert f"file {path}" in proc.stderr and repr(field) in proc.stderr and "NaN or inf" in proc.stderr, proc.stderr
+    assert path.read_bytes() == before and not (tmp_path / "run" / "log.jsonl").exists()

@@ -36,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
     from descent_pyg.model.mode_calibration import DEFAULT_SPEED_EDGES_MPS
     from descent_pyg.training.calibration import calibrate_into, load_for_calibration
     from descent_pyg.training.checkpoints import load_checkpoint, save_checkpoint
-    from descent_pyg.training.evaluate import check_finite_weights, checkpoint_config
+    from descent_pyg.training.evaluate import checkpoint_config
     from descent_pyg.training.run import build_model
 
     path = Path(args.checkpoint)
@@ -51,7 +51,6 @@ def run(args: argparse.Namespace) -> int:
             cfg = Config.from_dict({**raw, "model": {**raw["model"], "calibration_speeds_mps": speeds}})
         except DescentInputError as exc:
             raise DescentInputError(exc.message, field="--speeds") from None
-    check_finite_weights(ckpt["model"], path)
     model = build_model(cfg)
     load_for_calibration(model, ckpt["model"], path)
     ds = AmeliaSceneDataset(cfg, args.split, data_root=Path(args.data_root))

@@ -8,15 +8,17 @@ configuration, so evaluation needs no config file.
 
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
-from typing import Any, Dict
+from typing import Any, Dict, Iterator, Tuple
 
 import torch
 
 from descent_pyg.core.errors import DescentInputError
 
 REQUIRED_KEYS = ("model", "config", "epoch")
+FINITE_KEYS = ("model", "optimizer")  # every float in these must be finite (the scheduler's ``best`` starts at inf)
 
 
 def save_checkpoint(path: Path, state: Dict[str, Any]) -> None:
@@ -35,7 +37,8 @@ def load_checkpoint(path: Path) -> Dict[str, Any]:
     """Read a checkpoint written by :func:`save_checkpoint`.
 
     Raises:
-        DescentInputError: the file is missing, truncated, corrupted or not a descent checkpoint.
+        DescentInputError: the file is missing, truncated, corrupted or not a descent checkpoint, or a weight or
+            optimiser value holds NaN or inf (the field names it, e.g. ``model.decoder.head.weight``).
     """
     path = Path(path)
     if not path.is_file():
@@ -49,4 +52,29 @@ def load_checkpoint(path: Path) -> Dict[str, Any]:
     for key in REQUIRED_KEYS:
         if key not in state:
             raise DescentInputError("not a descent checkpoint (missing key)", file=path, field=key)
+    for key in FINITE_KEYS:
+        check_finite(state.get(key), path, key)
     return state
+
+
+def check_finite(tree: Any, path: Path, field: str) -> None:
+    """Raise :class:`DescentInputError` naming the first tensor or float of ``tree`` (nested dicts and lists, as in a
+    state dict) that holds NaN or inf; ``field`` is the dotted name of ``tree`` itself."""
+    for name, value in _leaves(tree, field):
+        if torch.is_tensor(value):
+            bad = value.is_floating_point() and not bool(torch.isfinite(value).all())
+        else:
+            bad = isinstance(value, float) and not math.isfinite(value)
+        if bad:
+            raise DescentInputError("holds NaN or inf", file=path, field=name)
+
+
+def _leaves(tree: Any, name: str) -> Iterator[Tuple[str, Any]]:
+    if isinstance(tree, dict):
+        for key, value in tree.items():
+            yield from _leaves(value, f"{name}.{key}")
+    elif isinstance(tree, (list, tuple)):
+        for i, value in enumerate(tree):
+            yield from _leaves(value, f"{name}[{i}]")
+    else:
+        yield name, tree

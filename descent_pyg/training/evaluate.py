@@ -167,19 +167,11 @@ def checkpoint_config(raw: dict, source: str) -> Config:
     return Config.from_dict(raw, source=source)
 
 
-def check_finite_weights(weights: object, path: Path) -> None:
-    """Raise :class:`DescentInputError` naming the first tensor of a checkpoint's weights that holds NaN or inf."""
-    if isinstance(weights, dict):
-        for key, value in weights.items():
-            if torch.is_tensor(value) and value.is_floating_point() and not bool(torch.isfinite(value).all()):
-                raise DescentInputError("weights hold NaN or inf", file=path, field=f"model.{key}")
-
-
 def model_from_checkpoint(path: Path) -> tuple:
-    """``(model in eval mode, Config)`` from a checkpoint alone (no config file needed)."""
+    """``(model in eval mode, Config)`` from a checkpoint alone (no config file needed; NaN/inf weights and config
+    values are refused by :func:`~descent_pyg.training.checkpoints.load_checkpoint` and :class:`Config`)."""
     ckpt = load_checkpoint(path)
     cfg = checkpoint_config(ckpt["config"], source=str(path))
-    check_finite_weights(ckpt["model"], path)
     model = build_model(cfg)
     try:
         model.load_state_dict(ckpt["model"])
