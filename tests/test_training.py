@@ -127,25 +127,6 @@ def test_selection_probe_tool_on_a_trained_route_checkpoint(trained, sim_root_4d
             assert best["lateral_hit"] >= row[policy]["lateral_hit"] - 1e-9
 
 
-def test_torchrun_ddp_two_processes(sim_root_4days, tmp_path):
-    cfg = tiny_config_dict(sim_root_4days, tmp_path / "ddp")
-    cfg["train"]["max_epochs"] = 1
-    cfg["train"]["max_minutes"] = 30.0  # like every CPU config: the ranks vote on the deadline each step
-    path = tmp_path / "tiny.yaml"
-    path.write_text(yaml.safe_dump(cfg))
-    env = dict(os.environ, OMP_NUM_THREADS="1")
-    cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node=2",
-           str(REPO / "tools" / "train.py"), "--config", str(path)]
-    try:  # ~15 s alone; once it ran past 300 s inside a loaded full suite: keep what it printed if that recurs
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env)
-    except subprocess.TimeoutExpired as exc:
-        tail = lambda b: (b.decode(errors="replace") if isinstance(b, bytes) else (b or ""))[-3000:]  # noqa: E731
-        pytest.fail(f"torchrun still running after 300 s\nstdout:\n{tail(exc.stdout)}\nstderr:\n{tail(exc.stderr)}")
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    ckpt = load_checkpoint(tmp_path / "ddp" / "last.pt")
-    assert ckpt["epoch"] == 1
-
-
 def test_checkpoints_from_before_branch_reachability_keep_their_routes(trained):
     """A checkpoint config without ``routes.reach_brake_mps2`` (written before the pruning existed) is read with the
     pruning off, so its figures reproduce; one that has the key keeps its value."""

@@ -18,7 +18,7 @@ from descent_pyg.losses import RasterSet
 from descent_pyg.maps.airfield import Airfield
 from descent_pyg.model.descent import Descent
 from descent_pyg.training.calibration import calibrate_checkpoint
-from descent_pyg.training.distributed import cleanup_distributed, init_distributed
+from descent_pyg.training.distributed import distributed_run
 from descent_pyg.training.trainer import Trainer
 
 log = logging.getLogger(__name__)
@@ -65,8 +65,7 @@ def cached(ds: AmeliaSceneDataset, cfg: Config):
 
 def run_training(cfg: Config, out_dir: Optional[Path] = None, resume: bool = False) -> Dict[str, float]:
     """Train ``cfg`` (single process, or DDP under ``torchrun``); returns the last epoch record."""
-    ctx = init_distributed()
-    try:
+    with distributed_run() as ctx:
         seed_everything(cfg.train.seed)
         out = Path(out_dir or cfg.train.out_dir)
         train_ds = AmeliaSceneDataset(cfg, "train")
@@ -86,5 +85,3 @@ def run_training(cfg: Config, out_dir: Optional[Path] = None, resume: bool = Fal
         if model.calibration is not None and ctx.is_main and (out / "best.pt").is_file():
             calibrate_checkpoint(out / "best.pt", model, val_ds, cfg.train.batch_size)
         return record
-    finally:
-        cleanup_distributed(ctx)
