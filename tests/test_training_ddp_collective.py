@@ -4,14 +4,19 @@ resumes from a checkpoint.
 
 Each scenario forks two processes (gloo, the ``init_distributed``/``cleanup_distributed`` helpers) that
 train a tiny model on synthetic scenes. Both ranks must take the same decision at the same step, end with
-identical parameters and exit cleanly; an outer timeout turns a hang into a failure instead of freezing CI.
+identical parameters and exit cleanly. The ranks meet through a file store in the test's folder (no port that
+another process could take between choosing and binding it); a collective that waits past ``COLLECTIVE_S``
+raises in the rank with its traceback, and a rank still running at ``TIMEOUT_S`` is made to dump every thread's
+stack (``faulthandler`` on SIGUSR1) before it is killed: the failure shows each rank's exit code, log and stacks.
 """
 
 from __future__ import annotations
 
+import faulthandler
 import multiprocessing as mp
 import os
-import socket
+import signal
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -33,6 +38,7 @@ from scene_fixtures import random_scene
 
 WORLD = 2
 TIMEOUT_S = 90.0  # a healthy scenario takes a few seconds, even on a loaded 2-core machine
+COLLECTIVE_S = 60.0  # a collective waiting this long for the other rank raises (torch's default: 30 min)
 TRAIN_SCENES, VAL_SCENES, BATCH = 16, 4, 2
 STEPS_PER_EPOCH = TRAIN_SCENES // WORLD // BATCH  # 4 steps per rank and epoch
 MAX_MINUTES = 0.1  # the deadline: 6 s on each rank's clock
@@ -96,12 +102,17 @@ def _optimiser_steps(trainer: Trainer) -> int:
     return max((int(s["step"]) for s in trainer.opt.state_dict()["state"].values()), default=0)
 
 
-def _rank_main(rank: int, port: int, scenario: Scenario, scenes: Dict[str, List[HeteroData]], out: Path) -> None:
-    """One rank: train the scenario, then save what the test compares to ``out/rank<r>.pt``."""
-    os.environ.update(MASTER_ADDR="127.0.0.1", MASTER_PORT=str(port), RANK=str(rank), LOCAL_RANK=str(rank),
-                      WORLD_SIZE=str(WORLD))
+def _rank_main(rank: int, scenario: Scenario, scenes: Dict[str, List[HeteroData]], out: Path) -> None:
+    """One rank: train the scenario, then save what the test compares to ``out/rank<r>.pt``.
+
+    Its stderr (Python and C++) goes to ``out/rank<r>.log``; SIGUSR1 writes every thread's stack there."""
+    log_file = open(out / f"rank{rank}.log", "w", buffering=1)
+    os.dup2(log_file.fileno(), 2)
+    sys.stderr = log_file
+    faulthandler.register(signal.SIGUSR1, file=log_file, all_threads=True)
+    os.environ.update(RANK=str(rank), LOCAL_RANK=str(rank), WORLD_SIZE=str(WORLD))
     torch.set_num_threads(1)
-    ctx = init_distributed(prefer_cuda=False)
+    ctx = init_distributed(prefer_cuda=False, init_method=f"file://{out / 'store'}", timeout_s=COLLECTIVE_S)
     try:
         train = ScriptedScenes(scenes["train"], scenario.poison_read[rank])
         trainer = _trainer(_config(out / "run", scenario), ctx, lambda: train.reads * scenario.seconds_per_read[rank])
@@ -109,40 +120,52 @@ def _rank_main(rank: int, port: int, scenario: Scenario, scenes: Dict[str, List[
             trainer.resume(out / "resume.pt")
         try:
             trainer.fit(train, ScriptedScenes(scenes["val"]))
-            outcome = "finished"
+            outcome, message = "finished", ""
         except Exception as exc:  # the scenarios that must stop every rank with the same error
-            outcome = type(exc).__name__
-        result = {"outcome": outcome, "steps": _optimiser_steps(trainer), "epoch": trainer.state.epoch,
-                  "lr": trainer.opt.param_groups[0]["lr"],
+            outcome, message = type(exc).__name__, str(exc)
+        result = {"outcome": outcome, "message": message, "steps": _optimiser_steps(trainer),
+                  "epoch": trainer.state.epoch, "lr": trainer.opt.param_groups[0]["lr"],
                   "nonfinite": trainer.state.nonfinite_steps, "params": dict(trainer.model.state_dict())}
     finally:
         cleanup_distributed(ctx)
     torch.save(result, out / f"rank{rank}.pt")
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+def _report(procs: List, out: Path) -> str:
+    """Each rank's exit code and the end of its log (with the stacks of a rank that was made to dump them)."""
+    parts = []
+    for r, p in enumerate(procs):
+        log = out / f"rank{r}.log"
+        text = log.read_text(errors="replace")[-6000:] if log.is_file() else "(no log)"
+        parts.append(f"--- rank {r}: exit code {p.exitcode}\n{text}")
+    return "\n".join(parts)
 
 
 def _run_two_ranks(scenario: Scenario, scenes: Dict[str, List[HeteroData]], out: Path) -> List[dict]:
     """Fork both ranks (cheap: no re-import), wait at most ``TIMEOUT_S``, return each rank's result."""
     fork = mp.get_context("fork")
-    port = _free_port()
-    procs = [fork.Process(target=_rank_main, args=(r, port, scenario, scenes, out)) for r in range(WORLD)]
-    for p in procs:
-        p.start()
-    end = time.monotonic() + TIMEOUT_S
-    for p in procs:
-        p.join(max(0.0, end - time.monotonic()))
-    hung = [r for r, p in enumerate(procs) if p.is_alive()]
-    for p in procs:
-        if p.is_alive():
-            p.kill()
-            p.join()
-    assert not hung, f"ranks {hung} still running after {TIMEOUT_S:.0f} s: their collective calls did not pair up"
-    assert [p.exitcode for p in procs] == [0] * WORLD, "a rank failed (see its traceback above)"
+    procs = [fork.Process(target=_rank_main, args=(r, scenario, scenes, out)) for r in range(WORLD)]
+    hung: List[int] = []
+    try:
+        for p in procs:
+            p.start()
+        end = time.monotonic() + TIMEOUT_S
+        for p in procs:
+            p.join(max(0.0, end - time.monotonic()))
+        hung = [r for r, p in enumerate(procs) if p.is_alive()]
+        for r in hung:
+            os.kill(procs[r].pid, signal.SIGUSR1)  # faulthandler: every thread's stack into rank<r>.log
+        if hung:
+            time.sleep(2.0)
+    finally:
+        for p in procs:
+            if p.is_alive():
+                p.kill()
+            if p.pid is not None:
+                p.join()
+    assert not hung, (f"ranks {hung} still running after {TIMEOUT_S:.0f} s: their collective calls did not pair up\n"
+                      f"{_report(procs, out)}")
+    assert [p.exitcode for p in procs] == [0] * WORLD, f"a rank failed\n{_report(procs, out)}"
     return [torch.load(out / f"rank{r}.pt") for r in range(WORLD)]
 
 
@@ -195,6 +218,8 @@ def test_ranks_resumed_from_different_states_stop_together(scenes, tmp_path: Pat
     save_checkpoint(tmp_path / "resume.pt", solo.checkpoint_state({}))
     results = _run_two_ranks(Scenario(resume=(False, True), max_epochs=2), scenes, tmp_path)
     assert [r["outcome"] for r in results] == ["RuntimeError"] * WORLD
+    for rank, r in enumerate(results):  # the check at the start of fit, not any other failure
+        assert r["message"].startswith(f"DDP ranks start from different training states (rank {rank}: "), r["message"]
     assert [r["steps"] for r in results] == [0] * WORLD
 
 
