@@ -50,26 +50,55 @@ def test_live_replay_of_a_damaged_feed(tmp_path: Path, live_ckpt: Path, live_roo
         assert a["event"] in ("open", "update", "close") and a["kind"] in ("separation", "runway_incursion")
 
 
+class _Child:
+    """A ``descent live --follow`` child whose stderr goes to a file: polled while the test waits (a crash fails at
+    once, with its output), always killed at the end."""
+
+    def __init__(self, cmd: list, log: Path) -> None:
+        self.log = log
+        self._fh = open(log, "w")
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=self._fh, text=True, env=ENV)
+
+    def output(self) -> str:
+        return self.log.read_text(errors="replace")[-3000:]
+
+    def wait_for(self, ready, what: str, deadline: float) -> None:
+        """Poll ``ready()`` until true; fail with the child's stderr if it exits or ``deadline`` passes first."""
+        while not ready():
+            code = self.proc.poll()
+            assert code is None, f"descent live exited ({code}) while waiting for {what}:\n{self.output()}"
+            assert time.monotonic() < deadline, f"no {what} within the time limit:\n{self.output()}"
+            time.sleep(0.2)
+
+    def close(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.kill()
+        self.proc.wait(timeout=60)
+        self._fh.close()
+
+
 def test_follow_then_sigterm_closes_outputs(tmp_path: Path, live_ckpt: Path, live_root: Path) -> None:  # noqa: F811
     text = csv_head(live_root, 12)
     feed = tmp_path / "growing.csv"
     feed.write_text(text)
     out, alerts = tmp_path / "p.jsonl", tmp_path / "a.jsonl"
-    proc = subprocess.Popen(_cmd(live_ckpt, live_root, feed, out, alerts, "--follow"), stderr=subprocess.PIPE, text=True, env=ENV)
-    deadline = time.time() + 180
-    while time.time() < deadline and (not out.exists() or not out.read_text().strip()):
-        time.sleep(0.5)
-    # Two more seconds of rows and an unfinished last line in one write. Once the tick of the first of them is
-    # out, the reader has read past it and holds the unfinished line (no sleep that a loaded machine outlasts).
-    more = csv_head(live_root, 14)[len(text):]
-    with open(feed, "a") as fh:
-        fh.write(more + "13,999,0.00,1.0")
-    while time.time() < deadline and max(_complete_seconds(out)) < 12:  # t: the feed's Frame (no time in its name)
-        time.sleep(0.2)
-    assert max(_complete_seconds(out)) >= 12, "the loop never predicted the appended seconds"
-    proc.send_signal(signal.SIGTERM)
-    _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 0, err[-2000:]
+    child = _Child(_cmd(live_ckpt, live_root, feed, out, alerts, "--follow"), tmp_path / "stderr.log")
+    try:
+        deadline = time.monotonic() + 180
+        child.wait_for(lambda: out.exists() and out.read_text().strip(), "first prediction", deadline)
+        # Two more seconds of rows and an unfinished last line in one write. Once the tick of the first of them is
+        # out, the reader has read past it and holds the unfinished line (no sleep that a loaded machine outlasts).
+        more = csv_head(live_root, 14)[len(text):]
+        with open(feed, "a") as fh:
+            fh.write(more + "13,999,0.00,1.0")
+        # t: the feed's Frame (no time in its name)
+        child.wait_for(lambda: max(_complete_seconds(out)) >= 12, "prediction of the appended seconds", deadline)
+        child.proc.send_signal(signal.SIGTERM)
+        child.proc.wait(timeout=60)
+    finally:
+        child.close()
+    err = child.log.read_text()
+    assert child.proc.returncode == 0, err[-2000:]
     summary = json.loads(err.strip().splitlines()[-1])
-    assert summary["stopped_by_signal"] and summary["bad"].get("truncated") == 1
+    assert summary["stopped_by_signal"] and summary["bad"].get("truncated") == 1, err[-2000:]
     assert _records(out) and out.read_text().endswith("\n")
