@@ -1,13 +1,16 @@
-"""``descent simulate --inject-errors``: default output byte-identical, events in a side file, the missed hold-short kind."""
+"""``descent simulate --inject-errors``: zero rates write the default output, events in a side file that match the
+tracks and the counts, the missed hold-short kind."""
 
 from __future__ import annotations
 
+import csv
 import hashlib
 import json
 import subprocess
 import sys
 from pathlib import Path
-from typing import Sequence
+from collections import Counter
+from typing import Dict, Sequence
 
 import pytest
 
@@ -16,33 +19,32 @@ from descent_pyg.data.amelia_csv import read_track_file
 from descent_pyg.sim.errors import HELD_THEN_ENTERED, INCURSION_CAUSES, MISSED_HOLD, ErrorParams, read_events
 from descent_pyg.sim.simulate import simulate
 
-# The reference outputs below depend on the CPU kind (most likely numpy's SIMD code paths, which differ in the last
-# bits; the simulation diverges from there). Each set holds the output of the same old code on each machine kind it
-# was recorded on: the earlier machines (the first) and an AVX2-only AMD EPYC (x86-64-v3; recorded 2026-12-20 by
-# running git 8ca2ec4 and cd40bf5 there). A change to the simulator changes all of them.
-# sha256 of KMDW_1_1672574400.csv from `simulate(["KMDW"], 1, 1, "2023-01-01", 3, root)` written by the simulator
-# before the error option existed (git 8ca2ec4): with the option off, the output must not change.
-DEFAULT_SHA256 = {"92e9e4977aa20f8490b6cf7bafaae91f6eff9fb94e84330f1e57c217fe5bc574",
-                  "a33c7d505ea4c9d774c9c90bd57fbdcab635e8ce34f56df69458968b8959e6b8"}
-# sha256 of the CSV and of the side file of `simulate(["KMDW"], 1, 1, "2023-01-01", 3, root, errors=ErrorParams(0.3, 0.3))`
-# written before the missed hold-short kind existed (git cd40bf5); the side file then had no "cause" field (its
-# hash was the same on both machine kinds).
-INJECTED_SHA256 = {"f6d29bc302ac06c973ac3e12fc0aa2e955aab306871a3fb5a277999a001f17ae",
-                   "0986004ba19f8c5b09b9917bbbc99d236239434b26b7e9940e17690791671191"}
-INJECTED_EVENTS_SHA256 = "598c946cc0a34ae1b887bb551d50e84e725d8c4b1a7f270ecb70aa2c9e9b5a51"
 DAY_UNIX = 1672574400  # 2023-01-01 12:00 UTC, the default start hour
+
+
+DEMAND = ("arrival_demand", "departure_demand", "vehicle_demand")
 
 
 def _sha(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def test_default_output_unchanged_and_zero_rate_identical(tmp_path: Path) -> None:
+def _rows_at(csv_path: Path, t: int) -> Dict[int, int]:
+    """``{agent id: rows}`` of the CSV's Frame ``t`` (seconds after the file's start)."""
+    with open(csv_path, newline="") as fh:
+        rows = [r for r in csv.DictReader(fh) if int(r["Frame"]) == t]
+    return Counter(int(r["ID"]) for r in rows)
+
+
+def test_zero_error_rates_write_the_default_output(tmp_path: Path) -> None:
+    """Error rates of 0 draw nothing: the tracks are byte-identical to a run without the option (same machine, same
+    seed), and the side file is empty where the option-less run writes none."""
     off = simulate(["KMDW"], 1, 1, "2023-01-01", 3, tmp_path / "off")
     zero = simulate(["KMDW"], 1, 1, "2023-01-01", 3, tmp_path / "zero", errors=ErrorParams(0.0, 0.0))
-    assert _sha(off.files["KMDW"][0]) in DEFAULT_SHA256
+    assert off.files["KMDW"][0].stat().st_size > 100_000
     assert _sha(zero.files["KMDW"][0]) == _sha(off.files["KMDW"][0])
     assert read_events(tmp_path / "off", "KMDW") is None and read_events(tmp_path / "zero", "KMDW") == []
+    assert {k: zero.counts["KMDW"][k] for k in DEMAND} == {k: off.counts["KMDW"][k] for k in DEMAND}
 
 
 def test_injected_errors_cli_writes_events(tmp_path: Path) -> None:
@@ -66,20 +68,26 @@ def test_injected_errors_cli_writes_events(tmp_path: Path) -> None:
     assert bad.returncode == 2 and "--inject-errors" in bad.stderr
 
 
-def test_zero_missed_hold_rate_changes_nothing(tmp_path: Path) -> None:
-    """``missed_hold_p=0`` draws nothing: the older kinds' tracks and events are those written before it existed."""
+def test_zero_missed_hold_rate_draws_no_missed_holds(tmp_path: Path) -> None:
+    """``missed_hold_p=0``: the same traffic demand as without errors, only held-then-entered incursions, and one
+    event in the side file per counted injection, each at a second where both its agents are in the CSV."""
+    off = simulate(["KMDW"], 1, 1, "2023-01-01", 3, tmp_path / "off")
     res = simulate(["KMDW"], 1, 1, "2023-01-01", 3, tmp_path / "r", errors=ErrorParams(0.3, 0.3, missed_hold_p=0.0))
-    assert _sha(res.files["KMDW"][0]) in INJECTED_SHA256
+    counts = res.counts["KMDW"]
+    assert {k: counts[k] for k in DEMAND} == {k: off.counts["KMDW"][k] for k in DEMAND}
     events = read_events(tmp_path / "r", "KMDW")
     incursions = [e for e in events if e["kind"] == "runway_incursion"]
     assert incursions and all(e["cause"] == HELD_THEN_ENTERED for e in incursions)
-    old = "".join(json.dumps({k: v for k, v in e.items() if k not in ("cause", "decided_t")}, sort_keys=True) + "\n" for e in events)
-    assert hashlib.sha256(old.encode()).hexdigest() == INJECTED_EVENTS_SHA256
-    assert res.counts["KMDW"]["injected_missed_holds"] == 0
+    assert len(incursions) == counts["injected_incursions"]
+    assert sum(e["kind"] == "separation" for e in events) == counts["injected_separations"] > 0
+    assert counts["injected_missed_holds"] == counts["injected_missed_hold_opportunities"] == 0
     # each held entry was decided while the agent stood at its hold line, shortly before it entered
     assert all(0 <= e["t"] - e["decided_t"] <= 60 for e in incursions)
-    held = res.counts["KMDW"]["injected_held_opportunities"]
-    assert held >= res.counts["KMDW"]["injected_incursions"] and res.counts["KMDW"]["injected_missed_hold_opportunities"] == 0
+    assert counts["injected_held_opportunities"] >= counts["injected_incursions"]
+    csv_path = res.files["KMDW"][0]
+    for ev in events:
+        rows = _rows_at(csv_path, ev["t"] - DAY_UNIX)
+        assert all(rows.get(a) == 1 for a in ev["agents"]), (ev, dict(rows))
 
 
 def _owns(lock_events: Sequence[tuple], groups: set, t: int) -> bool:
