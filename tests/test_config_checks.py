@@ -2,32 +2,20 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import subprocess
 import sys
 from pathlib import Path
-from typing import List, Tuple
 
 import pytest
 import yaml
 
 from descent_pyg.core.config import Config, load_config
 from descent_pyg.core.errors import DescentInputError
+from descent_pyg.reliability.nonfinite import float_settings
 
 REPO = Path(__file__).resolve().parents[1]
 SHIPPED = sorted((REPO / "configs" / "paper").glob("*.yaml")) + [REPO / "configs" / "cpu" / "quickstart_query.yaml"]
-
-
-def _float_keys() -> List[Tuple[str, str]]:
-    """``(section, key)`` of every float setting (plain or optional) of the default config."""
-    cfg, out = Config(), []
-    for section in dataclasses.fields(cfg):
-        part = getattr(cfg, section.name)
-        if dataclasses.is_dataclass(part):
-            out += [(section.name, f.name) for f in dataclasses.fields(part) if "float" in str(f.type)
-                    and "List" not in str(f.type)]
-    return out
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.name)
@@ -56,13 +44,13 @@ def test_unknown_key_is_refused_naming_it(tmp_path: Path, where: str, raw: dict)
 
 
 def test_the_float_keys_cover_every_section() -> None:
-    keys = _float_keys()
+    keys = float_settings()
     assert len(keys) >= 40 and {s for s, _ in keys} == {"maps", "sampler", "routes", "scenes", "model", "loss", "train"}
 
 
 @pytest.mark.parametrize("value", [float("nan"), float("inf"), float("-inf")])
 def test_non_finite_float_settings_are_refused_naming_the_key(value: float) -> None:
-    for section, key in _float_keys():
+    for section, key in float_settings():
         raw = {section: {key: value}}
         with pytest.raises(DescentInputError, match=r"finite") as info:
             Config.from_dict(raw, source="exp.yaml")
@@ -75,12 +63,16 @@ def test_non_finite_list_entry_is_refused() -> None:
     assert info.value.field == "model.calibration_speeds_mps[1]"
 
 
-@pytest.mark.parametrize("text", [".nan", ".inf", "-.inf", ".NaN"])
-def test_nan_lr_in_yaml_through_the_cli_names_the_key(tmp_path: Path, text: str) -> None:
+def test_nan_lr_through_the_cli_names_the_key(tmp_path: Path) -> None:
+    """``descent train`` in a subprocess: ``lr: .nan`` in the YAML file, or ``--set train.lr=.inf``, exits 2 with one
+    line naming the file and ``train.lr``, before anything is written."""
     path = tmp_path / "exp.yaml"
-    path.write_text(f"data:\n  airports: [KMDW]\ntrain:\n  lr: {text}\n  out_dir: {tmp_path / 'run'}\n")
-    proc = subprocess.run([sys.executable, "-m", "descent_pyg.cli.main", "train", "--config", str(path)],
-                          capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 2, proc.stdout[-2000:] + proc.stderr[-2000:]
-    assert "train.lr" in proc.stderr and str(path) in proc.stderr and "finite" in proc.stderr, proc.stderr[-2000:]
+    path.write_text(f"data:\n  airports: [KMDW]\ntrain:\n  lr: .nan\n  out_dir: {tmp_path / 'run'}\n")
+    base = [sys.executable, "-m", "descent_pyg.cli.main", "train", "--config", str(path)]
+    for extra in ([], ["--set", "train.lr=.inf"]):
+        proc = subprocess.run(base + extra, capture_output=True, text=True, timeout=120)
+        assert proc.returncode == 2, proc.stdout[-2000:] + proc.stderr[-2000:]
+        line = proc.stderr.strip().splitlines()[-1]
+        assert f"file {path}" in line and "'train.lr'" in line and "finite" in line, proc.stderr[-2000:]
+        assert ("inf" if extra else "nan") in line
     assert not (tmp_path / "run").exists()

@@ -31,7 +31,7 @@ from descent_pyg.maps.amelia_pkl import raw_graph_from_pkl
 from descent_pyg.maps.osm import read_osm
 from descent_pyg.reliability import formats
 from descent_pyg.reliability import mutators as mut
-from descent_pyg.reliability import values
+from descent_pyg.reliability import nonfinite, values
 from descent_pyg.reliability.feed_fuzz import FEED_MUTATORS, FEED_TARGETS
 from descent_pyg.reliability.kinds import KINDS, SEED_AIRPORT
 from descent_pyg.training.evaluate import model_from_checkpoint
@@ -43,9 +43,10 @@ _STRUCTURE: Dict[str, Tuple[mut.Mutator, ...]] = {
     "csv": mut.CSV_MUTATORS, "osm": formats.OSM_MUTATORS, "pkl": formats.PKL_MUTATORS,
     "limits": formats.LIMITS_MUTATORS, "yaml": formats.YAML_MUTATORS, "checkpoint": formats.CKPT_MUTATORS,
 }
-# Per kind: structure-aware, value-level (issue 15) and byte-level mutators.
+# Per kind: structure-aware, value-level, non-finite (config and checkpoint) and byte-level mutators.
 MUTATORS: Dict[str, Tuple[mut.Mutator, ...]] = {
-    kind: structure + values.VALUE_MUTATORS[kind] + mut.BYTE_MUTATORS for kind, structure in _STRUCTURE.items()
+    kind: structure + values.VALUE_MUTATORS[kind] + nonfinite.NONFINITE_MUTATORS.get(kind, ()) + mut.BYTE_MUTATORS
+    for kind, structure in _STRUCTURE.items()
 }
 MUTATORS.update(FEED_MUTATORS)
 
@@ -150,7 +151,7 @@ TARGETS.update(FEED_TARGETS)
 
 # ------------------------------------------------------------------------------------------ runner
 def _alarm(signum: int, frame: Any) -> None:
-    raise CaseTimeout(f"case ran past {CASE_TIMEOUT_S} s")
+    raise CaseTimeout("case ran past its time limit")
 
 
 def _fuzz_icao(rng: np.random.Generator) -> Tuple[str, Optional[str]]:
@@ -183,12 +184,14 @@ def run_case(kind: str, seeds: Mapping[str, Path], work: Path, case: int, seed: 
     for old in path.parent.iterdir():
         old.unlink()
     path.write_bytes(m.data)
-    signal.setitimer(signal.ITIMER_REAL, CASE_TIMEOUT_S)
-    try:
+    try:  # the timer starts inside the try: an alarm always lands in the handlers below
+        signal.setitimer(signal.ITIMER_REAL, ctx.get("timeout_s", CASE_TIMEOUT_S))
         TARGETS[kind](path, m.data, m.expect, {**ctx, "case": case})
     except DescentInputError as exc:
         if str(path) not in str(exc):
             return mutator.__name__, "failure", f"DescentInputError does not name the file: {exc}"
+        if m.expect.get("field") and exc.field != m.expect["field"]:
+            return mutator.__name__, "failure", f"DescentInputError names field {exc.field!r}, not {m.expect['field']!r}"
         return mutator.__name__, "error", None
     except Exception as exc:  # the fuzzer's purpose: any other exception is a finding
         tb = traceback.format_exc(limit=-3)
@@ -201,7 +204,7 @@ def run_case(kind: str, seeds: Mapping[str, Path], work: Path, case: int, seed: 
 
 
 def fuzz(seeds: Mapping[str, Path], work_dir: Path, cases: int, seed: int = 0,
-         kinds: Tuple[str, ...] = KINDS + ("icao",)) -> FuzzReport:
+         kinds: Tuple[str, ...] = KINDS + ("icao",), case_timeout_s: float = CASE_TIMEOUT_S) -> FuzzReport:
     """Run ``cases`` cases, cycling through ``kinds``; returns the :class:`FuzzReport`.
 
     Args:
@@ -209,9 +212,10 @@ def fuzz(seeds: Mapping[str, Path], work_dir: Path, cases: int, seed: int = 0,
         work_dir: scratch folder for mutated files.
         cases: number of cases.
         seed: master seed (case ``i`` is reproducible from ``(seed, i)``).
+        case_timeout_s: a case still running after this many seconds is a failure (a hang).
     """
     work_dir = Path(work_dir)
-    ctx = {"limits": read_limits(seeds["limits"])}
+    ctx = {"limits": read_limits(seeds["limits"]), "timeout_s": case_timeout_s}
     report = FuzzReport()
     previous = signal.signal(signal.SIGALRM, _alarm)
     logging.getLogger("descent_pyg").setLevel(logging.ERROR)  # drop warnings are expected by the thousand
