@@ -150,10 +150,11 @@ def test_branch_misses_by_kind_at_real_junctions(kmdw, tmp_path):
     path = tmp_path / "pred.npz"
     np.savez(path, **pred)
     run = subprocess.run([sys.executable, str(REPO / "tools" / "branch_misses.py"), "--predictions", str(path), "--json"],
-                         capture_output=True, text=True, check=True)
+                         capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr[-2000:]
     assert json.loads(run.stdout)["all"]["branch_hit"] == pytest.approx(1 / 3)
     del pred["operation"]
     np.savez(path, **pred)
     bad = subprocess.run([sys.executable, str(REPO / "tools" / "branch_misses.py"), "--predictions", str(path)],
-                         capture_output=True, text=True)
+                         capture_output=True, text=True, timeout=120)
     assert bad.returncode != 0 and "operation" in bad.stderr and "pred.npz" in bad.stderr
