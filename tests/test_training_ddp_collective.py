@@ -37,8 +37,8 @@ from descent_pyg.training.trainer import Trainer, TrainState
 from scene_fixtures import random_scene
 
 WORLD = 2
-TIMEOUT_S = 90.0  # a healthy scenario takes a few seconds, even on a loaded 2-core machine
-COLLECTIVE_S = 60.0  # a collective waiting this long for the other rank raises (torch's default: 30 min)
+TIMEOUT_S = 240.0  # a healthy scenario takes seconds; a niced one on a 2-core machine at load 12 took minutes
+COLLECTIVE_S = 120.0  # a collective waiting this long for the other rank raises (torch default: 30 min)
 TRAIN_SCENES, VAL_SCENES, BATCH = 16, 4, 2
 STEPS_PER_EPOCH = TRAIN_SCENES // WORLD // BATCH  # 4 steps per rank and epoch
 MAX_MINUTES = 0.1  # the deadline: 6 s on each rank's clock
@@ -103,7 +103,7 @@ def _optimiser_steps(trainer: Trainer) -> int:
 
 
 def _rank_main(rank: int, scenario: Scenario, scenes: Dict[str, List[HeteroData]], out: Path) -> None:
-    """One rank: train the scenario, then save what the test compares to ``out/rank<r>.pt``.
+    """One rank: train the scenario, save what the test compares to ``out/rank<r>.pt`` and exit (exit code 0).
 
     Its stderr (Python and C++) goes to ``out/rank<r>.log``; SIGUSR1 writes every thread's stack there."""
     log_file = open(out / f"rank{rank}.log", "w", buffering=1)
@@ -129,6 +129,12 @@ def _rank_main(rank: int, scenario: Scenario, scenes: Dict[str, List[HeteroData]
     finally:
         cleanup_distributed(ctx)
     torch.save(result, out / f"rank{rank}.pt")
+    log_file.flush()
+    # Leave at once: on a 2-core machine at load 12, ranks that had written their result and left the process group
+    # were caught alive 40-90 s later, in the teardown after this function returned (freeing the trainer, its DDP
+    # wrapper and the gloo group in a forked copy of the test process). Process exit is what the torchrun tests
+    # cover; this test is about the ranks' decisions.
+    os._exit(0)
 
 
 def _report(procs: List, out: Path) -> str:
