@@ -101,6 +101,7 @@ def test_default_differs_only_where_the_reference_shifts_rows(root: Path, refere
     tf = read_track_file(root / "raw_trajectories" / "ksfo" / f"{STEM}.csv")
     row_of = {int(a): k for k, a in enumerate(tf.agent_ids)}
     differing = []
+    assert len(recs) == len(reference)
     for rec, ref in zip(recs, reference):
         assert rec["agent_ids"] == ref["agent_ids"]
         if not _differing(rec, ref):

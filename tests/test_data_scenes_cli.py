@@ -24,5 +24,5 @@ def test_scenes_cli_json_and_export(tmp_path: Path, capsys: pytest.CaptureFixtur
     assert report["files"] == 2 and report["scenes"] > 0 and report["airport"] == "KBOS"
     assert report["export"]["pickles"] == report["scenes"]
     assert sum(report["splits"]["random"].values()) == report["files_with_scenes"]
-    assert set(report["critical_percentiles"]) >= {"50", "90"} and report["seconds"] > 0
+    assert set(report["critical_percentiles"]) >= {"50", "90"}
     assert (root / "splits" / "test_splits" / "kbos_day.txt").is_file()

@@ -118,6 +118,7 @@ def test_alerts_eval_cli(tmp_path: Path, live_root: Path, live_ckpt: Path) -> No
     assert set(rep["operating_points"]["p>=0.9, 3 tick(s)"]) == set(rep["metrics"])
     assert rep["info"]["hours"] == pytest.approx(40 / 3600)
     assert all(e["t"] < 1672574400 + 40 for e in rep["events"])
+    assert rep["metrics"]["descent"]
     for row in rep["metrics"]["descent"].values():
         assert {"recall_at_10s", "recall_at_20s", "recall_at_30s", "precision", "median_warning_s",
                 "false_alerts_per_hour"} <= set(row)

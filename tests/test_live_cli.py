@@ -46,7 +46,8 @@ def test_live_replay_of_a_damaged_feed(tmp_path: Path, live_ckpt: Path, live_roo
     r = recs[-1]
     assert r["airport"] == "KMDW" and abs(sum(m["p"] for m in r["modes"]) - 1.0) < 1e-3
     assert len(r["modes"][0]["lat"]) == 50 and abs(r["lat"] - 41.786) < 0.05
-    for a in _records(alerts):
+    assert alerts.is_file()
+    for a in _records(alerts):  # may be none in 25 s; the alert logic has its own tests
         assert a["event"] in ("open", "update", "close") and a["kind"] in ("separation", "runway_incursion")
 
 

@@ -74,6 +74,7 @@ def test_context_agents_bound_each_scene_to_the_nearest_agents(busy) -> None:
     everyone = LiveScenes("KMDW", rt.airfield, rt.cfg, 0).items(win, rows)
     bounded = LiveScenes("KMDW", rt.airfield, rt.cfg, cap).items(win, rows)
     pos = win.seq[present, -1][:, [K.SEQ_X, K.SEQ_Y]] * 1000.0
+    assert len(rows) == len(everyone) == len(bounded) > 0
     for r, full, near in zip(rows, everyone, bounded):
         assert full[K.AGENT].num_nodes == len(present)
         assert near[K.AGENT].num_nodes == cap

@@ -164,6 +164,7 @@ def test_index_accepts_exactly_the_protocol_windows(indexes, name):
     assert {rule: n for rule, n in index.stats["reject"].items() if n} == reject
     assert index.stats["blacklist"] == ([] if starts else [index.paths[0].stem])
     assert np.all((index.num_agents >= 2) & (index.num_agents <= 40))
+    assert len(index) == len(starts)
     for i in range(len(index)):
         assert index.agent_valid[index.ptr[i]:index.ptr[i + 1]].any()
 

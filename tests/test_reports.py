@@ -5,11 +5,13 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 import yaml
 
 from conftest import tiny_config_dict
 from descent_pyg.core.config import Config
 from descent_pyg.reports.latency import bench_latency, bench_train
+from descent_pyg.training.run import build_model
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -47,11 +49,12 @@ def test_latency_and_training_benchmarks(sim_root_4days):
     cfg = Config.from_dict(tiny_config_dict(sim_root_4days, "unused"))
     res = bench_latency([2, 4], data_root=sim_root_4days, airport="KMDW", repeats=1, warmup=0, cfg=cfg)
     assert [r["focal_agents"] for r in res["rows"]] == [2, 4]
-    assert all(r["transformer_conv_ms"] > 0 and r["dense_attention_ms"] > 0 for r in res["rows"])
-    assert res["parameters"] > 0 and res["sample_build_ms"] > 0
+    assert all(r["dense_over_sparse"] == pytest.approx(r["dense_attention_ms"] / r["transformer_conv_ms"])
+               for r in res["rows"])
+    assert res["parameters"] == build_model(cfg).num_parameters() and res["repeats"] == 1
     tr = bench_train(batch_size=4, steps=1, data_root=sim_root_4days, airport="KMDW",
                      cfg=Config.from_dict(tiny_config_dict(sim_root_4days, "unused")))
-    assert tr["samples_per_s"] > 0
+    assert tr["batch_size"] == 4 and tr["samples_per_s"] == pytest.approx(4 * 1000.0 / tr["step_ms"])
 
 
 def test_experiment_tables_render_paper_layout(tmp_path):

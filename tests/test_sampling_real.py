@@ -124,6 +124,7 @@ def test_csr_equals_k_hop_subgraph(fields, prs, icao) -> None:
     seg = af.segments
     edge_index = af.to_pyg()["segment", "succ", "segment"].edge_index
     sets = prs_khop(edge_index, seg.seg_type, seg.runway_id, np.arange(len(seg.seg_type)), CFG)
+    assert len(sets) == len(seg.seg_type) > 0
     for s, ref in enumerate(sets):
         assert np.array_equal(table.row(s), ref), s
 
@@ -234,6 +235,6 @@ def test_stats_and_bench(fields, prs, tmp_path) -> None:
     st = prs_stats(af, CFG, cache_dir=tmp_path)
     sizes = prs["KDCA"].sizes()
     assert st["max"] == sizes.max() and st["median"] == np.median(sizes)
-    assert 0 < st["fraction_of_map"] < 1 and st["reach_m_median"] > 0 and st["precompute_seconds"] > 0
+    assert 0 < st["fraction_of_map"] < 1 and st["reach_m_median"] > 0
     res = bench_airport(af, CFG, agents=200, repeats=1, seed=0)
     assert res["num_segments"] == len(af.segments.seg_type) and res["lookup_us_median"] > 0
