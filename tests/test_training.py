@@ -110,6 +110,40 @@ def test_evaluate_cli_json_and_export(trained, sim_root_4days, tmp_path):
     assert json.loads(capped.stdout)["KMDW"]["random"]["count"] == 3
 
 
+def test_evaluate_cli_plots(trained, sim_root_4days, tmp_path):
+    """``descent evaluate --plots DIR``: one PNG per drawn sample (six, or fewer scenes), named after its agent."""
+    _, out, _ = trained
+    plots = tmp_path / "plots"
+    proc = subprocess.run([sys.executable, "-m", "descent_pyg.cli.main", "evaluate", "--checkpoint", str(out / "best.pt"),
+                           "--data-root", str(sim_root_4days), "--focal", "random", "--max-scenes", "4", "--json",
+                           "--plots", str(plots)], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert json.loads(proc.stdout)["KMDW"]["random"]["count"] == 4
+    pngs = sorted(plots.glob("pred_*_KMDW_*.png"))
+    assert [p.name[:8] for p in pngs] == [f"pred_{i:03d}" for i in range(4)]
+    assert all(p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 10_000 for p in pngs)
+
+
+def test_train_cli_out_data_root_set_and_resume(sim_root_4days, tmp_path):
+    """``descent train --config --out --data-root --set`` then ``--resume`` with a larger ``--set train.max_epochs``:
+    the second run continues from the first one's ``last.pt`` (epochs 1, then 2 in one log) instead of restarting."""
+    config = tmp_path / "tiny.yaml"
+    config.write_text(yaml.safe_dump(tiny_config_dict(tmp_path / "not_there", tmp_path / "not_used")))
+    out = tmp_path / "run"
+    base = [sys.executable, "-m", "descent_pyg.cli.main", "train", "--config", str(config), "--out", str(out),
+            "--data-root", str(sim_root_4days), "--set", "data.max_scenes_per_split=8"]
+    first = subprocess.run(base + ["--set", "train.max_epochs=1"], capture_output=True, text=True, timeout=300)
+    assert first.returncode == 0, first.stderr[-3000:]
+    assert json.loads(first.stdout.strip().splitlines()[-1])["epoch"] == 1
+    assert load_checkpoint(out / "last.pt")["config"]["data"]["data_root"] == str(sim_root_4days)
+    second = subprocess.run(base + ["--set", "train.max_epochs=2", "--resume"], capture_output=True, text=True,
+                            timeout=300)
+    assert second.returncode == 0, second.stderr[-3000:]
+    assert "resumed from" in second.stderr and json.loads(second.stdout.strip().splitlines()[-1])["epoch"] == 2
+    assert [json.loads(line)["epoch"] for line in (out / "log.jsonl").read_text().splitlines()] == [1, 2]
+    assert not (tmp_path / "not_used").exists()
+
+
 def test_selection_probe_tool_on_a_trained_route_checkpoint(trained, sim_root_4days):
     """tools/selection_probe.py in a subprocess: every class, every policy; no choice of k modes beats all
     candidates."""
