@@ -25,7 +25,7 @@ REQUIRED_KEYS = ("airport_name", "airport_id", "ref_lat", "ref_lon", "range_scal
 BOX_KEYS = ("north", "east", "south", "west")
 STAT_KEYS = ("min", "max", "mean", "std")
 
-# Plausible values (documented in RELIABILITY.md). The margin is ~2.5x the 3-degree glide-path distance
+# Plausible values (documented in docs/reliability.md). The margin is ~2.5x the 3-degree glide-path distance
 # at the highest Amelia-10 ceiling (2620 ft ~ 15 km), so rows from wider fences or one's own processing
 # are kept; the check catches corrupt cells and unit mix-ups (metres written as km), not the geofence.
 POSITION_MARGIN_KM = 40.0

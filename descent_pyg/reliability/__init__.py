@@ -1,1 +1,1 @@
-"""Reliability tooling: a mutation fuzzer over every file the project reads (see ``RELIABILITY.md``)."""
+"""Reliability tooling: a mutation fuzzer over every file the project reads (see ``docs/reliability.md``)."""
