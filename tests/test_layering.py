@@ -58,12 +58,6 @@ def test_imports_point_one_way():
     assert not bad, "\n".join(bad)
 
 
-# Import circles being taken apart elsewhere; each entry is one strongly connected set of modules. Keep it empty.
-CYCLES_BEING_REMOVED = [
-    {"descent_pyg.reliability.feed_fuzz", "descent_pyg.reliability.mutators", "descent_pyg.reliability.seeds"},
-]
-
-
 def module_names(root: Path) -> dict:
     """Dotted module name -> file, for every ``.py`` under the package directory ``root``."""
     out = {}
@@ -109,11 +103,9 @@ def import_cycles(root: Path) -> list:
 
 
 def test_no_import_cycles():
-    found = [(scc, cycle) for scc, cycle in import_cycles(PKG) if scc not in CYCLES_BEING_REMOVED]
+    found = import_cycles(PKG)
     assert not found, "import circles:\n" + "\n".join(" -> ".join(u for u, _ in cycle) + f" -> {cycle[-1][1]}"
                                                       for _, cycle in found)
-    still = [scc for scc in CYCLES_BEING_REMOVED if scc in [s for s, _ in import_cycles(PKG)]]
-    assert len(still) == len(CYCLES_BEING_REMOVED), "a circle in CYCLES_BEING_REMOVED is gone: remove it from the list"
 
 
 def test_cycle_finder_sees_function_level_and_package_imports(tmp_path):
