@@ -81,7 +81,7 @@ def test_plan_prints_self_contained_commands_the_cli_accepts(tmp_path, sim_root_
     out = _cli(["experiments", "decoder", "--data-root", str(sim_root_4days), "--out", str(tmp_path / "o"),
                 "--seeds", "1", "2", "--plan", *_sets(["train.batch_size=8"])])
     lines = out.strip().splitlines()
-    assert len(lines) == 1 + 2 and all(line.startswith("descent experiments run ") for line in lines)
+    assert len(lines) == 1 + 3 * 2 and all(line.startswith("descent experiments run ") for line in lines)
     parser = build_parser()
     for line in lines:
         args = parser.parse_args(shlex.split(line)[1:])
@@ -89,7 +89,7 @@ def test_plan_prints_self_contained_commands_the_cli_accepts(tmp_path, sim_root_
     job_file = tmp_path / "jobs.txt"
     msg = _cli(["experiments", "decoder", "--data-root", str(sim_root_4days), "--out", str(tmp_path / "o"), "--seeds", "1",
                 "--plan", str(job_file)])
-    assert job_file.read_text().splitlines()[1].endswith("--seed 1") and "sbatch --array=1-2" in msg
+    assert job_file.read_text().splitlines()[1].endswith("--seed 1") and "sbatch --array=1-4" in msg
 
 
 def test_grid_trains_every_cell_merges_and_reports_paired_differences(tmp_path, sim_root_4days):
@@ -165,9 +165,10 @@ def test_committed_results_hold_every_cell_at_equal_work():
     results = json.loads((REPO / "docs" / "results" / "experiments.json").read_text())
     fams = families(results)
     for airport in ABLATION_AIRPORTS:
-        for cell in ("prs", "radius", "topk", "no_map"):
+        for cell in ("prs", "radius", "topk"):
             assert len(fams.get((airport, cell), {})) >= 3, (airport, cell)
-    assert len(fams[("KMDW", "query")]) >= 3
+    for cell in ("no_map", "query", "query_radius", "query_topk"):
+        assert len(fams.get(("KMDW", cell), {})) >= 3, cell
     for cell in ["joint", *(f"loo-{a.lower()}" for a in MULTI_HELD_OUT)]:
         assert len(fams[("MULTI", cell)]) >= 2, cell
     trained = [r for r in results["runs"].values() if r["spec"]["seed"] is not None]

@@ -75,6 +75,8 @@ def comparisons(fams: Dict[Tuple[str, str], Family]) -> List[Comparison]:
         for name, other in (("PRS - radius", "radius"), ("PRS - top-K", "topk"), ("PRS - no map context", "no_map"),
                             ("route - query decoder", "query")):
             out.append(Comparison(name, scope, (scope, "prs"), (scope, other)))
+        for name, other in (("PRS - radius, query decoder", "query_radius"), ("PRS - top-K, query decoder", "query_topk")):
+            out.append(Comparison(name, scope, (scope, "query"), (scope, other)))
     for icao in MULTI_AIRPORTS:
         single = ("MULTI", f"single-{icao.lower()}")
         out.append(Comparison("joint - single", icao, ("MULTI", "joint"), single))

@@ -12,7 +12,8 @@ Experiments and cells:
   ``topk`` (the 50 nearest segments), ``no_map`` (PRS context built, but no segment -> agent messages in the
   scene encoder: what the map context adds beyond the route decoder's anchors).
 - ``decoder`` (per airport): ``query`` (the paper's k learned mode queries); its route-decoder partner is the
-  ablation's ``prs`` run of the same airport and seed.
+  ablation's ``prs`` run of the same airport and seed. ``query_radius`` and ``query_topk``: the query decoder
+  with the other two samplers, i.e. the sampler ablation for a decoder that has no route anchors.
 - ``multi`` (scope ``multi``; every model on the same per-airport scene caps): ``joint`` (one model on all
   :data:`MULTI_AIRPORTS`, balanced batches), ``single-<ICAO>`` (one model per airport), ``loo-<ICAO>``
   (trained on the others, tested on ``<ICAO>`` alone).
@@ -30,7 +31,7 @@ from descent_pyg.core.errors import DescentInputError
 
 EXPERIMENTS = ("ablation", "decoder", "multi")
 ABLATION_CELLS = ("prs", "radius", "topk", "no_map")
-DECODER_CELLS = ("query",)
+DECODER_CELLS = ("query", "query_radius", "query_topk")
 ABLATION_AIRPORTS = ("KMDW", "KSFO")
 DECODER_AIRPORTS = ("KMDW",)
 MULTI_AIRPORTS = ("KMDW", "KSFO", "KBOS", "PANC")
@@ -51,6 +52,8 @@ CELL_OVERRIDES: Dict[str, Dict[str, object]] = {
     "topk": {"sampler.name": "topk", "sampler.topk": 50},
     "no_map": {"model.map_context": False},
     "query": {"model.decoder": "query"},
+    "query_radius": {"model.decoder": "query", "sampler.name": "radius", "sampler.radius_m": 300.0},
+    "query_topk": {"model.decoder": "query", "sampler.name": "topk", "sampler.topk": 50},
 }
 
 

@@ -18,7 +18,8 @@ from descent_pyg.experiments.paired import PairedDifference
 from descent_pyg.training.scene_values import SCENE_METRICS
 
 CELL_LABELS = {"prs": "PRS (default)", "radius": "radius 300 m", "topk": "top-50", "no_map": "PRS, no map context",
-               "query": "PRS, query decoder"}
+               "query": "PRS, query decoder", "query_radius": "radius 300 m, query decoder",
+               "query_topk": "top-50, query decoder"}
 BASELINE_LABELS = {"constant_velocity": "constant velocity", "map_following": "map following"}
 COLUMNS = (("xy_2d/ade@20", "mADE@20"), ("xy_2d/fde@20", "mFDE@20"), ("xy_2d/ade@50", "mADE@50"),
            ("xy_2d/fde@50", "mFDE@50"), ("miss@50", "miss@50"), ("off_map", "off-map"), ("lateral_hit", "lateral hit"),
