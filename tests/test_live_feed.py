@@ -10,7 +10,8 @@ import pytest
 
 from descent_pyg.core.airports import get_airport
 from descent_pyg.core.errors import DescentInputError
-from descent_pyg.live.feed import AdsbParser, BadLine, CsvParser
+from descent_pyg.live.feed import BadLine, CsvParser
+from descent_pyg.live.formats import TrafficParser
 from descent_pyg.live.session import scan_feed
 from descent_pyg.live.tracks import TrackStore
 from descent_pyg.reliability.feed_fuzz import FeedOracleError, check_feed
@@ -26,7 +27,7 @@ def _adsb(t: float, code: str = "a1b2c3", lat: float = 41.7867, lon: float = -87
 
 
 def test_adsb_parser_units_and_kinds() -> None:
-    p = AdsbParser(KMDW)
+    p = TrafficParser(KMDW)
     rep = p.parse(_adsb(1672574400123, category="C2"), 1)  # milliseconds
     assert rep.t == pytest.approx(1672574400.123) and rep.agent == 0xA1B2C3 and rep.type_code == 1
     for line, kind in ((_adsb(1.0, code="xyz!"), "unknown_agent"), ("{not json", "malformed"), ("[1, 2]", "malformed"),
@@ -39,7 +40,7 @@ def test_adsb_parser_units_and_kinds() -> None:
 
 def test_tracks_resample_average_and_interpolate() -> None:
     store = TrackStore(KMDW, (0.0, 2620.0), hist_len=4, smooth=False)
-    p = AdsbParser(KMDW)
+    p = TrafficParser(KMDW)
     for t, lon in ((100.2, -87.7520), (100.7, -87.7522), (103.0, -87.7526)):  # two reports in second 100, gap 101-102
         store.add(p.parse(_adsb(t, lon=lon), 1))
     with pytest.raises(BadLine, match="duplicate"):
@@ -51,7 +52,7 @@ def test_tracks_resample_average_and_interpolate() -> None:
     lon = win.seq[0, :, 3]
     assert lon[0] == pytest.approx(-87.7521) and lon[3] == pytest.approx(-87.7526)
     assert lon[1] == pytest.approx(-87.7521 + (-87.7526 + 87.7521) / 3)  # linear in time
-    store.expire(103 + 11)
+    store.expire(103 + int(store.silence_s) + 1)
     assert not store.tracks and store.dropped_silent == 1
 
 

@@ -25,6 +25,14 @@ consecutive ticks with a joint probability of at least 0.5) are one point of a m
 caught 0.68 / 0.36 / 0.14 at 157 per hour, and cut false separation alerts from 147 to 41 per hour for
 0.05–0.09 of separation recall. DESCENT's per-tick probabilities flicker; two ticks remove most one-tick episodes.
 
+Timing (:mod:`descent_pyg.live.clock`): a second closes ``lag_s`` (1.5 s) after its end on the feed's clock:
+receivers deliver the reports of different aircraft up to about a second apart, and each second of lag is a
+second of latency. A report more than ``max_skew_s`` (30 s) from the clock is implausible: a 10 s update rate
+puts an agent's report at most about 10 s ahead of the agents' median report time, and an hour-off or
+unit-confused timestamp is far beyond it; ``resync_reports`` (10) agreeing implausible reports in a row move
+the clock (a feed outage). Staleness (:mod:`descent_pyg.live.tracks`): an agent is stale after ``stale_s``
+(11 s: OpenSky's 10 s rate plus a second) without a report, and dropped after ``silence_s`` (15 s).
+
 Each agent's scene holds at most ``context_agents`` agents, the nearest (16: the simulated training scenes
 hold 5 agents at the median and 17 at the 99th percentile; see :class:`~descent_pyg.live.scenes.LiveScenes`).
 """
@@ -33,7 +41,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from descent_pyg.live.tracks import DEFAULT_SILENCE_S
+from descent_pyg.live.clock import DEFAULT_LAG_S, DEFAULT_MAX_SKEW_S, DEFAULT_RESYNC_REPORTS
+from descent_pyg.live.tracks import DEFAULT_SILENCE_S, DEFAULT_STALE_S
 from descent_pyg.maps.runway_zones import ZoneGeometry
 
 _ZONES = ZoneGeometry()  # the runway-zone defaults live with the geometry (maps/runway_zones.py)
@@ -44,6 +53,10 @@ class LiveConfig:
     """Live-session and alert settings (metres, seconds, probabilities)."""
 
     silence_s: float = DEFAULT_SILENCE_S
+    stale_s: float = DEFAULT_STALE_S
+    lag_s: float = DEFAULT_LAG_S
+    max_skew_s: float = DEFAULT_MAX_SKEW_S
+    resync_reports: int = DEFAULT_RESYNC_REPORTS
     context_agents: int = 16
     sep_aircraft_m: float = 45.0
     sep_mixed_m: float = 30.0

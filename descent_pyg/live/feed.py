@@ -1,14 +1,14 @@
-"""Feed line parsers (Amelia CSV rows, ADS-B state-vector JSON lines) and the bad-input ledger.
+"""Feed reports, the Amelia CSV row parser and the bad-input ledger.
 
 A parser turns one text line into a :class:`Report` or raises :class:`BadLine` naming the kind of
-damage; it never raises anything else. :class:`FeedStats` counts every bad line by kind and logs, once
-per minute of feed time, one line per kind with the count and the first offending line.
+damage and the field that failed; it never raises anything else (the JSON conventions are in
+:mod:`descent_pyg.live.formats`). :class:`FeedStats` counts every bad line by kind and logs, once per
+minute of feed time, one line per kind with the count, the first offending line and why it failed.
 """
 
 from __future__ import annotations
 
 import csv
-import json
 import logging
 import math
 from dataclasses import dataclass, field
@@ -26,19 +26,17 @@ log = logging.getLogger(__name__)
 
 # Kinds of bad input, in the order they are checked.
 BAD_KINDS = ("bad_header", "malformed", "unknown_agent", "out_of_range", "above_ceiling", "outside_fence",
-             "duplicate", "out_of_order", "truncated")
-MS_THRESHOLD = 1e11  # a timestamp above this is in milliseconds (1e11 s is the year 5138)
-SURFACE_VEHICLE_CATEGORIES = ("C1", "C2")  # ADS-B emitter categories of surface vehicles
+             "implausible_time", "late", "duplicate", "out_of_order", "position_jump", "truncated")
 LOG_PERIOD_S = 60.0
 SNIPPET = 80
 
 
 class BadLine(Exception):
-    """A feed line that cannot be used; ``kind`` is one of :data:`BAD_KINDS`."""
+    """A feed line that cannot be used; ``kind`` is one of :data:`BAD_KINDS`, ``detail`` names the field and why."""
 
     def __init__(self, kind: str, detail: str = "") -> None:
         super().__init__(f"{kind}: {detail}")
-        self.kind = kind
+        self.kind, self.detail = kind, detail
 
 
 @dataclass
@@ -53,6 +51,9 @@ class Report:
         org: an original report (``[ORG]``); ``False`` for a CSV row flagged ``[INT]``.
         line: 1-based line number in the feed.
         xy_km: Amelia ``(x, y)`` km when the row carries them (CSV), else ``None`` (computed from lat/lon).
+        icao24: the transponder address as given (lower-case hex; empty for CSV rows).
+        callsign: the flight identification, stripped (empty when the report has none).
+        has_velocity: ``speed_kt`` / ``heading_deg`` were reported (not defaulted for a report on the ground).
     """
 
     t: float
@@ -66,9 +67,13 @@ class Report:
     org: bool = True
     line: int = 0
     xy_km: Optional[Tuple[float, float]] = None
+    icao24: str = ""
+    callsign: str = ""
+    has_velocity: bool = True
 
 
-def _number(text: Any, name: str) -> float:
+def number(text: Any, name: str) -> float:
+    """``text`` as a finite float (raises :class:`BadLine` naming the field ``name``)."""
     if isinstance(text, bool):
         raise BadLine("malformed", f"{name} is a boolean")
     try:
@@ -84,9 +89,11 @@ def check_ranges(rep: Report, airport: Airport) -> Report:
     """Range and ceiling checks shared by both formats (Amelia keeps rows below ``max_alt``); the fence is
     tested per chunk of lines (:func:`inside_fence`)."""
     if abs(rep.lat) > 90 or abs(rep.lon) > 180:
-        raise BadLine("out_of_range", "latitude/longitude out of range")
-    if not 0.0 <= rep.speed_kt <= MAX_SPEED_KT or rep.type_code not in KNOWN_TYPES:
-        raise BadLine("out_of_range", "speed or type out of range")
+        raise BadLine("out_of_range", f"latitude/longitude {rep.lat}, {rep.lon} out of range")
+    if not 0.0 <= rep.speed_kt <= MAX_SPEED_KT:
+        raise BadLine("out_of_range", f"speed {rep.speed_kt} kt out of [0, {MAX_SPEED_KT:.0f}]")
+    if rep.type_code not in KNOWN_TYPES:
+        raise BadLine("out_of_range", f"type {rep.type_code} unknown")
     if rep.alt_ft >= airport.max_alt_ft:
         raise BadLine("above_ceiling", f"altitude {rep.alt_ft:.0f} ft >= {airport.max_alt_ft:.0f} ft")
     return rep
@@ -103,14 +110,15 @@ class CsvParser:
     """Amelia CSV rows (:data:`~descent_pyg.data.amelia_csv.COLUMNS`), header first.
 
     A missing or damaged header is counted once (``bad_header``); rows are then read in the standard
-    column order. Time is ``Frame`` plus the window start of an Amelia file name (0 otherwise).
+    column order. Time is ``Frame`` plus the window start: ``start`` when given, else the one of an Amelia
+    file name (0 otherwise, e.g. for standard input).
     """
 
-    def __init__(self, airport: Airport, source: Optional[Path] = None) -> None:
+    def __init__(self, airport: Airport, source: Optional[Path] = None, start: Optional[float] = None) -> None:
         self.airport = airport
-        self.base = 0
+        self.base = 0.0 if start is None else float(start)
         self.expect_header = True
-        if source is not None:
+        if source is not None and start is None:
             try:
                 self.base = parse_track_name(source)[1]
             except DescentInputError:
@@ -135,60 +143,13 @@ class CsvParser:
             agent = int(row["ID"])
         except ValueError:
             raise BadLine("unknown_agent", f"ID {row['ID'][:20]!r}") from None
-        frame = _number(row["Frame"], "Frame")
-        vals = {k: _number(row[k], k) for k in ("Altitude", "Speed", "Heading", "Lat", "Lon", "Type", "x", "y")}
+        frame = number(row["Frame"], "Frame")
+        vals = {k: number(row[k], k) for k in ("Altitude", "Speed", "Heading", "Lat", "Lon", "Type", "x", "y")}
         if row["Interp"] not in (INTERP_ORG, INTERP_INT) or vals["Type"] != math.trunc(vals["Type"]):
             raise BadLine("out_of_range", f"Interp {row['Interp'][:10]!r} / Type {vals['Type']}")
         rep = Report(self.base + frame, agent, vals["Lat"], vals["Lon"], vals["Altitude"], vals["Speed"], vals["Heading"],
                      int(vals["Type"]), row["Interp"] == INTERP_ORG, line, (vals["x"], vals["y"]))
         return check_ranges(rep, self.airport)
-
-
-class AdsbParser:
-    """JSON lines of ADS-B state vectors as OpenSky / readsb tools write them.
-
-    Required: ``timestamp`` (s or ms), ``icao24`` (hex), ``latitude``, ``longitude``; ``altitude`` (ft,
-    0 when missing and ``onground``), ``groundspeed`` (kt) and ``track`` (deg) default to 0 only when
-    ``onground`` is true. Emitter ``category`` C1/C2 marks a surface vehicle (Type 1), else Type 0.
-    """
-
-    def __init__(self, airport: Airport) -> None:
-        self.airport = airport
-
-    def parse(self, text: str, line: int) -> Optional[Report]:
-        try:
-            obj = json.loads(text)
-        except (ValueError, RecursionError):
-            raise BadLine("malformed", "not JSON") from None
-        if not isinstance(obj, dict):
-            raise BadLine("malformed", "not a JSON object")
-        for key in ("timestamp", "icao24", "latitude", "longitude"):
-            if obj.get(key) is None:
-                raise BadLine("malformed", f"missing {key}")
-        code = obj["icao24"]
-        if not isinstance(code, str) or not 1 <= len(code.strip()) <= 6:
-            raise BadLine("unknown_agent", f"icao24 {str(code)[:20]!r}")
-        try:
-            agent = int(code.strip(), 16)
-        except ValueError:
-            raise BadLine("unknown_agent", f"icao24 {code[:20]!r}") from None
-        t = _number(obj["timestamp"], "timestamp")
-        t = t / 1000.0 if abs(t) > MS_THRESHOLD else t
-        ground = obj.get("onground") is True
-        vals = {}
-        for key in ("altitude", "groundspeed", "track"):
-            raw = obj.get(key)
-            vals[key] = 0.0 if raw is None and ground else _number(raw, key)
-        category = str(obj.get("category") or "").upper()
-        rep = Report(t, agent, _number(obj["latitude"], "latitude"), _number(obj["longitude"], "longitude"),
-                     vals["altitude"], vals["groundspeed"], vals["track"] % 360.0,
-                     1 if category in SURFACE_VEHICLE_CATEGORIES else 0, True, line)
-        return check_ranges(rep, self.airport)
-
-
-def detect_format(first_line: str) -> str:
-    """``adsb`` when the first non-blank line is a JSON object, else ``csv``."""
-    return "adsb" if first_line.lstrip().startswith("{") else "csv"
 
 
 @dataclass
@@ -197,17 +158,17 @@ class FeedStats:
 
     total: Dict[str, int] = field(default_factory=dict)
     period: Dict[str, int] = field(default_factory=dict)
-    first: Dict[str, Tuple[int, str]] = field(default_factory=dict)
+    first: Dict[str, Tuple[int, str, str]] = field(default_factory=dict)
     accepted: int = 0
     headers: int = 0
     lines: int = 0
     period_start: Optional[float] = None
 
-    def bad(self, kind: str, line: int, text: str) -> None:
-        """Count one bad line."""
+    def bad(self, kind: str, line: int, text: str, detail: str = "") -> None:
+        """Count one bad line (``detail``: the field that failed and why)."""
         self.total[kind] = self.total.get(kind, 0) + 1
         self.period[kind] = self.period.get(kind, 0) + 1
-        self.first.setdefault(kind, (line, text[:SNIPPET]))
+        self.first.setdefault(kind, (line, text[:SNIPPET], detail))
 
     def tick(self, now: float, period: float = LOG_PERIOD_S) -> None:
         """Log the period's counts once ``period`` seconds of feed time have passed since it began."""
@@ -221,9 +182,11 @@ class FeedStats:
         """Log one line per bad-input kind seen in this period, then start a new period."""
         for kind in BAD_KINDS:
             if self.period.get(kind):
-                line, text = self.first[kind]
-                log.warning("feed: %d %s line(s) in the last period, first at line %d: %r", self.period[kind], kind, line, text)
+                line, text, detail = self.first[kind]
+                log.warning("feed: %d %s line(s) in the last period, first at line %d (%s): %r", self.period[kind], kind,
+                            line, detail or kind, text)
         self.period, self.first = {}, {}
 
     def summary(self) -> Mapping[str, Any]:
+        """Lines read, accepted and bad by kind."""
         return {"lines": self.lines, "accepted": self.accepted, "bad": dict(sorted(self.total.items()))}

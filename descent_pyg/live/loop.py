@@ -1,11 +1,16 @@
 """The live loop: feed lines -> reports -> tracks -> one prediction tick per second of feed time.
 
-Second ``T`` is closed (and predicted) when the first report of a later second arrives, or at the end
-of the input. Bad lines are counted by kind and logged once per minute of feed time (never raised).
-In real-time mode (a growing file or stdin) the loop reads everything that is available before each
-tick; when that closed several seconds (a tick ran late), only the newest is predicted and the skip is
-logged, so nothing queues. Replaying a plain file predicts every second, as fast as it can run.
-SIGINT / SIGTERM stop the loop after the current line or tick; the caller then closes its outputs.
+Second ``T`` closes (and is predicted) once the feed's clock (:class:`~descent_pyg.live.clock.FeedClock`) has
+passed ``T + 1 + lag_s``; a report of a closed second is ``late``, one far from the clock
+``implausible_time`` (it never moves the clock), and each agent's own reports must come in time order
+(``out_of_order`` / ``duplicate``). Bad lines are counted by kind and logged once per minute of feed time
+(never raised), in the order of the lines, so each lands in the minute it was read in.
+
+``--pace fast`` (replaying a recording) predicts every closed second as fast as it can. ``--pace realtime``
+(a live feed: a growing file, standard input) runs the clock on the wall clock: a recording read in real
+time is paced to its timestamps, and when a tick ran late only the newest closed second is predicted (the
+skip is logged), so nothing queues. SIGINT / SIGTERM stop the ticks; the lines already read are still
+counted, and the caller closes its outputs.
 """
 
 from __future__ import annotations
@@ -17,8 +22,13 @@ import time
 from pathlib import Path
 from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
+import numpy as np
+
 from descent_pyg.core.airports import Airport
-from descent_pyg.live.feed import AdsbParser, BadLine, CsvParser, FeedStats, Report, detect_format, inside_fence
+from descent_pyg.live.clock import FeedClock
+from descent_pyg.live.config import LiveConfig
+from descent_pyg.live.feed import BadLine, CsvParser, FeedStats, Report, inside_fence
+from descent_pyg.live.formats import make_parser
 from descent_pyg.live.predict import TickPrediction, TickRunner
 from descent_pyg.live.source import LineSource
 from descent_pyg.live.tracks import TrackStore, Window
@@ -26,6 +36,8 @@ from descent_pyg.live.tracks import TrackStore, Window
 log = logging.getLogger(__name__)
 
 OnTick = Callable[[Window, Dict[str, TickPrediction]], None]
+WAIT_STEP_S = 0.05
+Parsed = Tuple[Optional[Report], Optional[BadLine]]
 
 
 class LiveLoop:
@@ -36,78 +48,133 @@ class LiveLoop:
         store: the track store.
         runner: builds the heterographs and runs the predictors.
         on_tick: called with each tick's window and predictions.
-        fmt: ``auto``, ``csv`` or ``adsb``.
+        fmt: ``auto``, ``csv``, ``traffic``, ``opensky`` or ``readsb`` (``adsb``: ``traffic``).
         source_path: the feed file (an Amelia file name gives the CSV's window start), or ``None``.
-        realtime: skip to the newest closed second when ticks fall behind.
+        realtime: run the clock on the wall clock (pace a recording, skip late ticks).
+        live: timing settings (``lag_s``, ``max_skew_s``, ``resync_reports``).
+        csv_start: unix time of a CSV's Frame 0 (else from an Amelia file name, else 0).
+        wall: the wall clock of real-time mode.
     """
 
     def __init__(self, airport: Airport, store: TrackStore, runner: Optional[TickRunner], on_tick: Optional[OnTick],
-                 fmt: str = "auto", source_path: Optional[str] = None, realtime: bool = False) -> None:
+                 fmt: str = "auto", source_path: Optional[str] = None, realtime: bool = False,
+                 live: Optional[LiveConfig] = None, csv_start: Optional[float] = None,
+                 wall: Callable[[], float] = time.time) -> None:
         self.airport, self.store, self.runner, self.on_tick = airport, store, runner, on_tick
-        self.fmt, self.realtime = fmt, realtime
+        self.fmt, self.realtime, self.csv_start = fmt, realtime, csv_start
         self.source_path = Path(source_path) if source_path not in (None, "-") else None
+        cfg = live or LiveConfig()
+        self.clock = FeedClock(cfg.lag_s, cfg.max_skew_s, cfg.resync_reports, wall if realtime else None)
         self.parser = None
         self.stats = FeedStats()
-        self.next_tick: Optional[int] = None
+        self.first_sec: Optional[int] = None  # the oldest accepted second
+        self.open_sec: Optional[int] = None  # every second before it is closed
+        self.max_sec: Optional[int] = None  # the newest accepted second
         self.pending: List[int] = []
         self.latencies: List[float] = []
         self.agents_per_tick: List[int] = []
         self.skipped = 0
         self.stop = False
 
-    def _parser(self, text: str) -> object:
-        fmt = detect_format(text) if self.fmt == "auto" else self.fmt
-        self.store.smooth = fmt == "adsb"
-        return AdsbParser(self.airport) if fmt == "adsb" else CsvParser(self.airport, self.source_path)
-
-    def _parse(self, text: str, line_no: int, truncated: bool) -> Optional[Report]:
-        """A line's report, or ``None`` (blank, header, or a bad line, then counted)."""
+    def _parse(self, text: str, line_no: int, truncated: bool) -> Parsed:
+        """A line's report or why it is bad; ``(None, None)`` for a blank line or the header."""
         if not text.strip():
-            return None
+            return None, None
         self.stats.lines += 1
         if self.parser is None:
-            self.parser = self._parser(text)
+            self.parser = make_parser(self.fmt, text, self.airport, self.source_path, self.csv_start)
+            self.store.smooth = not isinstance(self.parser, CsvParser)
         try:
             rep = self.parser.parse(text, line_no)
         except BadLine as bad:
-            self.stats.bad("truncated" if truncated else bad.kind, line_no, text)
-            return None
+            return None, BadLine("truncated", bad.detail) if truncated else bad
         if rep is None:
             self.stats.headers += 1
-        return rep
+        return rep, None
 
     def handle_lines(self, lines: Sequence[Tuple[str, int, bool]]) -> None:
-        """Parse a chunk of ``(text, line number, truncated)``, test the fence once, ingest in order."""
-        parsed = [(self._parse(text, no, trunc), text) for text, no, trunc in lines]
-        reports = [(rep, text) for rep, text in parsed if rep is not None]
-        inside = inside_fence([rep for rep, _ in reports], self.airport)
-        for (rep, text), ok in zip(reports, inside):
-            if not ok:
-                self.stats.bad("outside_fence", rep.line, text)
-            else:
-                self._ingest(rep, text)
-            if self.stop:
+        """Parse a chunk of ``(text, line number, truncated)``, test the fence once, then take the lines in order."""
+        parsed = [(self._parse(text, no, trunc), text, no) for text, no, trunc in lines]
+        reports = [rep for (rep, _), _, _ in parsed if rep is not None]
+        inside = iter(inside_fence(reports, self.airport))
+        self._project([r for r in reports if r.xy_km is None])
+        for (rep, bad), text, no in parsed:
+            if bad is not None:
+                self.stats.bad(bad.kind, no, text, bad.detail)
+            elif rep is not None and not next(inside):
+                self.stats.bad("outside_fence", no, text,
+                               f"latitude/longitude {rep.lat:.5f}, {rep.lon:.5f} outside the {self.airport.icao} fence")
+            elif rep is not None:
+                self._offer(rep, text)
+            if not self.stop:
+                self.close_due()
+
+    def _project(self, reports: List[Report]) -> None:
+        """Airport-frame x/y of the reports without them (one vectorised call per chunk)."""
+        if reports:
+            x, y = self.airport.frame.latlon_to_xy_km(np.array([r.lat for r in reports]), np.array([r.lon for r in reports]))
+            for r, xi, yi in zip(reports, x, y):
+                r.xy_km = (float(xi), float(yi))
+
+    def _offer(self, rep: Report, text: str) -> None:
+        """Pass one report through the clock's plausibility test, then into the tracks."""
+        if self.realtime and not self.stop:
+            self._wait_for(rep.t)
+        now, resyncs = self.clock.now(), self.clock.resyncs
+        use, rejected = self.clock.offer(rep, text)
+        self._reject(rejected, now)
+        if self.clock.resyncs > resyncs and self.open_sec is not None and self.clock.now() < self.open_sec:
+            log.warning("feed clock moved back: tracks restart")
+            self.store.reset()
+            self.first_sec = self.open_sec = self.max_sec = None
+        for r, txt in use:
+            self._ingest(r, txt)
+
+    def _reject(self, held: Sequence[Tuple[Report, str]], now: Optional[float]) -> None:
+        for r, txt in held:
+            where = f"{r.t - now:+.0f} s from the feed clock" if now is not None else "no agreeing report"
+            self.stats.bad("implausible_time", r.line, txt, f"time {r.t:.3f}: {where}")
+
+    def _wait_for(self, t: float) -> None:
+        """Real time: hold a report ahead of the clock (but plausible) until its time, ticking meanwhile."""
+        while not self.stop:
+            now = self.clock.now()
+            if now is None or t <= now or t - now > self.clock.max_skew_s:
                 return
+            self.close_due()
+            time.sleep(min(WAIT_STEP_S, t - now))
 
     def _ingest(self, rep: Report, text: str) -> None:
-        """Add one report to the tracks; closes the seconds it completes (ticks run per mode)."""
+        """Add one plausible report to the tracks (``late`` when its second is closed)."""
+        sec = int(math.floor(rep.t))
+        if self.open_sec is not None and sec < self.open_sec:
+            self.stats.bad("late", rep.line, text, f"time {rep.t:.3f}: second {sec} closed, the clock is past "
+                           f"{self.open_sec - 1} + 1 + {self.clock.lag_s:g} s")
+            return
         try:
-            if self.next_tick is not None and rep.t < self.next_tick:
-                raise BadLine("out_of_order", f"time {rep.t} before the open second {self.next_tick}")
             self.store.add(rep)
         except BadLine as bad:
-            self.stats.bad(bad.kind, rep.line, text)
+            self.stats.bad(bad.kind, rep.line, text, bad.detail)
             return
         self.stats.accepted += 1
-        sec = int(math.floor(rep.t))
-        if self.next_tick is None:
-            self.next_tick = sec
-        elif sec > self.next_tick:
-            gap_start = max(self.next_tick, sec - int(self.store.silence_s) - 1)
-            self.pending.extend(range(gap_start, sec))
-            self.next_tick = sec
-            if not self.realtime:
-                self.run_pending()
+        self.clock.observe(rep.agent, rep.t)
+        self.first_sec = sec if self.first_sec is None else min(self.first_sec, sec)
+        self.max_sec = sec if self.max_sec is None else max(self.max_sec, sec)
+
+    def close_due(self) -> None:
+        """Close the seconds the clock has passed (plus the lag) and predict them."""
+        last = self.clock.last_closed()
+        if last is None or self.first_sec is None:
+            return
+        self._close_through(last)
+
+    def _close_through(self, last: int) -> None:
+        start = self.open_sec if self.open_sec is not None else self.first_sec
+        if last < start:
+            return
+        self.pending.extend(range(start, last + 1))
+        self.open_sec = last + 1
+        self.run_pending()
 
     def run_pending(self) -> None:
         """Predict the closed seconds: all of them, or in real-time mode only the newest."""
@@ -122,9 +189,14 @@ class LiveLoop:
             self.tick(t)
 
     def tick(self, t: int) -> None:
-        """One prediction tick at second ``t``."""
+        """One prediction tick at second ``t`` (nothing to do while no agent is tracked)."""
         t0 = time.perf_counter()
+        before = set(self.store.tracks)
         self.store.expire(t)
+        self.clock.forget(before - set(self.store.tracks))
+        self.stats.tick(float(t))
+        if not self.store.tracks:
+            return
         if self.runner is not None or self.on_tick is not None:
             win = self.store.window(t)
             preds = self.runner.run(win) if self.runner is not None else {}
@@ -132,7 +204,6 @@ class LiveLoop:
                 self.on_tick(win, preds)
         self.latencies.append(time.perf_counter() - t0)
         self.agents_per_tick.append(len(self.store.tracks))
-        self.stats.tick(float(t))
 
     def run(self, source: LineSource) -> Dict[str, object]:
         """Consume ``source`` until its end or a stop signal; returns the summary."""
@@ -146,26 +217,38 @@ class LiveLoop:
                 chunk = [(text, line_no + k + 1, source.unterminated and k == len(lines) - 1) for k, text in enumerate(lines)]
                 line_no += len(lines)
                 self.handle_lines(chunk)
-                self.run_pending()
+                if not self.stop:
+                    self.close_due()
             tail = source.close()
             if tail is not None and tail.strip():
                 self.stats.lines += 1
-                self.stats.bad("truncated", line_no + 1, tail)
-            if not self.stop and self.next_tick is not None:
-                self.pending.append(self.next_tick)
-                self.run_pending()
+                self.stats.bad("truncated", line_no + 1, tail, "the last line has no end")
+            self._finish()
         finally:
             for s, handler in previous.items():
                 signal.signal(s, handler)
             self.stats.flush()
         return self.summary()
 
+    def _finish(self) -> None:
+        """The held reports are taken or rejected; without a stop signal every open second is predicted."""
+        now = self.clock.now()
+        use, rejected = self.clock.finish()
+        self._reject(rejected, now)
+        for r, txt in use:
+            self._ingest(r, txt)
+        if not self.stop and self.max_sec is not None:
+            self._close_through(self.max_sec)
+
     def _on_signal(self, signum: int, frame: object) -> None:
         log.info("signal %d: stopping after the current line", signum)
         self.stop = True
 
     def summary(self) -> Dict[str, object]:
+        """Lines, ticks and tick latency (``None`` without ticks: the summary is always valid JSON)."""
         lat = sorted(self.latencies)
-        pct = (lambda q: lat[min(len(lat) - 1, int(q * len(lat)))] if lat else float("nan"))
-        return {**self.stats.summary(), "ticks": len(self.latencies), "skipped_ticks": self.skipped,
-                "dropped_silent": self.store.dropped_silent, "tick_median_s": pct(0.5), "tick_p95_s": pct(0.95)}
+        pct = (lambda q: lat[min(len(lat) - 1, int(q * len(lat)))] if lat else None)
+        fmt = getattr(self.parser, "name", "csv" if isinstance(self.parser, CsvParser) else None)
+        return {**self.stats.summary(), "format": fmt, "ticks": len(self.latencies), "skipped_ticks": self.skipped,
+                "clock_resyncs": self.clock.resyncs, "dropped_silent": self.store.dropped_silent,
+                "tick_median_s": pct(0.5), "tick_p95_s": pct(0.95)}

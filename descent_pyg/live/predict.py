@@ -7,8 +7,8 @@ of any architecture and the constant-velocity baseline go through the same code.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Callable, Dict, Mapping
+from dataclasses import dataclass, fields
+from typing import Callable, Dict, Mapping, Optional
 
 import numpy as np
 import torch
@@ -31,7 +31,8 @@ class TickPrediction:
     Shapes:
         agent_ids, type_codes ``[B]``; pos ``[B, 2]`` (m, x north / y east, now); modes ``[B, k, F, 2]``
         world metres at seconds ``t+1 .. t+F``; probs ``[B, k]`` (sum to 1); alt_ft, speed_mps ``[B]`` now;
-        prev ``[B, 2]`` position one second before ``t`` (m).
+        prev ``[B, 2]`` position one second before ``t`` (m); age_s ``[B]`` data age (s since the agent's newest
+        report); stale ``[B]`` age beyond the stale limit.
     """
 
     t: int
@@ -43,10 +44,22 @@ class TickPrediction:
     alt_ft: np.ndarray
     speed_mps: np.ndarray
     prev: np.ndarray
+    age_s: Optional[np.ndarray] = None
+    stale: Optional[np.ndarray] = None
+
+    def __post_init__(self) -> None:
+        if self.age_s is None:
+            self.age_s = np.zeros(len(self.agent_ids))
+        if self.stale is None:
+            self.stale = np.zeros(len(self.agent_ids), dtype=bool)
 
     @property
     def num_agents(self) -> int:
         return int(len(self.agent_ids))
+
+    def subset(self, keep: np.ndarray) -> "TickPrediction":
+        """The prediction of the agents where ``keep [B]`` is True."""
+        return TickPrediction(self.t, *(getattr(self, f.name)[keep] for f in fields(self)[1:]))
 
 
 def empty_prediction(t: int, fut_len: int) -> TickPrediction:
@@ -67,7 +80,7 @@ def to_prediction(out: Mapping[str, torch.Tensor], win: Window, rows: np.ndarray
     prev_km = win.seq[rows, -2][:, [K.SEQ_X, K.SEQ_Y]]
     prev = np.where(np.isfinite(prev_km), prev_km * 1000.0, pos)
     return TickPrediction(win.t, win.agent_ids[rows], win.type_codes[rows], pos, world, probs, alt,
-                          last[:, K.SEQ_SPEED] * K.KNOTS_TO_MPS, prev)
+                          last[:, K.SEQ_SPEED] * K.KNOTS_TO_MPS, prev, win.age_s[rows], win.stale[rows])
 
 
 class StaticMapModel(torch.nn.Module):

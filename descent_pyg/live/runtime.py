@@ -51,7 +51,8 @@ class Runtime:
         return TickRunner(self.scenes, self.predictors(with_baseline, model), self.z_bounds)
 
     def store(self, smooth: bool = True) -> TrackStore:
-        return TrackStore(self.airport, self.z_bounds, self.cfg.scenes.hist_len, self.live.silence_s, smooth)
+        return TrackStore(self.airport, self.z_bounds, self.cfg.scenes.hist_len, self.live.silence_s, smooth,
+                          self.live.stale_s)
 
 
 def load_runtime(checkpoint: Path, airport: str, data_root: Optional[Path] = None,

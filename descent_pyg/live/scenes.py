@@ -96,10 +96,11 @@ class LiveScenes:
                                   np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64))
 
     def focal_rows(self, win: Window) -> np.ndarray:
-        """Agents to predict: present at the tick with at least ``min_valid_points`` original history points."""
+        """Agents to predict: present at the tick with at least ``min_valid_points`` original reports, in the history
+        or in the tracks' look-back before it (a feed reporting every 10 s has one report per 10 s history)."""
         if win.num_agents == 0:
             return np.zeros(0, dtype=np.int64)
-        ok = win.present[:, -1] & (win.org.sum(1) >= self.cfg.scenes.min_valid_points)
+        ok = win.present[:, -1] & (np.maximum(win.org.sum(1), win.reports) >= self.cfg.scenes.min_valid_points)
         return np.flatnonzero(ok)
 
     def items(self, win: Window, focals: Sequence[int]) -> List[HeteroData]:
@@ -124,4 +125,4 @@ class LiveScenes:
 
     @staticmethod
     def _subwindow(win: Window, rows: np.ndarray) -> Window:
-        return Window(win.t, win.agent_ids[rows], win.type_codes[rows], win.seq[rows], win.org[rows], win.present[rows])
+        return win.rows(rows)

@@ -13,9 +13,9 @@ from descent_pyg.live.alerts import AlertEngine, AlertTracker
 from descent_pyg.live.config import LiveConfig
 from descent_pyg.live.loop import LiveLoop
 from descent_pyg.live.output import JsonLinesWriter, prediction_records
-from descent_pyg.live.runtime import MODEL_NAME, load_runtime
+from descent_pyg.live.runtime import CV_NAME, MODEL_NAME, load_runtime
 from descent_pyg.live.source import LineSource
-from descent_pyg.live.tracks import TrackStore
+from descent_pyg.live.tracks import DEFAULT_SILENCE_S, TrackStore
 from descent_pyg.live.zones import RunwayZones
 
 log = logging.getLogger(__name__)
@@ -29,24 +29,32 @@ def _require_reports(loop: LiveLoop, feed: str, follow: bool) -> None:
 
 def run_session(checkpoint: Path, airport: str, feed: str, out: Optional[str], alerts: Optional[str], fmt: str = "auto",
                 follow: bool = False, realtime: bool = False, data_root: Optional[Path] = None,
-                live: Optional[LiveConfig] = None, threads: Optional[int] = None) -> Dict[str, object]:
-    """Run ``descent live`` until the feed ends or SIGINT / SIGTERM; returns the loop's summary."""
+                live: Optional[LiveConfig] = None, threads: Optional[int] = None, csv_start: Optional[float] = None,
+                predictor: str = MODEL_NAME) -> Dict[str, object]:
+    """Run ``descent live`` until the feed ends or SIGINT / SIGTERM; returns the loop's summary.
+
+    ``predictor``: ``descent`` (the checkpoint's network) or ``constant_velocity`` (the baseline on the same
+    scenes). Stale agents are predicted (flagged) but take no part in the alerts.
+    """
     rt = load_runtime(checkpoint, airport, data_root, live, threads)
     source = LineSource(feed, follow=follow)
     preds, alert_out = JsonLinesWriter(out), JsonLinesWriter(alerts)
     engine = AlertEngine(RunwayZones.from_airfield(rt.airfield), AlertTracker(rt.airport.frame, rt.live, alert_out.write),
                          rt.live) if alerts else None
+    store = rt.store()
 
     def on_tick(win: object, predictions: Dict[str, object]) -> None:
-        pred = predictions[MODEL_NAME]
-        for rec in prediction_records(pred, rt.airport.frame, rt.icao):
+        pred = predictions[predictor]
+        for rec in prediction_records(pred, rt.airport.frame, rt.icao, store.labels):
             preds.write(rec)
         if engine is not None:
-            engine(pred)
+            engine(pred.subset(~pred.stale))
         preds.flush()
         alert_out.flush()
 
-    loop = LiveLoop(rt.airport, rt.store(), rt.runner(), on_tick, fmt=fmt, source_path=feed, realtime=realtime)
+    runner = rt.runner(with_baseline=predictor == CV_NAME, model=predictor == MODEL_NAME)
+    loop = LiveLoop(rt.airport, store, runner, on_tick, fmt=fmt, source_path=feed, realtime=realtime, live=rt.live,
+                    csv_start=csv_start)
     try:
         summary = loop.run(source)
     finally:
@@ -60,7 +68,8 @@ def run_session(checkpoint: Path, airport: str, feed: str, out: Optional[str], a
     return summary
 
 
-def scan_feed(path: Path, airport: str, fmt: str = "auto", hist_len: int = 10, silence_s: float = 10.0) -> LiveLoop:
+def scan_feed(path: Path, airport: str, fmt: str = "auto", hist_len: int = 10,
+              silence_s: float = DEFAULT_SILENCE_S) -> LiveLoop:
     """The feed reader and tracks without a model (what the fuzzer exercises); returns the finished loop.
 
     Raises:
