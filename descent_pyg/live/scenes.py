@@ -61,6 +61,16 @@ def window_scene(win: Window, icao: str, fut_len: int) -> Scene:
                  unix_epoch=int(win.t - h + 1))
 
 
+def focal_ready(win: Window, min_points: int) -> np.ndarray:
+    """Rows of the agents present at the tick with at least ``min_points`` original reports in the history or in
+    the tracks' look-back before it (a feed reporting every 10 s has one report per 10 s of history), or whose
+    newest ADS-B report gave position and velocity (its state is known from that report alone)."""
+    if win.num_agents == 0:
+        return np.zeros(0, dtype=np.int64)
+    enough = np.maximum(win.org.sum(1), win.reports) >= min_points
+    return np.flatnonzero(win.present[:, -1] & (enough | win.velocity))
+
+
 def nearest_context(pos: np.ndarray, focal: int, max_agents: int) -> np.ndarray:
     """Rows of the ``max_agents`` agents nearest to agent ``focal`` (itself included), in row order; every row
     when ``max_agents`` is 0 or covers them all. ``pos [N, 2]`` (any length unit) -> ``[min(N, max_agents)]``."""
@@ -96,12 +106,8 @@ class LiveScenes:
                                   np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64))
 
     def focal_rows(self, win: Window) -> np.ndarray:
-        """Agents to predict: present at the tick with at least ``min_valid_points`` original reports, in the history
-        or in the tracks' look-back before it (a feed reporting every 10 s has one report per 10 s history)."""
-        if win.num_agents == 0:
-            return np.zeros(0, dtype=np.int64)
-        ok = win.present[:, -1] & (np.maximum(win.org.sum(1), win.reports) >= self.cfg.scenes.min_valid_points)
-        return np.flatnonzero(ok)
+        """Agents to predict (:func:`focal_ready`)."""
+        return focal_ready(win, self.cfg.scenes.min_valid_points)
 
     def items(self, win: Window, focals: Sequence[int]) -> List[HeteroData]:
         """One heterograph per focal row of ``win`` (its context: the present agents, see the class docstring)."""

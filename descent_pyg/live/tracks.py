@@ -38,7 +38,7 @@ log = logging.getLogger(__name__)
 DEFAULT_SILENCE_S = 15.0
 DEFAULT_STALE_S = 11.0
 # Per-second accumulator columns: sums (N .. Y), then max (ORG, TLAST) and the filter's estimate (EX .. VY).
-_N, _SPEED, _SIN, _COS, _HDG, _LAT, _LON, _ALT, _X, _Y, _ORG, _TLAST, _EX, _EY, _VX, _VY = range(16)
+_N, _SPEED, _SIN, _COS, _HDG, _LAT, _LON, _ALT, _X, _Y, _ORG, _TLAST, _EX, _EY, _VX, _VY, _HASV = range(17)
 _SUMS = slice(_N, _ORG)
 
 
@@ -65,7 +65,7 @@ class AgentTrack:
         """Fold in one report at ``xy_m [2]`` (checked and gated by :meth:`TrackStore.add`)."""
         sec = int(math.floor(rep.t))
         h = math.radians(rep.heading_deg)
-        vec = np.zeros(16)
+        vec = np.zeros(17)
         vec[:_ORG] = [1.0, rep.speed_kt, math.sin(h), math.cos(h), rep.heading_deg, rep.lat, rep.lon, rep.alt_ft,
                       xy_m[0] / 1000.0, xy_m[1] / 1000.0]
         vec[_ORG], vec[_TLAST] = float(rep.org), rep.t
@@ -73,11 +73,13 @@ class AgentTrack:
             self.kf.update(rep.t, xy_m, velocity_xy(rep.speed_kt, rep.heading_deg) if rep.has_velocity else None)
             vec[_EX:_EY + 1] = self.kf.position_at(float(sec))
             vec[_VX:_VY + 1] = self.kf.state[2:]
+            vec[_HASV] = float(rep.has_velocity)
         if self.secs and sec == self.secs[-1]:
             row = self.rows[-1]
             row[_SUMS] += vec[_SUMS]
             row[_ORG], row[_TLAST] = max(row[_ORG], vec[_ORG]), max(row[_TLAST], vec[_TLAST])
-            row[_EX:] = vec[_EX:]
+            row[_EX:_VY + 1] = vec[_EX:_VY + 1]
+            row[_HASV] = max(row[_HASV], vec[_HASV])
         else:
             self.secs.append(sec)
             self.rows.append(vec)
@@ -106,7 +108,8 @@ class Window:
         agent_ids, type_codes ``[N]``; seq ``[N, H, 9]`` (SEQ order: Speed kt, Heading deg, Lat, Lon,
         Range km, Bearing rad, x km, y km, z normalised; NaN before an agent's first report);
         org ``[N, H]`` True at ``[ORG]`` seconds; present ``[N, H]``; reports ``[N]`` report seconds in the
-        look-back (``H + silence_s`` seconds); age_s ``[N]`` data age; stale ``[N]`` age beyond ``stale_s``.
+        look-back (``H + silence_s`` seconds); age_s ``[N]`` data age; stale ``[N]`` age beyond ``stale_s``;
+        velocity ``[N]`` the newest report of a raw feed carried ground speed and track (the state is known).
     """
 
     t: int
@@ -118,6 +121,7 @@ class Window:
     reports: Optional[np.ndarray] = None
     age_s: Optional[np.ndarray] = None
     stale: Optional[np.ndarray] = None
+    velocity: Optional[np.ndarray] = None
 
     def __post_init__(self) -> None:
         n = len(self.agent_ids)
@@ -127,6 +131,8 @@ class Window:
             self.age_s = np.zeros(n)
         if self.stale is None:
             self.stale = np.zeros(n, dtype=bool)
+        if self.velocity is None:
+            self.velocity = np.zeros(n, dtype=bool)
 
     @property
     def num_agents(self) -> int:
@@ -135,7 +141,7 @@ class Window:
     def rows(self, rows: np.ndarray) -> "Window":
         """The window of the agents at ``rows``."""
         return Window(self.t, self.agent_ids[rows], self.type_codes[rows], self.seq[rows], self.org[rows],
-                      self.present[rows], self.reports[rows], self.age_s[rows], self.stale[rows])
+                      self.present[rows], self.reports[rows], self.age_s[rows], self.stale[rows], self.velocity[rows])
 
 
 class TrackStore:
@@ -224,10 +230,12 @@ class TrackStore:
         cols = list(zip(*parts))
         age = np.array(cols[6])
         return Window(t, np.array(cols[0], dtype=np.int64), np.array(cols[1], dtype=np.int64), np.stack(cols[2]),
-                      np.stack(cols[3]), np.stack(cols[4]), np.array(cols[5], dtype=np.int64), age, age > self.stale_s)
+                      np.stack(cols[3]), np.stack(cols[4]), np.array(cols[5], dtype=np.int64), age, age > self.stale_s,
+                      np.array(cols[7], dtype=bool))
 
     def _resample(self, tr: AgentTrack, use: List[int], steps: np.ndarray) -> tuple:
-        """``(seq [H, 9], org [H], present [H], report seconds in the look-back, data age s)`` of one agent."""
+        """``(seq [H, 9], org [H], present [H], report seconds in the look-back, data age s, velocity reported)`` of
+        one agent."""
         t = int(steps[-1])
         secs = np.array([tr.secs[k] for k in use], dtype=np.float64)
         acc = np.stack([tr.rows[k] for k in use])  # [S, 16]
@@ -236,7 +244,8 @@ class TrackStore:
         cols = {"Speed": acc[:, _SPEED] / n, "Heading": np.degrees(np.unwrap(np.radians(heading))),
                 "Lat": acc[:, _LAT] / n, "Lon": acc[:, _LON] / n, "Altitude": acc[:, _ALT] / n,
                 "x": acc[:, _X] / n, "y": acc[:, _Y] / n}
-        grid = np.arange(secs[0], t + 1)  # every second from the first kept report to the tick
+        back = tr.kf is not None and acc[0, _HASV] > 0  # a new raw track: its history extrapolated back
+        grid = np.arange(min(secs[0], steps[0]) if back else secs[0], t + 1)  # every second to the tick
         filled = {k: np.interp(grid, secs, v) for k, v in cols.items()}
         if tr.kf is not None:
             for k in ("Altitude", "Speed", "Heading"):
@@ -258,11 +267,12 @@ class TrackStore:
         org_secs = secs[acc[:, _ORG] > 0]
         org = np.isin(steps, org_secs)
         recent = int(np.sum(org_secs > t - self.hist_len - self.silence_s))
-        return seq, org, inside, recent, max(0.0, t - float(acc[-1, _TLAST]))
+        return seq, org, inside, recent, max(0.0, t - float(acc[-1, _TLAST])), bool(acc[-1, _HASV] > 0)
 
     def _positions(self, grid: np.ndarray, secs: np.ndarray, acc: np.ndarray) -> np.ndarray:
-        """``[G, 2]`` m: the filter's per-second estimates, interpolated between report seconds and extrapolated
-        along the newest velocity after them (for at most ``stale_s``)."""
+        """``[G, 2]`` m: the filter's per-second estimates, interpolated between report seconds, extrapolated along
+        the newest velocity after them (for at most ``stale_s``) and along the first one before them."""
         pos = np.stack([np.interp(grid, secs, acc[:, c]) for c in (_EX, _EY)], -1)
         ahead = np.clip(grid - secs[-1], 0.0, self.stale_s)  # [G]
-        return pos + ahead[:, None] * acc[-1, _VX:_VY + 1][None, :]
+        behind = np.clip(secs[0] - grid, 0.0, None)  # [G] seconds before the first report (new tracks)
+        return pos + ahead[:, None] * acc[-1, _VX:_VY + 1][None, :] - behind[:, None] * acc[0, _VX:_VY + 1][None, :]
