@@ -74,14 +74,16 @@ class Report:
 
 def number(text: Any, name: str) -> float:
     """``text`` as a finite float (raises :class:`BadLine` naming the field ``name``)."""
+    if text is None:
+        raise BadLine("malformed", f"field {name}: missing")
     if isinstance(text, bool):
-        raise BadLine("malformed", f"{name} is a boolean")
+        raise BadLine("malformed", f"field {name}: a boolean, not a number")
     try:
         value = float(text)
     except (TypeError, ValueError, OverflowError):
-        raise BadLine("malformed", f"{name} is not a number: {str(text)[:20]!r}") from None
+        raise BadLine("malformed", f"field {name}: not a number: {str(text)[:20]!r}") from None
     if not math.isfinite(value):
-        raise BadLine("out_of_range", f"{name} is not finite")
+        raise BadLine("out_of_range", f"field {name}: not finite")
     return value
 
 
@@ -89,13 +91,13 @@ def check_ranges(rep: Report, airport: Airport) -> Report:
     """Range and ceiling checks shared by both formats (Amelia keeps rows below ``max_alt``); the fence is
     tested per chunk of lines (:func:`inside_fence`)."""
     if abs(rep.lat) > 90 or abs(rep.lon) > 180:
-        raise BadLine("out_of_range", f"latitude/longitude {rep.lat}, {rep.lon} out of range")
+        raise BadLine("out_of_range", f"field latitude/longitude: {rep.lat}, {rep.lon} out of range")
     if not 0.0 <= rep.speed_kt <= MAX_SPEED_KT:
-        raise BadLine("out_of_range", f"speed {rep.speed_kt} kt out of [0, {MAX_SPEED_KT:.0f}]")
+        raise BadLine("out_of_range", f"field speed: {rep.speed_kt:.1f} kt out of [0, {MAX_SPEED_KT:.0f}]")
     if rep.type_code not in KNOWN_TYPES:
-        raise BadLine("out_of_range", f"type {rep.type_code} unknown")
+        raise BadLine("out_of_range", f"field type: {rep.type_code} unknown")
     if rep.alt_ft >= airport.max_alt_ft:
-        raise BadLine("above_ceiling", f"altitude {rep.alt_ft:.0f} ft >= {airport.max_alt_ft:.0f} ft")
+        raise BadLine("above_ceiling", f"field altitude: {rep.alt_ft:.0f} ft >= {airport.max_alt_ft:.0f} ft")
     return rep
 
 
@@ -142,11 +144,11 @@ class CsvParser:
         try:
             agent = int(row["ID"])
         except ValueError:
-            raise BadLine("unknown_agent", f"ID {row['ID'][:20]!r}") from None
+            raise BadLine("unknown_agent", f"field ID: {row['ID'][:20]!r}") from None
         frame = number(row["Frame"], "Frame")
         vals = {k: number(row[k], k) for k in ("Altitude", "Speed", "Heading", "Lat", "Lon", "Type", "x", "y")}
         if row["Interp"] not in (INTERP_ORG, INTERP_INT) or vals["Type"] != math.trunc(vals["Type"]):
-            raise BadLine("out_of_range", f"Interp {row['Interp'][:10]!r} / Type {vals['Type']}")
+            raise BadLine("out_of_range", f"field Interp / Type: {row['Interp'][:10]!r} / {vals['Type']}")
         rep = Report(self.base + frame, agent, vals["Lat"], vals["Lon"], vals["Altitude"], vals["Speed"], vals["Heading"],
                      int(vals["Type"]), row["Interp"] == INTERP_ORG, line, (vals["x"], vals["y"]))
         return check_ranges(rep, self.airport)

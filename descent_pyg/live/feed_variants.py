@@ -199,13 +199,24 @@ def variant_lines(truth: Truth, seed: int = 0) -> Dict[str, Tuple[List[str], Dic
         "rate_10s": ([traffic_line(r) for r in _every(truth, 10.0)], {}),
         "readsb": ([readsb_line(r) for r in base], {}),
         "opensky": ([opensky_line(r) for r in base], {}),
-        "hour_ahead": (ahead, {"agents": [ahead_id], "line": ahead_k + 1}),
+        "hour_ahead": (ahead, {"agents": [ahead_id], "line": ahead_k + 1, "end": int(base[-1]["t"])}),
         "microseconds": ([traffic_line(r, scale=1e6) for r in base], {}),
         "jump_500m": (jump, {"agents": [jump_id], "line": jump_k + 1}),
         "shared_icao24": (shared, {"agents": list(pair)}),
         "gap_20s": ([traffic_line(r) for r in gap], {"agents": [gap_id]}),
     }
+    for name, (lines, info) in out.items():
+        info.setdefault("end", int(max(_line_time(x) for x in lines)))
     return out
+
+
+def _line_time(line: str) -> float:
+    """A variant line's report time (any of the conventions written here)."""
+    obj = json.loads(line)
+    if "now" in obj:
+        return obj["now"] - obj["seen_pos"]
+    t = obj.get("timestamp", obj.get("time_position"))
+    return t / 1e6 if t > 1e14 else t
 
 
 def write_variants(truth: Truth, folder: Path, seed: int = 0,
@@ -251,9 +262,13 @@ def track_fde(truth: Truth, ident: int, t: int, ends: np.ndarray, horizon: int =
     return float("nan")
 
 
-def compare(variant: Mapping[Tuple[int, int], float], baseline: Mapping[Tuple[int, int], float]) -> Dict[str, float]:
+def compare(variant: Mapping[Tuple[int, int], float], baseline: Mapping[Tuple[int, int], float],
+            end: Optional[int] = None) -> Dict[str, float]:
     """Agent-ticks of the baseline the variant predicted (share) and minFDE at the horizon over the agent-ticks both
-    predicted (variant, baseline, ratio)."""
+    predicted (variant, baseline, ratio); only seconds up to ``end``, the variant's last report (a sparse feed's
+    file ends up to one report interval before the baseline's)."""
+    if end is not None:
+        baseline = {k: v for k, v in baseline.items() if k[1] <= end}
     both = [k for k in baseline if k in variant and np.isfinite(baseline[k]) and np.isfinite(variant[k])]
     v = float(np.mean([variant[k] for k in both])) if both else float("nan")
     b = float(np.mean([baseline[k] for k in both])) if both else float("nan")

@@ -81,7 +81,7 @@ def variant_table(truth: Truth, folder: Path, checkpoint: Path, airport: str, se
     rows = []
     for name, run in runs.items():
         s = run["summary"]
-        cmp = compare(score_predictions(run["preds"], truth), base_scores)
+        cmp = compare(score_predictions(run["preds"], truth), base_scores, files[name][1]["end"])
         opened = alert_keys(run["preds"], run["alerts"])
         changed = list(files[name][1].get("agents", []))
         rows.append({"variant": name, "lines": s["lines"], "accepted": s["accepted"], "bad": s["bad"],
