@@ -73,3 +73,47 @@ def test_follow_then_sigterm_closes_outputs(tmp_path: Path, live_ckpt: Path, liv
     summary = json.loads(err.strip().splitlines()[-1])
     assert summary["stopped_by_signal"] and summary["bad"].get("truncated") == 1
     assert _records(out) and out.read_text().endswith("\n")
+
+
+def _traffic_feed(root: Path, seconds: int) -> str:
+    from descent_pyg.data.amelia_csv import list_track_files
+    from descent_pyg.live.feed_variants import baseline_records, read_truth, traffic_line
+
+    truth = read_truth(list_track_files(root, "KMDW")[0], seconds)
+    return "\n".join(traffic_line(r) for r in baseline_records(truth)) + "\n"
+
+
+def test_stdin_replays_fast_every_second(tmp_path: Path, live_ckpt: Path, live_root: Path) -> None:  # noqa: F811
+    """A recording piped in with ``--pace fast`` predicts every second (no skipping)."""
+    out = tmp_path / "p.jsonl"
+    cmd = _cmd(live_ckpt, live_root, Path("-"), out, tmp_path / "a.jsonl", "--pace", "fast")
+    res = subprocess.run(cmd, input=_traffic_feed(live_root, 30), capture_output=True, text=True, env=ENV, timeout=240)
+    assert res.returncode == 0, res.stderr[-2000:]
+    summary = json.loads(res.stderr.strip().splitlines()[-1])
+    assert summary["ticks"] == 30 and summary["skipped_ticks"] == 0 and not summary["bad"], summary
+    assert {r["t"] for r in _records(out)} == set(range(1672574400, 1672574430))
+
+
+def test_sigterm_on_stdin_counts_every_read_line(tmp_path: Path, live_ckpt: Path, live_root: Path) -> None:  # noqa: F811
+    """In real time on standard input, SIGTERM stops the ticks; every line read is accepted or counted bad."""
+    lines = _traffic_feed(live_root, 40).splitlines()
+    out = tmp_path / "p.jsonl"
+    proc = subprocess.Popen(_cmd(live_ckpt, live_root, Path("-"), out, tmp_path / "a.jsonl", "--pace", "realtime"),
+                            stdin=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+    try:
+        proc.stdin.write("\n".join(lines[: len(lines) // 2]) + "\n" + "garbage\n" + lines[len(lines) // 2][:30])
+        proc.stdin.flush()
+        deadline = time.time() + 180
+        while time.time() < deadline and (not out.exists() or not out.read_text().strip()):
+            time.sleep(0.5)
+        assert out.read_text().strip(), "no prediction before the deadline"
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == 0, err[-2000:]
+    summary = json.loads(err.strip().splitlines()[-1])
+    assert summary["stopped_by_signal"]
+    assert summary["lines"] == summary["accepted"] + sum(summary["bad"].values()), summary
+    assert summary["bad"].get("malformed", 0) + summary["bad"].get("truncated", 0) <= 2
+    assert out.read_text().endswith("\n")
