@@ -75,6 +75,12 @@ def variant_table(truth: Truth, folder: Path, checkpoint: Path, airport: str, se
     """One row per variant (:data:`COLUMNS`), the baseline first."""
     files = write_variants(truth, folder, seed, names=None if names is None else ["baseline_1hz", *names])
     runs = {name: run_live(path, folder, checkpoint, airport, extra) for name, (path, _) in files.items()}
+    return score_runs(truth, files, runs)
+
+
+def score_runs(truth: Truth, files: Mapping[str, Tuple[Path, Mapping[str, object]]],
+               runs: Mapping[str, Mapping[str, object]]) -> List[Dict[str, object]]:
+    """The rows of :func:`variant_table` from finished runs (``{name: {"summary", "preds", "alerts"}}``)."""
     base = runs["baseline_1hz"]
     base_scores = score_predictions(base["preds"], truth)
     base_alerts = alert_keys(base["preds"], base["alerts"])
