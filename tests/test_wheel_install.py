@@ -106,8 +106,8 @@ def test_every_subcommand_works_from_the_installed_wheel(venv) -> None:
     descent("calibrate", "--checkpoint", "run/best.pt", "--data-root", root, "--out", "cal.pt")
     descent("bench", "live", "--agents", "2", "--repeats", "1", "--window-s", "30", "--data-root", root, "--airport",
             "KMDW", "--json")
-    descent("experiments", "coverage", "--data-root", root, "--out", "exp", "--airport", "KMDW", "--sampler", "prs",
-            "--max-scenes", "4")
+    descent("experiments", "coverage", "--data-root", root, "--out", "exp", "--airport", "KMDW", "--set",
+            "data.max_scenes_per_split=4")
     descent("fuzz", "--cases", "2", "--seed", "1")
     csv = sorted((work / root / "raw_trajectories" / "kmdw").glob("*.csv"))[0]
     lines = csv.read_text().splitlines()
