@@ -5,7 +5,10 @@ one :class:`~descent_pyg.live.predict.TickRunner` holding DESCENT and constant v
 per tick for both); each predictor has its own :class:`~descent_pyg.live.alerts.AlertEngine`, so both
 go through the same alert logic. True events come from :mod:`descent_pyg.live.events`.
 
-A third entry, ``recorded future`` (:class:`RecordedFuture`), is a reference and not a predictor: each
+A state-based safety logic (``state logic``, :class:`~descent_pyg.live.state_logic.StateLogicEngine`) is
+scored on the same ticks: it reads only the agents' current states (incursions only).
+
+A further entry, ``recorded future`` (:class:`RecordedFuture`), is a reference and not a predictor: each
 tick's agents with their recorded next F seconds as one mode of probability 1, through the same alert
 logic. What it misses or raises falsely comes from the alert logic and the event definitions, not from
 prediction error, so it bounds what any predictor can reach with these settings.
@@ -13,8 +16,9 @@ prediction error, so it bounds what any predictor can reach with these settings.
 Other operating points of the alert logic (``min_probability`` and ``confirm_ticks``, :class:`OperatingPoint`)
 can be scored in the same replay: each gets its own engines fed the same tick predictions.
 
-Matching, per kind: an alert episode matches a true event of the same pair if it was open at some tick
-in ``[t_event - F, t_event + late_s]`` (F: the prediction horizon). The event's warning time is
+Matching, per kind and stage: an alert episode matches a true event of the same pair if it was open at that
+stage (a warning stage for ``warning``, any for ``caution``) at some tick in ``[t_event - F, t_event + late_s]``
+(F: the prediction horizon). The event's warning time is
 ``t_event`` minus the first such tick (at most F; negative when the first alert came after the onset).
 Recall at lead L: the share of warnable events with a warning >= L; the median warning is over the
 events warned before their onset. Precision: the share of alert
@@ -38,13 +42,14 @@ import numpy as np
 
 from descent_pyg.core.errors import DescentInputError
 from descent_pyg.data.amelia_csv import TrackFile, airport_limits, list_track_files, read_track_file
-from descent_pyg.live.alerts import INCURSION, KINDS, Alert, AlertEngine, AlertTracker
+from descent_pyg.live.alerts import INCURSION, KINDS, WARNING, Alert, AlertEngine, AlertTracker
 from descent_pyg.live.config import LiveConfig
 from descent_pyg.live.events import TrueEvent, root_events, track_positions
 from descent_pyg.live.loop import LiveLoop
 from descent_pyg.live.predict import TickPrediction
 from descent_pyg.live.runtime import Runtime
 from descent_pyg.live.source import LineSource
+from descent_pyg.live.state_logic import StateLogicEngine
 from descent_pyg.live.zones import RunwayZones
 
 log = logging.getLogger(__name__)
@@ -52,6 +57,7 @@ log = logging.getLogger(__name__)
 LEADS_S = (10, 20, 30)
 LATE_S = 5
 RECORDED_FUTURE = "recorded future"
+STATE_LOGIC = "state logic"
 # Where the recorded future has no position (the agent left the file): far off the airfield, apart per agent.
 ABSENT_M = 1.0e7
 
@@ -152,11 +158,17 @@ class Replay:
     points: Dict[str, Dict[str, List[Alert]]] = field(default_factory=dict)
 
 
+def make_engine(name: str, rt: Runtime, zones: RunwayZones, cfg: LiveConfig) -> object:
+    """The alert engine of one entry: the state logic for ``STATE_LOGIC``, else the mode-based alert logic."""
+    tracker = AlertTracker(rt.airport.frame, cfg)
+    return StateLogicEngine(zones, tracker, cfg) if name == STATE_LOGIC else AlertEngine(zones, tracker, cfg)
+
+
 class _Recorder:
     """One predictor's alert engine plus a snapshot of every alert when it opens."""
 
-    def __init__(self, rt: Runtime, zones: RunwayZones, cfg: LiveConfig) -> None:
-        self.engine = AlertEngine(zones, AlertTracker(rt.airport.frame, cfg), cfg)
+    def __init__(self, name: str, rt: Runtime, zones: RunwayZones, cfg: LiveConfig) -> None:
+        self.engine = make_engine(name, rt, zones, cfg)
         self.snaps: Dict[int, Snapshot] = {}
 
     def __call__(self, pred: TickPrediction) -> None:
@@ -188,17 +200,19 @@ def replay_file(rt: Runtime, root: Path, path: Path, max_seconds: Optional[int] 
     runner = rt.runner(with_baseline=True)
     track = read_track_file(path, airport_limits(root, rt.icao))
     names = list(runner.predictors) + [RECORDED_FUTURE]
-    recorders = {name: _Recorder(rt, zones, rt.live) for name in names}
+    recorders = {name: _Recorder(name, rt, zones, rt.live) for name in names + [STATE_LOGIC]}
     extra = {pt.label: {name: AlertEngine(zones, AlertTracker(rt.airport.frame, pt.apply(rt.live)), pt.apply(rt.live))
                         for name in names} for pt in points}
     reference = RecordedFuture(track, rt.cfg.scenes.fut_len)
 
     def on_tick(win: object, preds: Dict[str, TickPrediction]) -> None:
-        preds = {**preds, RECORDED_FUTURE: reference(next(iter(preds.values())))}
+        now = next(iter(preds.values()))
+        preds = {**preds, RECORDED_FUTURE: reference(now), STATE_LOGIC: now}
         for name, pred in preds.items():
             recorders[name](pred)
             for engines in extra.values():
-                engines[name](pred)
+                if name in engines:
+                    engines[name](pred)
 
     loop = LiveLoop(rt.airport, rt.store(smooth=False), runner, on_tick, fmt="csv", source_path=str(path))
     with tempfile.TemporaryDirectory() as tmp:
@@ -225,9 +239,12 @@ def replay_root(rt: Runtime, root: Path, max_files: Optional[int] = None, max_se
     return [replay_file(rt, root, p, max_seconds, points) for p in paths]
 
 
-def warning_time(alert: Alert, event: TrueEvent, horizon: int, late_s: int = LATE_S) -> Optional[int]:
-    """``event.t`` minus the alert's first tick in ``[event.t - horizon, event.t + late_s]`` (``None``: no such tick)."""
-    ticks = [h[0] for h in alert.history if event.t - horizon <= h[0] <= event.t + late_s]
+def warning_time(alert: Alert, event: TrueEvent, horizon: int, late_s: int = LATE_S,
+                 stage: Optional[str] = None) -> Optional[int]:
+    """``event.t`` minus the alert's first tick in ``[event.t - horizon, event.t + late_s]`` (``None``: no such tick);
+    with ``stage="warning"`` only its warning ticks count."""
+    ticks = [h[0] for h in alert.history if event.t - horizon <= h[0] <= event.t + late_s
+             and (stage != WARNING or h[3] == WARNING)]
     return int(event.t - min(ticks)) if ticks else None
 
 
@@ -240,8 +257,9 @@ class Match:
     alert_id: Dict[str, Optional[int]]
 
 
-def match(replay: Replay, horizon: int) -> Dict[str, object]:
-    """Per predictor: the events' matches and the set of alert ids that matched some event."""
+def match(replay: Replay, horizon: int, stage: Optional[str] = None) -> Dict[str, object]:
+    """Per predictor: the events' matches and the set of alert ids that matched some event (at ``stage``:
+    ``"warning"`` counts only warning ticks, ``None`` or ``"caution"`` every tick)."""
     matches = [Match(e, {}, {}) for e in replay.events]
     matched: Dict[str, set] = {}
     for name, alerts in replay.alerts.items():
@@ -251,7 +269,7 @@ def match(replay: Replay, horizon: int) -> Dict[str, object]:
             for a in alerts:
                 if a.kind != m.event.kind or a.agents != m.event.agents:
                     continue
-                w = warning_time(a, m.event, horizon)
+                w = warning_time(a, m.event, horizon, stage=stage)
                 if w is not None:
                     matched[name].add(a.id)
                     if best is None or w > best:
@@ -274,18 +292,25 @@ def _warnable(scored: Sequence[Dict[str, object]], kind: str) -> List[Match]:
     return [m for s in scored for m in s["matches"] if m.event.kind == kind and m.event.warnable]
 
 
-def metrics(replays: Sequence[Replay], horizon: int, leads: Sequence[int] = LEADS_S) -> Dict[str, Dict[str, Dict]]:
-    """``{predictor: {kind: {events, alerts, recall_at_<L>s, precision, median_warning_s, false_alerts_per_hour}}}``."""
+def metrics(replays: Sequence[Replay], horizon: int, leads: Sequence[int] = LEADS_S,
+            stage: Optional[str] = None) -> Dict[str, Dict[str, Dict]]:
+    """``{predictor: {kind: {events, alerts, recall_at_<L>s, precision, median_warning_s, false_alerts_per_hour}}}``.
+
+    With ``stage="warning"`` only the episodes that became warnings count as alerts, and only their warning ticks
+    as warnings (:func:`match`).
+    """
     hours = sum(r.seconds for r in replays) / 3600.0
-    scored = [match(r, horizon) for r in replays]
+    scored = [match(r, horizon, stage) for r in replays]
     out: Dict[str, Dict[str, Dict]] = {}
     for name in (replays[0].alerts if replays else {}):
         out[name] = {}
         for kind in KINDS:
             ms = _warnable(scored, kind)
-            alerts = [(i, a) for i, r in enumerate(replays) for a in r.alerts[name] if a.kind == kind]
+            alerts = [(i, a) for i, r in enumerate(replays) for a in r.alerts[name]
+                      if a.kind == kind and (stage != WARNING or a.stage == WARNING)]
             good = sum(a.id in scored[i]["matched_alerts"][name] for i, a in alerts)
-            row = {**_recall_row(ms, name, leads), "alerts": len(alerts)}
+            row = {**_recall_row(ms, name, leads), "alerts": len(alerts), "false_alerts": len(alerts) - good,
+                   "hours": hours}
             row["precision"] = good / len(alerts) if alerts else None
             row["false_alerts_per_hour"] = (len(alerts) - good) / hours if hours > 0 else None
             out[name][kind] = row

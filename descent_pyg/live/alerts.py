@@ -9,14 +9,20 @@ Each agent's modes are independent draws with their probabilities; a pair's conf
 - *runway incursion*: one agent (the entrant) is predicted to occupy a runway that it does not occupy now
   (:func:`~descent_pyg.live.zones.occupancy`: the strip, or short final) while the other uses it at the
   same second (:func:`~descent_pyg.live.zones.runway_use`: occupies it, or rolls or lands on a runway
-  crossing it and has not passed the intersection yet); where both could be the entrant, the more
-  probable one (on a tie the later one).
+  crossing it and has not passed the intersection yet), unless at that second one of the two has passed the
+  other on the runway and runs away from it (:func:`~descent_pyg.live.zones.apart_on_runway`); where both
+  could be the entrant, the more probable one (on a tie the later one).
 
 The conflict time and place are those of the most probable conflicting mode pair (the entrant's
 position for an incursion). An episode opens once a conflict has been predicted at ``confirm_ticks``
 consecutive ticks with its conflict at most ``max_lead_s`` ahead; an incursion waits until its entrant moves
 (``entrant_moving_mps``). An episode is updated when its probability moves by ``update_probability`` or its
 conflict time by ``update_time_s``, and closed after ``clear_ticks`` ticks without a candidate.
+
+Stages: an episode opens as a ``caution`` and becomes a ``warning`` (once, never back) at the first tick whose
+candidate is a warning: a candidate's own ``stage`` where its source sets one (the state logic), else
+``warning`` from a joint probability of ``warning_probability`` (:data:`WARNING_PROBABILITY`). Records carry
+``stage``; the escalation is an ``update``. The false-alert rate an operator hears is the warnings' rate.
 """
 
 from __future__ import annotations
@@ -30,10 +36,14 @@ from descent_pyg.core.geodesy import AirportFrame
 from descent_pyg.live.config import LiveConfig
 from descent_pyg.live.output import iso_time
 from descent_pyg.live.predict import TickPrediction
-from descent_pyg.live.zones import RunwayZones, runway_use, separation_minima
+from descent_pyg.live.zones import RunwayZones, apart_on_runway, axis_coords, runway_use, separation_minima
 
 SEPARATION, INCURSION = "separation", "runway_incursion"
 KINDS = (SEPARATION, INCURSION)
+CAUTION, WARNING = "caution", "warning"
+STAGES = (CAUTION, WARNING)
+# A caution becomes a warning from this joint conflict probability (docs/alerts.md: the operating point).
+WARNING_PROBABILITY = 0.8
 Key = Tuple[str, Tuple[int, int], str]
 
 
@@ -47,6 +57,7 @@ class Candidate:
     prob: float
     step: int
     xy: np.ndarray
+    stage: Optional[str] = None
 
     @property
     def key(self) -> Key:
@@ -120,6 +131,7 @@ def incursion_candidates(pred: TickPrediction, zones: RunwayZones, cfg: LiveConf
         return []
     path = _paths(pred)
     occ, used = (a[..., 1:] for a in runway_use(path, zones, cfg))  # [B, k, R, F+1], step 0 = now
+    along, _, v_along = (a[..., 1:] for a in axis_coords(path, zones))  # [B, k, R, F+1]
     out = []
     for r in range(len(zones)):
         users = np.flatnonzero(used[:, :, r].any((1, 2)))
@@ -133,8 +145,11 @@ def incursion_candidates(pred: TickPrediction, zones: RunwayZones, cfg: LiveConf
         is_open = np.array([k in open_keys for k in keys], dtype=bool)
         # [P, k, k, F+1] per pair and mode pair: i enters while j uses it, and j enters while i uses it; an
         # agent on the runway now is not entering it (unless the pair's episode is open already)
-        i_in = occ[ai, :, r][:, :, None] & used[aj, :, r][:, None] & (is_open | ~on_now[ai])[:, None, None, None]
-        j_in = used[ai, :, r][:, :, None] & occ[aj, :, r][:, None] & (is_open | ~on_now[aj])[:, None, None, None]
+        apart = apart_on_runway(along[ai, :, r][:, :, None], v_along[ai, :, r][:, :, None],
+                                along[aj, :, r][:, None], v_along[aj, :, r][:, None], cfg)  # [P, k, k, F+1]
+        occ_i, occ_j = occ[ai, :, r][:, :, None], occ[aj, :, r][:, None]
+        i_in = occ_i & used[aj, :, r][:, None] & ~(apart & occ_j) & (is_open | ~on_now[ai])[:, None, None, None]
+        j_in = used[ai, :, r][:, :, None] & occ_j & ~(apart & occ_i) & (is_open | ~on_now[aj])[:, None, None, None]
         joint = pred.probs[ai][:, :, None] * pred.probs[aj][:, None, :]  # [P, k, k]
         prob, step = _best(i_in | j_in, joint)
         for p in np.flatnonzero(prob >= cfg.min_probability):
@@ -175,7 +190,9 @@ class Alert:
     max_prob: float
     missing: int = 0
     closed_t: Optional[int] = None
-    history: List[Tuple[int, int, float]] = field(default_factory=list)  # (tick, conflict time, probability)
+    stage: str = CAUTION
+    first_warning_t: Optional[int] = None
+    history: List[Tuple[int, int, float, str]] = field(default_factory=list)  # (tick, conflict time, probability, stage)
 
 
 class AlertTracker:
@@ -185,10 +202,13 @@ class AlertTracker:
         frame: the airport frame (lat/lon of conflict places).
         cfg: alert settings.
         emit: called with each JSON-ready record (``event``: open, update, close).
+        warning_probability: joint probability from which a candidate without a stage of its own is a warning.
     """
 
-    def __init__(self, frame: AirportFrame, cfg: LiveConfig, emit: Optional[Callable[[Mapping], None]] = None) -> None:
+    def __init__(self, frame: AirportFrame, cfg: LiveConfig, emit: Optional[Callable[[Mapping], None]] = None,
+                 warning_probability: float = WARNING_PROBABILITY) -> None:
         self.frame, self.cfg, self.emit = frame, cfg, emit
+        self.warning_probability = warning_probability
         self.open: Dict[Key, Alert] = {}
         self.closed: List[Alert] = []
         self._streak: Dict[Key, int] = {}  # consecutive ticks each conflict has been predicted
@@ -203,7 +223,7 @@ class AlertTracker:
         lat, lon = self.frame.metric_to_latlon(a.xy)
         self.emit({"event": event, "id": a.id, "kind": a.kind, "agents": list(a.agents), "runway": a.runway or None,
                    "t": int(t), "time": iso_time(t), "t_conflict": int(a.t_conflict), "lead_s": int(a.t_conflict - t),
-                   "probability": round(a.prob, 3), "lat": round(float(lat), 7), "lon": round(float(lon), 7),
+                   "probability": round(a.prob, 3), "stage": a.stage, "lat": round(float(lat), 7), "lon": round(float(lon), 7),
                    "x_m": round(float(a.xy[0]), 1), "y_m": round(float(a.xy[1]), 1), "first_t": int(a.first_t)})
 
     def update(self, t: int, candidates: List[Candidate]) -> None:
@@ -220,22 +240,32 @@ class AlertTracker:
             tc = t + c.step
             if a is None and streak[c.key] < self.cfg.confirm_ticks:
                 continue
+            stage = c.stage or (WARNING if c.prob >= self.warning_probability else CAUTION)
             if a is None:
                 a = self.open[c.key] = Alert(self._next, c.kind, c.agents, c.runway, t, t, c.prob, tc, c.xy, tc, c.prob)
                 self._next += 1
+                self._escalate(a, stage, t)
                 self._record("open", a, t)
             else:
                 changed = abs(c.prob - a.prob) >= self.cfg.update_probability or abs(tc - a.t_conflict) >= self.cfg.update_time_s
                 a.t, a.prob, a.t_conflict, a.xy, a.missing = t, c.prob, tc, c.xy, 0
                 a.max_prob = max(a.max_prob, c.prob)
-                if changed:
+                if self._escalate(a, stage, t) or changed:
                     self._record("update", a, t)
-            a.history.append((t, tc, c.prob))
+            a.history.append((t, tc, c.prob, stage))
         for key in [k for k in self.open if k not in seen]:
             a = self.open[key]
             a.missing += 1
             if a.missing >= self.cfg.clear_ticks:
                 self._close(key, t)
+
+    @staticmethod
+    def _escalate(a: Alert, stage: str, t: int) -> bool:
+        """A caution episode becomes a warning at its first warning candidate; True when it did now."""
+        if stage != WARNING or a.stage == WARNING:
+            return False
+        a.stage, a.first_warning_t = WARNING, t
+        return True
 
     def _close(self, key: Key, t: int) -> None:
         a = self.open.pop(key)

@@ -6,7 +6,8 @@ From the tracks (every second of one Amelia CSV):
 - *separation*: a pair within its class minimum (:func:`~descent_pyg.live.zones.separation_minima`) at the
   same second, at least one of them moving (``moving_mps``), as :func:`~descent_pyg.live.alerts.separation_candidates`;
 - *runway incursion*: a pair occupying one runway (:func:`~descent_pyg.live.zones.occupancy`) at the same
-  second, not both on it the second before (one is entering). The alerts
+  second, not both on it the second before (one is entering), unless one has passed the other and runs away
+  from it (:func:`~descent_pyg.live.zones.apart_on_runway`: a crossing behind a departure that has rolled past). The alerts
   (:func:`~descent_pyg.live.alerts.incursion_candidates`) also count a runway as used by an agent on a crossing
   runway before the intersection; the tracks are not searched for that case, because the simulator allows some
   of it (a landing books a runway it crosses only around the intersection), and its side file names the
@@ -32,7 +33,7 @@ from descent_pyg.core import keys as K
 from descent_pyg.data.amelia_csv import TrackFile
 from descent_pyg.live.alerts import INCURSION, SEPARATION
 from descent_pyg.live.config import LiveConfig
-from descent_pyg.live.zones import RunwayZones, occupancy, separation_minima
+from descent_pyg.live.zones import RunwayZones, apart_on_runway, axis_coords, occupancy, separation_minima
 from descent_pyg.sim.errors import read_events
 
 MATCH_S = 10
@@ -89,6 +90,7 @@ def track_events(tf: TrackFile, zones: RunwayZones, cfg: LiveConfig, min_history
     moving = speed >= cfg.moving_mps
     dmin = separation_minima(tf.agent_type, cfg)
     occ = occupancy(xy, zones, cfg)  # [N, R, T]
+    along, _, v_along = axis_coords(xy, zones)  # [N, R, T]
     ids = tf.agent_ids.astype(np.int64)
     out: List[TrueEvent] = []
 
@@ -108,7 +110,7 @@ def track_events(tf: TrackFile, zones: RunwayZones, cfg: LiveConfig, min_history
         users = np.flatnonzero(occ[:, r].any(1))
         for a, i in enumerate(users):
             for j in users[a + 1:]:
-                both = occ[i, r] & occ[j, r]
+                both = occ[i, r] & occ[j, r] & ~apart_on_runway(along[i, r], v_along[i, r], along[j, r], v_along[j, r], cfg)
                 start = both & ~np.r_[False, both[:-1]]
                 onsets = _onsets(start, cfg.clear_ticks)
                 entrant = np.where(np.r_[False, occ[i, r, :-1]][:, None], xy[j], xy[i])

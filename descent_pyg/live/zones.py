@@ -3,6 +3,12 @@
 The runway geometry itself (paved strips, short finals, use through crossing runways) is
 :mod:`descent_pyg.maps.runway_zones`; here it takes its settings from ``LiveConfig``. Separation minima by
 agent class are live settings too (:func:`separation_minima`).
+
+Two agents on one runway are not in conflict once one of them has passed the other and runs away from it
+(:func:`left_behind`): a crossing or a line-up behind a departure that has rolled past the crossing point, or
+behind a landing that has passed it, is what ATC clears and what runway status lights allow (a runway entrance
+light goes off once the fast traffic has passed its intersection). The simulator allows it too: a departure
+keeps its runway's lock only until it is airborne.
 """
 
 from __future__ import annotations
@@ -14,9 +20,9 @@ import numpy as np
 from descent_pyg.core import keys as K
 from descent_pyg.live.config import LiveConfig
 from descent_pyg.maps import runway_zones
-from descent_pyg.maps.runway_zones import RunwayZones, ZoneGeometry
+from descent_pyg.maps.runway_zones import RunwayZones, ZoneGeometry, axis_coords
 
-__all__ = ["RunwayZones", "occupancy", "runway_use", "separation_minima", "zone_geometry"]
+__all__ = ["RunwayZones", "axis_coords", "apart_on_runway", "left_behind", "occupancy", "runway_use", "separation_minima", "zone_geometry"]
 
 
 def zone_geometry(cfg: LiveConfig) -> ZoneGeometry:
@@ -40,3 +46,23 @@ def separation_minima(type_codes: np.ndarray, cfg: LiveConfig) -> np.ndarray:
     both = aircraft[:, None] & aircraft[None, :]
     neither = ~aircraft[:, None] & ~aircraft[None, :]
     return np.where(both, cfg.sep_aircraft_m, np.where(neither, cfg.sep_vehicle_m, cfg.sep_mixed_m))
+
+
+def left_behind(along_a: np.ndarray, v_a: np.ndarray, along_b: np.ndarray, v_b: np.ndarray, cfg: LiveConfig) -> np.ndarray:
+    """Has agent ``b`` passed agent ``a`` on a runway and does it run away from it?
+
+    ``b`` moves along the runway at ``moving_mps`` or more, lies more than ``runway_half_width_m`` ahead of ``a``
+    in its direction of travel, and ``a`` does not follow it down the runway (``a``'s speed in ``b``'s direction
+    is below ``moving_mps``). Arc positions and speeds along the same runway axis
+    (:func:`~descent_pyg.maps.runway_zones.axis_coords`); any broadcastable shapes; NaN gives False.
+    """
+    way = np.sign(v_b)
+    with np.errstate(invalid="ignore"):
+        return ((np.abs(v_b) >= cfg.moving_mps) & ((along_b - along_a) * way > cfg.runway_half_width_m)
+                & (v_a * way < cfg.moving_mps))
+
+
+def apart_on_runway(along_a: np.ndarray, v_a: np.ndarray, along_b: np.ndarray, v_b: np.ndarray,
+                    cfg: LiveConfig) -> np.ndarray:
+    """Either agent has left the other behind (:func:`left_behind`, both ways round): no runway conflict."""
+    return left_behind(along_a, v_a, along_b, v_b, cfg) | left_behind(along_b, v_b, along_a, v_a, cfg)
