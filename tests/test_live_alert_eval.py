@@ -56,7 +56,7 @@ def test_side_file_events_merge_or_are_added() -> None:
 
 def _alert(aid: int, kind: str, agents: tuple, ticks: range) -> Alert:
     a = Alert(aid, kind, agents, "", ticks[0], ticks[-1], 0.5, ticks[-1] + 5, np.zeros(2), ticks[0] + 5, 0.5)
-    a.history = [(t, t + 5, 0.5) for t in ticks]
+    a.history = [(t, t + 5, 0.5, "caution") for t in ticks]
     return a
 
 

@@ -108,6 +108,30 @@ def timeline_png(replays: Sequence[Replay], out: Path) -> Path:
     return out
 
 
+def curve_png(curves: Dict[str, List[Dict]], kind: str, out: Path) -> Path:
+    """Operating curves of one kind: recall before onset, at 5 s and at 10 s lead (panels) against false warnings
+    per hour, one line (or point, for rule-based entries) per predictor
+    (:func:`~descent_pyg.live.alert_scores.operating_curve`)."""
+    keys = (("recall_before_onset", "before onset"), ("recall_at_5s", "at 5 s lead"), ("recall_at_10s", "at 10 s lead"))
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4), sharey=True)
+    for ax, (key, label) in zip(axes, keys):
+        for name, pts in curves.items():
+            xs = [p["false_warnings_per_hour"] for p in pts if p[key] is not None]
+            ys = [p[key] for p in pts if p[key] is not None]
+            ax.plot(xs, ys, marker="o", ms=4, label=name)
+        ax.set_xscale("symlog", linthresh=1.0)
+        ax.set_xlabel("false warnings per hour")
+        ax.set_title(f"{kind}: recall {label}", fontsize=9)
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("recall (warnable events)")
+    axes[0].set_ylim(-0.02, 1.02)
+    axes[-1].legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
+    return out
+
+
 def all_pngs(replays: Sequence[Replay], af: Airfield, out_dir: Path, name: str, horizon: int) -> Dict[str, str]:
     """``{kind or "timeline": path}``: one caught event per kind (when ``name`` caught one) and the timeline."""
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -8,10 +8,11 @@ from typing import Dict, List, Mapping, Optional, Sequence
 
 import numpy as np
 
-from descent_pyg.live.alert_eval import (LEADS_S, RECORDED_FUTURE, Replay, decision_leads, incursion_causes, metrics,
+from descent_pyg.live.alert_eval import (LEADS_S, RECORDED_FUTURE, STATE_LOGIC, Replay, decision_leads, incursion_causes, metrics,
                                          point_metrics)
-from descent_pyg.live.alert_plots import all_pngs
-from descent_pyg.live.alerts import KINDS
+from descent_pyg.live.alert_plots import all_pngs, curve_png
+from descent_pyg.live.alert_scores import CURVE_THRESHOLDS, incursion_timing, operating_curve, with_intervals
+from descent_pyg.live.alerts import KINDS, WARNING
 from descent_pyg.live.runtime import MODEL_NAME, Runtime
 
 
@@ -73,6 +74,28 @@ def _points_lines(points: Mapping[str, Mapping[str, Mapping[str, Mapping]]]) -> 
     return lines
 
 
+def _warning_lines(table: Mapping[str, Mapping[str, Mapping]], timing: Mapping[str, Mapping[str, object]]) -> List[str]:
+    """Warnings only: false warnings per hour with their count and 95 % interval; the incursions' timing."""
+    lines = ["", "Warnings (the stage an operator hears; false: episodes matching no event, 95 % Poisson interval):", "",
+             "| kind | predictor | events | warnings | recall @10 s [95 % Wilson] | false warnings | false warnings / h [95 %] |",
+             "|---|---|---|---|---|---|---|"]
+    for kind in KINDS:
+        for name, per_kind in table.items():
+            r, fr = per_kind[kind], per_kind[kind]["false_rate"]
+            lines.append(f"| {kind} | {_name(name)} | {r['events']} | {r['alerts']} | {_cell(r['recall_at_10s'], '.2f')} "
+                         f"[{_cell(r['recall_at_10s_lo'], '.2f')}, {_cell(r['recall_at_10s_hi'], '.2f')}] | {fr['count']} | "
+                         f"{_cell(fr['per_hour'], '.1f')} [{_cell(fr['per_hour_lo'], '.1f')}, {_cell(fr['per_hour_hi'], '.1f')}] |")
+    if timing:
+        lines += ["", "Injected incursions at the warning stage (reaction delay: first warning - side file `decided_t`):", "",
+                  "| predictor | events | warned before onset [95 % Wilson] | median warning | median reaction delay |",
+                  "|---|---|---|---|---|"]
+        for name, r in timing.items():
+            lines.append(f"| {_name(name)} | {r['events']} | {r['warned_before_onset']} ({_cell(r['share_warned'], '.2f')}) "
+                         f"[{_cell(r['share_lo'], '.2f')}, {_cell(r['share_hi'], '.2f')}] | {_cell(r['median_warning_s'], '.0f')} s | "
+                         f"{_cell(r['median_reaction_delay_s'], '.0f')} s |")
+    return lines
+
+
 def _name(name: str) -> str:
     return f"{name} (reference)" if name == RECORDED_FUTURE else name
 
@@ -80,7 +103,9 @@ def _name(name: str) -> str:
 def markdown(table: Mapping[str, Mapping[str, Mapping]], info: Mapping[str, object],
              causes: Optional[Mapping[str, Mapping[str, Mapping]]] = None,
              points: Optional[Mapping[str, Mapping[str, Mapping[str, Mapping]]]] = None,
-             decided: Optional[Mapping[str, Mapping[str, object]]] = None) -> str:
+             decided: Optional[Mapping[str, Mapping[str, object]]] = None,
+             warning: Optional[Mapping[str, Mapping[str, Mapping]]] = None,
+             timing: Optional[Mapping[str, Mapping[str, object]]] = None) -> str:
     """The alert table, one row per kind and predictor (then the incursions by cause, when they were decided
     and the other operating points, where given). The recorded future's rows are a reference (:class:`~descent_pyg.live.alert_eval.RecordedFuture`)."""
     lines = [f"# alerts-eval {info['airport']}: {info['hours']:.2f} h replayed, {info['files']} file(s)", "",
@@ -91,6 +116,7 @@ def markdown(table: Mapping[str, Mapping[str, Mapping]], info: Mapping[str, obje
             r = per_kind[kind]
             lines.append(f"| {kind} | {_name(name)} | {r['events']} | {r['alerts']} | {_recall_cells(r)} | {_cell(r['precision'], '.2f')} | "
                          f"{_cell(r['median_warning_s'], '.0f')} s | {_cell(r['false_alerts_per_hour'], '.1f')} |")
+    lines += _warning_lines(warning, timing or {}) if warning else []
     lines += _cause_lines(causes or {})
     lines += _decision_lines(decided or {})
     lines += _points_lines(points or {})
@@ -103,6 +129,11 @@ def markdown(table: Mapping[str, Mapping[str, Mapping]], info: Mapping[str, obje
     return "\n".join(lines) + "\n"
 
 
+def _thresholds(name: str) -> Sequence[float]:
+    """Warning thresholds of a predictor's curve: none (its stages as replayed) for the rule-based entries."""
+    return () if name in (RECORDED_FUTURE, STATE_LOGIC) else CURVE_THRESHOLDS
+
+
 def write_report(rt: Runtime, replays: Sequence[Replay], out_dir: Path, figures: bool = True) -> Dict[str, object]:
     """Write ``alerts_eval.json``, ``alerts_eval.md`` (and the PNGs) under ``out_dir``; returns the JSON content."""
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -111,6 +142,11 @@ def write_report(rt: Runtime, replays: Sequence[Replay], out_dir: Path, figures:
     causes = incursion_causes(replays, horizon)
     points = point_metrics(replays, horizon)
     decided = decision_leads(replays)
+    warning = with_intervals(metrics(replays, horizon, stage=WARNING))
+    timing = incursion_timing(replays, horizon)
+    names = list(replays[0].alerts) if replays else []
+    curves = {kind: {name: operating_curve(replays, horizon, name, kind, _thresholds(name)) for name in names}
+              for kind in KINDS}
     ticks = np.array([s for r in replays for s in r.tick_s]) if replays else np.zeros(1)
     info = {"airport": rt.icao, "files": len(replays), "hours": sum(r.seconds for r in replays) / 3600.0,
             "horizon_s": horizon, "min_history_s": rt.cfg.scenes.min_valid_points,
@@ -118,11 +154,14 @@ def write_report(rt: Runtime, replays: Sequence[Replay], out_dir: Path, figures:
             "tick_median_s": float(np.median(ticks)), "tick_p95_s": float(np.quantile(ticks, 0.95)),
             "event_sources": {s: sum(e.source == s for r in replays for e in r.events)
                               for s in ("tracks", "both", "side_file")}}
-    report = {"info": info, "metrics": table, "incursions_by_cause": causes, "incursion_decision_leads": decided,
+    report = {"info": info, "metrics": table, "metrics_warning": warning, "incursion_timing": timing,
+              "operating_curves": curves, "incursions_by_cause": causes, "incursion_decision_leads": decided,
               "operating_points": points,
               "events": [e.record() for r in replays for e in r.events]}
     if figures and replays:
         report["figures"] = all_pngs(replays, rt.airfield, out_dir, MODEL_NAME, horizon)
+        report["figures"].update({f"curve_{kind}": str(curve_png(curves[kind], kind, out_dir / f"alerts_curve_{kind}.png"))
+                                  for kind in KINDS})
     (out_dir / "alerts_eval.json").write_text(json.dumps(report, indent=1, sort_keys=True))
-    (out_dir / "alerts_eval.md").write_text(markdown(table, info, causes, points, decided))
+    (out_dir / "alerts_eval.md").write_text(markdown(table, info, causes, points, decided, warning, timing))
     return report

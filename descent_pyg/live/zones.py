@@ -22,6 +22,9 @@ from descent_pyg.live.config import LiveConfig
 from descent_pyg.maps import runway_zones
 from descent_pyg.maps.runway_zones import RunwayZones, ZoneGeometry, axis_coords
 
+# An agent moving along the runway at this share of the speed of one ahead of it follows it down the runway.
+CHASE_SHARE = 0.5
+
 __all__ = ["RunwayZones", "axis_coords", "apart_on_runway", "left_behind", "occupancy", "runway_use", "separation_minima", "zone_geometry"]
 
 
@@ -53,13 +56,15 @@ def left_behind(along_a: np.ndarray, v_a: np.ndarray, along_b: np.ndarray, v_b: 
 
     ``b`` moves along the runway at ``moving_mps`` or more, lies more than ``runway_half_width_m`` ahead of ``a``
     in its direction of travel, and ``a`` does not follow it down the runway (``a``'s speed in ``b``'s direction
-    is below ``moving_mps``). Arc positions and speeds along the same runway axis
+    is below ``CHASE_SHARE`` of ``b``'s: a crossing at an angle moves a few m/s along the runway, a second
+    take-off roll as fast as the first). Arc positions and speeds along the same runway axis
     (:func:`~descent_pyg.maps.runway_zones.axis_coords`); any broadcastable shapes; NaN gives False.
     """
     way = np.sign(v_b)
+    speed_b = np.abs(v_b)
     with np.errstate(invalid="ignore"):
-        return ((np.abs(v_b) >= cfg.moving_mps) & ((along_b - along_a) * way > cfg.runway_half_width_m)
-                & (v_a * way < cfg.moving_mps))
+        return ((speed_b >= cfg.moving_mps) & ((along_b - along_a) * way > cfg.runway_half_width_m)
+                & (v_a * way < CHASE_SHARE * speed_b))
 
 
 def apart_on_runway(along_a: np.ndarray, v_a: np.ndarray, along_b: np.ndarray, v_b: np.ndarray,

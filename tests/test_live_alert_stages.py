@@ -1,0 +1,119 @@
+"""Runway conflicts that end once one agent has left the other behind, alert stages, and the state logic."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+
+from descent_pyg.core.airports import get_airport
+from descent_pyg.live.alert_eval import Replay, metrics
+from descent_pyg.live.alerts import CAUTION, INCURSION, WARNING, AlertTracker, Candidate, incursion_candidates
+from descent_pyg.live.config import LiveConfig
+from descent_pyg.live.events import TrueEvent
+from descent_pyg.live.predict import TickPrediction
+from descent_pyg.live.state_logic import StateLogicEngine
+from descent_pyg.live.zones import RunwayZones, apart_on_runway
+from descent_pyg.sim.engine import Engine
+
+F = 50
+ZONES = RunwayZones(["09/27"], np.array([[0.0, 0.0]]), np.array([[1.0, 0.0]]), np.array([[500.0, 2500.0]]))
+FRAME = get_airport("KMDW").frame
+
+
+def _roll_and_crossing(t: int, crossing_at: float) -> TickPrediction:
+    """A take-off roll at 1000 m along the runway, 50 m/s towards higher arc positions, and an aircraft 100 m to
+    the side at ``crossing_at`` that drives onto the runway at 5 m/s (one mode each)."""
+    steps = np.arange(1, F + 1, dtype=float)
+    roll = np.stack([1000.0 + 50.0 * steps, np.zeros(F)], -1)
+    drive = np.stack([np.full(F, crossing_at), -100.0 + 5.0 * steps], -1)
+    return TickPrediction(t, np.array([1, 2]), np.array([0, 0]), np.array([[1000.0, 0.0], [crossing_at, -100.0]]),
+                          np.stack([roll, drive])[:, None], np.ones((2, 1)), np.zeros(2), np.array([50.0, 5.0]),
+                          np.array([[950.0, 0.0], [crossing_at, -105.0]]))
+
+
+def test_a_crossing_behind_a_roll_that_has_passed_is_no_conflict() -> None:
+    ahead = incursion_candidates(_roll_and_crossing(0, 1800.0), ZONES, LiveConfig(), set())
+    assert [(c.kind, c.agents) for c in ahead] == [(INCURSION, (1, 2))]
+    assert incursion_candidates(_roll_and_crossing(0, 800.0), ZONES, LiveConfig(), set()) == []
+    cfg = LiveConfig()
+    # b 200 m ahead of a and running away; a standing (lined up behind), crossing, or rolling after it
+    assert apart_on_runway(np.array(0.0), np.array(0.0), np.array(200.0), np.array(60.0), cfg)
+    assert not apart_on_runway(np.array(0.0), np.array(0.0), np.array(200.0), np.array(-60.0), cfg)  # coming back
+    assert not apart_on_runway(np.array(0.0), np.array(40.0), np.array(200.0), np.array(60.0), cfg)  # chasing it
+    assert apart_on_runway(np.array(0.0), np.array(3.0), np.array(200.0), np.array(60.0), cfg)  # crossing at an angle
+    assert not apart_on_runway(np.array(0.0), np.array(0.0), np.array(20.0), np.array(60.0), cfg)  # still alongside
+
+
+def test_an_episode_escalates_from_caution_to_warning_once() -> None:
+    records = []
+    tr = AlertTracker(FRAME, dataclasses.replace(LiveConfig(), confirm_ticks=1), records.append, warning_probability=0.8)
+    for t, p in enumerate([0.6, 0.9, 0.6]):
+        tr.update(t, [Candidate(INCURSION, (1, 2), "r", p, 10, np.zeros(2))])
+    (a,) = tr.open.values()
+    assert (a.stage, a.first_warning_t) == (WARNING, 1) and [h[3] for h in a.history] == [CAUTION, WARNING, CAUTION]
+    assert [(r["event"], r["stage"]) for r in records] == [("open", CAUTION), ("update", WARNING), ("update", WARNING)]
+    tr.update(3, [Candidate(INCURSION, (3, 4), "r", 0.2, 10, np.zeros(2), stage=WARNING)])  # its own stage rules
+    assert tr.open[(INCURSION, (3, 4), "r")].stage == WARNING
+
+
+def test_warning_scores_count_only_warnings() -> None:
+    tr = AlertTracker(FRAME, dataclasses.replace(LiveConfig(), confirm_ticks=1), warning_probability=0.8)
+    for t in range(980, 1001):  # caution from 980, warning from 995, before the event at 1000
+        tr.update(t, [Candidate(INCURSION, (1, 2), "r", 0.9 if t >= 995 else 0.6, 5, np.zeros(2))])
+    for t in range(1500, 1505):  # a caution that never warns: false at the caution stage only
+        tr.update(t, [Candidate(INCURSION, (5, 6), "r", 0.6, 5, np.zeros(2))])
+    tr.close_all(1505)
+    rep = Replay(Path("x"), None, [TrueEvent(INCURSION, (1, 2), "r", 1000, np.zeros(2))], {"m": tr.all()}, {"m": {}}, 3600)
+    caution, warning = metrics([rep], 50)["m"][INCURSION], metrics([rep], 50, stage=WARNING)["m"][INCURSION]
+    assert caution["median_warning_s"] == 20 and caution["false_alerts"] == 1 and caution["alerts"] == 2
+    assert warning["median_warning_s"] == 5 and warning["false_alerts"] == 0 and warning["alerts"] == 1
+
+
+def _approach(t: int, gap_m: float, speed: float, prev_speed: float) -> TickPrediction:
+    """A roll at 1000 m (50 m/s) and an aircraft ``gap_m`` outside the strip at 1800 m closing on it at ``speed``."""
+    y = -(30.0 + gap_m)
+    return TickPrediction(t, np.array([1, 2]), np.array([0, 0]), np.array([[1000.0 + 50 * t, 0.0], [1800.0, y]]),
+                          np.zeros((2, 1, F, 2)), np.ones((2, 1)), np.zeros(2), np.array([50.0, speed]),
+                          np.array([[950.0 + 50 * t, 0.0], [1800.0, y - prev_speed]]))
+
+
+def _state_logic() -> StateLogicEngine:
+    cfg = dataclasses.replace(LiveConfig(), confirm_ticks=1)
+    return StateLogicEngine(ZONES, AlertTracker(FRAME, cfg), cfg)
+
+
+def test_state_logic_warns_a_missed_hold_short_and_not_one_braking_for_it() -> None:
+    eng = _state_logic()
+    stages = [[c.stage for c in eng.candidates(_approach(0, gap, 10.0, 10.0))] for gap in (80.0, 30.0, 15.0)]
+    assert stages == [[], [CAUTION], [WARNING]]  # 10 m/s needs 0.6, 1.7, 3.3 m/s² to stop at the edge
+    braking = [eng.candidates(_approach(0, gap, v, v + 1.0)) for gap, v in ((60.0, 10.0), (35.0, 8.0), (15.0, 5.0))]
+    assert braking == [[], [], []]  # slowing for a hold line 10 m before the edge needs under 1.5 m/s²
+
+
+def test_state_logic_raises_a_held_agent_that_goes() -> None:
+    eng = _state_logic()
+    assert eng.candidates(_approach(0, 20.0, 0.0, 0.0)) == []  # holding short: no alert
+    assert [c.stage for c in eng.candidates(_approach(5, 19.0, 1.5, 1.0))] == [CAUTION]
+    assert [c.stage for c in eng.candidates(_approach(8, 12.0, 2.0, 2.0))] == [WARNING]  # edge within 8 s
+
+
+def test_only_a_follow_deadlock_breaks_car_following() -> None:
+    eng = Engine.__new__(Engine)
+    eng.p = SimpleNamespace(follow_timeout_s=30.0)
+
+    def agent(aid: int, leader, blocked) -> SimpleNamespace:
+        return SimpleNamespace(id=aid, leader=leader, blocked_since=blocked, v=0.0, ignore_follow_until=-1)
+
+    head = agent(1, None, None)  # waits at its hold line, not for the agent ahead
+    queue = [head, agent(2, 1, 0), agent(3, 2, 0)]
+    by_id = {a.id: a for a in queue}
+    for t in (31, 120):
+        eng._blocked(queue[2], t, 0.0, by_id)
+    assert queue[2].ignore_follow_until == -1  # a queue keeps its gap and waits
+    cycle = [agent(4, 5, 0), agent(5, 4, 0)]
+    by_id = {a.id: a for a in cycle}
+    eng._blocked(cycle[0], 31, 0.0, by_id)
+    assert cycle[0].ignore_follow_until > 31  # a deadlock breaks after follow_timeout_s
