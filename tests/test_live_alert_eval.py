@@ -113,9 +113,10 @@ def test_alerts_eval_cli(tmp_path: Path, live_root: Path, live_ckpt: Path) -> No
     res = subprocess.run(cmd, capture_output=True, text=True, env=ENV, timeout=240)
     assert res.returncode == 0, res.stderr[-2000:]
     rep = json.loads((out / "alerts_eval.json").read_text())
-    assert set(rep["metrics"]) == {"descent", "constant_velocity", "recorded future"}
+    assert set(rep["metrics"]) == {"descent", "constant_velocity", "recorded future", "state logic"}
+    assert set(rep["metrics_warning"]) == set(rep["metrics"])
     assert set(rep["operating_points"]) == {"p>=0.9, 3 tick(s)"}
-    assert set(rep["operating_points"]["p>=0.9, 3 tick(s)"]) == set(rep["metrics"])
+    assert set(rep["operating_points"]["p>=0.9, 3 tick(s)"]) == {"descent", "constant_velocity", "recorded future"}
     assert rep["info"]["hours"] == pytest.approx(40 / 3600)
     assert all(e["t"] < 1672574400 + 40 for e in rep["events"])
     for row in rep["metrics"]["descent"].values():
@@ -127,6 +128,9 @@ def test_alerts_eval_cli(tmp_path: Path, live_root: Path, live_ckpt: Path) -> No
     bad = subprocess.run(cmd[:-1] + ["0.9"], capture_output=True, text=True, env=ENV, timeout=240)
     assert bad.returncode != 0 and "PROBABILITY:TICKS" in bad.stderr
     assert (out / "alerts_timeline.png").stat().st_size > 1000
+    assert all((out / f"alerts_curve_{kind}.png").stat().st_size > 1000 for kind in (INCURSION, SEPARATION))
+    assert len(rep["operating_curves"][INCURSION]["descent"]) > 1 and len(rep["operating_curves"][INCURSION]["state logic"]) == 1
+    assert "Warnings (the stage an operator hears" in md
 
 
 def test_bench_live_pools_agents_to_the_requested_count(live_root: Path) -> None:  # noqa: F811
