@@ -162,6 +162,8 @@ class Engine:
     def _follow_limits(self, t: int, movers: List[Agent]) -> List[float]:
         p = self.p
         out = [math.inf] * len(movers)
+        for a in movers:
+            a.leader = None
         obstacles = [a for a in movers if not a.airborne()]
         idx = [i for i, a in enumerate(movers) if a.following_applies() and a.ignore_follow_until < t]
         if not idx or len(obstacles) < 2:
@@ -183,7 +185,6 @@ class Engine:
                 back = me_ids.get(int(ids[j]))
                 if back is not None and a.id < ids[j] and np.any(ahead[back] & (ids == a.id)):
                     ahead[k, j] = False
-            a.leader = None
             if ahead[k].any():
                 gap = getattr(a, "follow_gap_m", p.follow_gap_m)  # an injected close follower keeps less
                 near = np.flatnonzero(ahead[k])[int(np.argmin(dist[k][ahead[k]]))]
