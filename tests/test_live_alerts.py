@@ -21,15 +21,16 @@ ZONES = RunwayZones(["09/27"], np.array([[0.0, 0.0]]), np.array([[1.0, 0.0]]), n
 
 
 def _tick(t: int, entrant_speed: float, start_s: float = 0.0) -> TickPrediction:
-    """A landing roll along the runway and an aircraft 100 m to its side that drives onto it at 5 m/s
-    after ``start_s`` seconds (standing ``entrant_speed`` now; one mode each)."""
+    """A landing roll along the runway and an aircraft 100 m to its side, 1400 m ahead of it (the roll has not
+    passed it when it enters), that drives onto it at 5 m/s after ``start_s`` seconds (standing ``entrant_speed``
+    now; one mode each)."""
     steps = np.arange(1, F + 1, dtype=float)
     roll = np.stack([1000.0 + 50.0 * steps, np.zeros(F)], -1)
-    drive = np.stack([np.full(F, 1500.0), -100.0 + 5.0 * np.clip(steps - start_s, 0.0, None)], -1)
+    drive = np.stack([np.full(F, 2400.0), -100.0 + 5.0 * np.clip(steps - start_s, 0.0, None)], -1)
     modes = np.stack([roll, drive])[:, None]  # [2, k=1, F, 2]
-    return TickPrediction(t, np.array([1, 2]), np.array([0, 0]), np.array([[1000.0, 0.0], [1500.0, -100.0]]), modes,
+    return TickPrediction(t, np.array([1, 2]), np.array([0, 0]), np.array([[1000.0, 0.0], [2400.0, -100.0]]), modes,
                           np.ones((2, 1)), np.zeros(2), np.array([50.0, entrant_speed]),
-                          np.array([[950.0, 0.0], [1500.0, -100.0]]))
+                          np.array([[950.0, 0.0], [2400.0, -100.0]]))
 
 
 def _engine(**changes) -> AlertEngine:

@@ -22,13 +22,13 @@ from descent_pyg.sim.simulate import simulate
 # running git 8ca2ec4 and cd40bf5 there). A change to the simulator changes all of them.
 # sha256 of KMDW_1_1672574400.csv from `simulate(["KMDW"], 1, 1, "2023-01-01", 3, root)` written by the simulator
 # before the error option existed (git 8ca2ec4): with the option off, the output must not change.
-DEFAULT_SHA256 = {"92e9e4977aa20f8490b6cf7bafaae91f6eff9fb94e84330f1e57c217fe5bc574",
-                  "a33c7d505ea4c9d774c9c90bd57fbdcab635e8ce34f56df69458968b8959e6b8"}
+# Re-recorded (first machine kind only) when a queue behind a held agent stopped breaking through it
+# (sim/engine.py: only a follow deadlock breaks car-following); the AVX2-only kind's value is still to record.
+DEFAULT_SHA256 = {"9eea7c7443ab44956122625614a32748a597929483c532d9fe935fbf136e256b"}
 # sha256 of the CSV and of the side file of `simulate(["KMDW"], 1, 1, "2023-01-01", 3, root, errors=ErrorParams(0.3, 0.3))`
 # written before the missed hold-short kind existed (git cd40bf5); the side file then had no "cause" field (its
 # hash was the same on both machine kinds).
-INJECTED_SHA256 = {"f6d29bc302ac06c973ac3e12fc0aa2e955aab306871a3fb5a277999a001f17ae",
-                   "0986004ba19f8c5b09b9917bbbc99d236239434b26b7e9940e17690791671191"}
+INJECTED_SHA256 = {"9a06a62d052948409027e9f59a36ea694345ffd9a2b3ca02757295e037f66dd1"}  # re-recorded as above
 INJECTED_EVENTS_SHA256 = "598c946cc0a34ae1b887bb551d50e84e725d8c4b1a7f270ecb70aa2c9e9b5a51"
 DAY_UNIX = 1672574400  # 2023-01-01 12:00 UTC, the default start hour
 
