@@ -53,7 +53,7 @@ def test_confirmation_opens_after_consecutive_ticks_only() -> None:
         eng(_tick(t, 5.0))
     assert not eng.tracker.open
     eng(_tick(2, 5.0))
-    (alert,) = eng.tracker.open.values()
+    (alert,) = [a for a in eng.tracker.open.values() if a.kind == INCURSION]  # (the roll also closes on it: separation)
     assert alert.first_t == 2
     eng = _engine(confirm_ticks=3)  # a broken streak starts again
     for t, speed in enumerate([5.0, 5.0, 5.0]):

@@ -29,7 +29,7 @@ DEFAULT_SHA256 = {"9eea7c7443ab44956122625614a32748a597929483c532d9fe935fbf136e2
 # written before the missed hold-short kind existed (git cd40bf5); the side file then had no "cause" field (its
 # hash was the same on both machine kinds).
 INJECTED_SHA256 = {"9a06a62d052948409027e9f59a36ea694345ffd9a2b3ca02757295e037f66dd1"}  # re-recorded as above
-INJECTED_EVENTS_SHA256 = "598c946cc0a34ae1b887bb551d50e84e725d8c4b1a7f270ecb70aa2c9e9b5a51"
+INJECTED_EVENTS_SHA256 = "d6511c719a6f9ccc9c3b703241b2c81d37489f46d2d48bcde1355e213ae38858"  # re-recorded as above
 DAY_UNIX = 1672574400  # 2023-01-01 12:00 UTC, the default start hour
 
 
