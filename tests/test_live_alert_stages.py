@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
-from types import SimpleNamespace
 
 import numpy as np
 
@@ -16,7 +15,6 @@ from descent_pyg.live.events import TrueEvent
 from descent_pyg.live.predict import TickPrediction
 from descent_pyg.live.state_logic import StateLogicEngine
 from descent_pyg.live.zones import RunwayZones, apart_on_runway
-from descent_pyg.sim.engine import Engine
 
 F = 50
 ZONES = RunwayZones(["09/27"], np.array([[0.0, 0.0]]), np.array([[1.0, 0.0]]), np.array([[500.0, 2500.0]]))
@@ -98,22 +96,3 @@ def test_state_logic_raises_a_held_agent_that_goes() -> None:
     assert eng.candidates(_approach(0, 20.0, 0.0, 0.0)) == []  # holding short: no alert
     assert [c.stage for c in eng.candidates(_approach(5, 19.0, 1.5, 1.0))] == [CAUTION]
     assert [c.stage for c in eng.candidates(_approach(8, 12.0, 2.0, 2.0))] == [WARNING]  # edge within 8 s
-
-
-def test_only_a_follow_deadlock_breaks_car_following() -> None:
-    eng = Engine.__new__(Engine)
-    eng.p = SimpleNamespace(follow_timeout_s=30.0)
-
-    def agent(aid: int, leader, blocked) -> SimpleNamespace:
-        return SimpleNamespace(id=aid, leader=leader, blocked_since=blocked, v=0.0, ignore_follow_until=-1)
-
-    head = agent(1, None, None)  # waits at its hold line, not for the agent ahead
-    queue = [head, agent(2, 1, 0), agent(3, 2, 0)]
-    by_id = {a.id: a for a in queue}
-    for t in (31, 120):
-        eng._blocked(queue[2], t, 0.0, by_id)
-    assert queue[2].ignore_follow_until == -1  # a queue keeps its gap and waits
-    cycle = [agent(4, 5, 0), agent(5, 4, 0)]
-    by_id = {a.id: a for a in cycle}
-    eng._blocked(cycle[0], 31, 0.0, by_id)
-    assert cycle[0].ignore_follow_until > 31  # a deadlock breaks after follow_timeout_s

@@ -3,13 +3,8 @@
 Time ``t`` is integer seconds relative to the start of the first written hour (the warm-up is
 negative). Car-following is vectorised over agents each step: an agent on a taxiway keeps
 ``follow_gap_m`` behind the nearest ground agent within ``follow_range_m`` inside a ±``follow_cone_deg``
-cone along its direction of travel; when two agents see each other the lower id goes first. An agent
-blocked longer than ``follow_timeout_s`` ignores following briefly only when it is in a deadlock: the chain of
-agents it follows leads back to it (every one of them blocked by the next). A queue whose head stands at a hold
-line, a stop or the end of its path is no deadlock, so its followers keep their gap and wait; only after
-``QUEUE_TIMEOUT_S`` (a jam through the runway locks, which the follow chain cannot see) does a queued agent
-break out too. Breaking out drives through the agent ahead, a loss of separation that compliant traffic must
-not show, so it is kept to deadlocks.
+cone along its direction of travel; when two agents see each other the lower id goes first, and an
+agent blocked longer than ``follow_timeout_s`` ignores following briefly (this breaks deadlocks).
 """
 
 from __future__ import annotations
@@ -38,8 +33,6 @@ MAX_ARRIVAL_DELAY_S = 1800.0
 CLIMB_OUT_MARGIN_FT = 200.0
 FOLLOW_BRAKE = 1.0
 IGNORE_FOLLOW_S = 30
-# A queued agent (not in a follow cycle) breaks out only after this long: a jam through the runway locks.
-QUEUE_TIMEOUT_S = 300
 VEHICLE_START_TRIES = 5  # start nodes drawn until one has a destination reachable without crossing a runway
 
 
@@ -162,8 +155,6 @@ class Engine:
     def _follow_limits(self, t: int, movers: List[Agent]) -> List[float]:
         p = self.p
         out = [math.inf] * len(movers)
-        for a in movers:
-            a.leader = None
         obstacles = [a for a in movers if not a.airborne()]
         idx = [i for i, a in enumerate(movers) if a.following_applies() and a.ignore_follow_until < t]
         if not idx or len(obstacles) < 2:
@@ -187,22 +178,8 @@ class Engine:
                     ahead[k, j] = False
             if ahead[k].any():
                 gap = getattr(a, "follow_gap_m", p.follow_gap_m)  # an injected close follower keeps less
-                near = np.flatnonzero(ahead[k])[int(np.argmin(dist[k][ahead[k]]))]
-                a.leader = int(ids[near])
-                out[idx[k]] = stop_speed_step(float(dist[k, near]) - gap, a.v, FOLLOW_BRAKE, p.dt)
+                out[idx[k]] = stop_speed_step(float(dist[k][ahead[k]].min()) - gap, a.v, FOLLOW_BRAKE, p.dt)
         return out
-
-    def _in_follow_cycle(self, a: Agent, by_id: Dict[int, Agent]) -> bool:
-        """Does the chain of agents that ``a`` follows (each blocked by the next) lead back to ``a``?"""
-        seen, cur = {a.id}, a
-        while True:
-            nxt = by_id.get(cur.leader)
-            if nxt is None or nxt.blocked_since is None:
-                return False
-            if nxt.id in seen:
-                return nxt.id == a.id
-            seen.add(nxt.id)
-            cur = nxt
 
     def step(self, t: int) -> None:
         """Advance every active agent by one second."""
@@ -211,7 +188,6 @@ class Engine:
             self.scheduled = [a for a in self.scheduled if a.t_on > t]
         movers = [a for a in self.active if a.t_move <= t]
         limits = self._follow_limits(t, movers)
-        by_id = {a.id: a for a in movers}
         for a, lim in zip(movers, limits):
             if self.injector is not None and a.injector is None:
                 a.injector = self.injector
@@ -219,7 +195,7 @@ class Engine:
             result = a.step(t, self.p.dt, lim, self.locks)
             if self.injector is not None:
                 self.injector.after_step(a, t, self.locks)
-            self._blocked(a, t, lim, by_id)
+            self._blocked(a, t, lim)
             if result == "go_around":
                 self._go_around(a)
             elif result == "finished" or a.alt > self.ceiling_m:
@@ -231,12 +207,10 @@ class Engine:
         if t % 600 == 0:
             self.locks.drop_past(t)
 
-    def _blocked(self, a: Agent, t: int, lim: float, by_id: Dict[int, Agent]) -> None:
-        """Track how long ``a`` has stood behind the agent it follows; break a deadlock (module docstring)."""
+    def _blocked(self, a: Agent, t: int, lim: float) -> None:
         if a.v < 0.1 and lim < 0.5:
             a.blocked_since = t if a.blocked_since is None else a.blocked_since
-            waited = t - a.blocked_since
-            if waited > QUEUE_TIMEOUT_S or (waited > self.p.follow_timeout_s and self._in_follow_cycle(a, by_id)):
+            if t - a.blocked_since > self.p.follow_timeout_s:
                 a.ignore_follow_until, a.blocked_since = t + IGNORE_FOLLOW_S, None
         else:
             a.blocked_since = None

@@ -53,7 +53,6 @@ class Agent:
         self.done = plan is None
         self.finished_at: Optional[int] = None
         self.blocked_since: Optional[int] = None
-        self.leader: Optional[int] = None  # id of the agent it follows (set by the engine each step)
         self.ignore_follow_until = -1
         self.rows: List[tuple] = []
         self.events: List[tuple] = []
