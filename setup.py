@@ -10,7 +10,8 @@ setup(
     long_description_content_type="text/markdown",
     python_requires=">=3.10",
     packages=find_packages(include=["descent_pyg", "descent_pyg.*"]),
-    package_data={"descent_pyg": ["assets/*", "assets/maps/*.osm.gz", "assets/airports/*.yaml"]},
+    package_data={"descent_pyg": ["assets/*", "assets/maps/*.osm.gz", "assets/airports/*.yaml",
+                                 "live/web/static/*"]},
     include_package_data=True,
     install_requires=[
         "torch>=2.2,<3",
@@ -22,7 +23,8 @@ setup(
     ],
     extras_require={
         "viz": ["matplotlib>=3.7,<4"],
-        "test": ["pytest>=7,<10", "pytest-xdist>=3,<4", "geographiclib>=2.0,<3", "matplotlib>=3.7,<4"],
+        "test": ["pytest>=7,<10", "pytest-xdist>=3,<4", "geographiclib>=2.0,<3", "matplotlib>=3.7,<4",
+                 "selenium>=4.20,<5"],
     },
     entry_points={"console_scripts": ["descent=descent_pyg.cli.main:main"]},
 )

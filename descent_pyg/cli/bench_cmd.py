@@ -43,6 +43,8 @@ def register_live(bsub: argparse._SubParsersAction) -> None:
     lv.add_argument("--context-agents", type=int, nargs="+", default=[16],
                     help="most agents in each agent's scene, the nearest (0: every agent); one row per value")
     lv.add_argument("--threads", type=int, default=1)
+    lv.add_argument("--serve", action="store_true",
+                    help="also time each tick with the live display publishing it to a reading client (side by side)")
     lv.add_argument("--json", action="store_true")
     lv.set_defaults(func=run_live_bench)
 
@@ -59,7 +61,7 @@ def run_live_bench(args: argparse.Namespace) -> int:
     if args.checkpoint:
         models[Path(args.checkpoint).name] = model_from_checkpoint(Path(args.checkpoint))
     res = bench_live(args.agents, models, Path(args.data_root) if args.data_root else None, args.airport.upper(),
-                     args.repeats, args.window_s, args.context_agents)
+                     args.repeats, args.window_s, args.context_agents, serve=args.serve)
     if args.json:
         print(json.dumps(res, sort_keys=True))
         return 0
@@ -70,6 +72,11 @@ def run_live_bench(args: argparse.Namespace) -> int:
         print(f"| {r['model']} | {r['agents']} | {r['seconds_pooled']} | {r['context_agents'] or 'all'} | "
               f"{r['tick_median_s']:.3f} s | "
               f"{r['tick_p95_s']:.3f} s | {r['ratio_to_tick_p95']:.2f} |")
+    if args.serve:
+        print("\n| model | agents | tick median | with --serve | ratio | p95 | p95 with --serve |\n|---|---|---|---|---|---|---|")
+        for r in res["rows"]:
+            print(f"| {r['model']} | {r['agents']} | {r['tick_median_s']:.3f} s | {r['serve_tick_median_s']:.3f} s | "
+                  f"{r['serve_ratio_median']:.3f} | {r['tick_p95_s']:.3f} s | {r['serve_tick_p95_s']:.3f} s |")
     return 0
 
 

@@ -42,6 +42,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--alerts", default=None, help="alerts, JSON lines")
     p.add_argument("--realtime", action="store_true", help="skip to the newest second when a tick runs late "
                    "(default for --follow and stdin)")
+    p.add_argument("--serve", default=None, metavar="HOST:PORT",
+                   help="serve the live display page on this address (PORT alone: 127.0.0.1; off by default)")
     p.set_defaults(func=run_live)
 
 
@@ -78,6 +80,6 @@ def run_live(args: argparse.Namespace) -> int:
     summary = run_session(Path(args.checkpoint), args.airport, args.input, args.out, args.alerts, fmt=args.format,
                           follow=args.follow, realtime=args.realtime or args.follow or args.input == "-",
                           data_root=Path(args.data_root) if args.data_root else None, live=live_config(args),
-                          threads=args.threads)
+                          threads=args.threads, serve=args.serve)
     print(json.dumps(summary, sort_keys=True), file=sys.stderr)
     return 0

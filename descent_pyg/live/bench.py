@@ -13,7 +13,7 @@ import logging
 import tempfile
 import time
 from pathlib import Path
-from typing import Dict, List, Optional, Sequence
+from typing import Callable, Dict, List, Optional, Sequence
 
 import numpy as np
 
@@ -28,6 +28,7 @@ from descent_pyg.live.predict import StaticMapModel, TickRunner
 from descent_pyg.live.scenes import LiveScenes
 from descent_pyg.live.source import LineSource
 from descent_pyg.live.tracks import TrackStore, Window
+from descent_pyg.live.web.bench_serve import ServedTicks
 from descent_pyg.live.zones import RunwayZones
 from descent_pyg.maps.airfield import load_airfield
 from descent_pyg.sim.simulate import simulate
@@ -78,21 +79,33 @@ def pooled_window(wins: Sequence[Window], n: int, min_points: int) -> tuple:
     return Window(order[0].t, ids, cat("type_codes"), cat("seq"), cat("org"), cat("present")), len(parts)
 
 
-def tick_latency(runner: TickRunner, engine: AlertEngine, win: Window, repeats: int) -> Dict[str, float]:
-    """Median and p95 wall time (s) of ``repeats`` ticks (scene build, prediction, alerts), after one warm-up."""
-    times = []
+def tick_latency(runner: TickRunner, engine: AlertEngine, win: Window, repeats: int,
+                 served: Optional[Callable[[Window, object], None]] = None) -> Dict[str, float]:
+    """Median and p95 wall time (s) of ``repeats`` ticks (scene build, prediction, alerts), after one warm-up.
+
+    ``served``: also time each tick with the display publishing it (:class:`~descent_pyg.live.web.bench_serve.
+    ServedTicks`), alternating with a plain tick so both see the same machine load; adds ``serve_*`` keys.
+    """
+    times: Dict[bool, List[float]] = {False: [], True: []}
     for r in range(repeats + 1):
-        t = time.perf_counter()
-        for pred in runner.run(win).values():
-            engine(pred)
-        if r:
-            times.append(time.perf_counter() - t)
-    return {"tick_median_s": float(np.median(times)), "tick_p95_s": float(np.quantile(times, 0.95))}
+        for serve in (False, True) if served is not None else (False,):
+            t = time.perf_counter()
+            for pred in runner.run(win).values():
+                engine(pred)
+                if serve:
+                    served(win, pred)
+            if r:
+                times[serve].append(time.perf_counter() - t)
+    out = {"tick_median_s": float(np.median(times[False])), "tick_p95_s": float(np.quantile(times[False], 0.95))}
+    if served is not None:
+        out.update(serve_tick_median_s=float(np.median(times[True])), serve_tick_p95_s=float(np.quantile(times[True], 0.95)))
+        out["serve_ratio_median"] = out["serve_tick_median_s"] / out["tick_median_s"]
+    return out
 
 
 def bench_live(agents: Sequence[int], models: Dict[str, tuple], data_root: Optional[Path], airport: str,
                repeats: int = 10, window_s: int = 3600,
-               context_agents: Sequence[int] = (LiveConfig.context_agents,)) -> Dict[str, object]:
+               context_agents: Sequence[int] = (LiveConfig.context_agents,), serve: bool = False) -> Dict[str, object]:
     """Per-tick latency per model and agent count.
 
     Args:
@@ -104,6 +117,7 @@ def bench_live(agents: Sequence[int], models: Dict[str, tuple], data_root: Optio
         window_s: seconds of the first CSV the windows are drawn from.
         context_agents: most agents per scene, one row per value (0: every agent; see
             :class:`~descent_pyg.live.scenes.LiveScenes`).
+        serve: also time every tick with the live display publishing it (``serve_*`` keys of each row).
     """
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(data_root) if data_root is not None else Path(tmp)
@@ -121,8 +135,14 @@ def bench_live(agents: Sequence[int], models: Dict[str, tuple], data_root: Optio
                 win, pooled = pooled_window(wins, n, cfg.scenes.min_valid_points)
                 for ctx in context_agents:
                     runner = TickRunner(LiveScenes(airport, af, cfg, ctx), {label: served}, z_bounds)
-                    engine = AlertEngine(zones, AlertTracker(frame, LiveConfig()), LiveConfig())  # fresh episodes per cell
-                    res = tick_latency(runner, engine, win, repeats)
+                    served = ServedTicks(af, LiveConfig(), airport) if serve else None
+                    emit = served.alert_events.append if served is not None else None
+                    engine = AlertEngine(zones, AlertTracker(frame, LiveConfig(), emit), LiveConfig())  # fresh episodes per cell
+                    try:
+                        res = tick_latency(runner, engine, win, repeats, served)
+                    finally:
+                        if served is not None:
+                            served.close()
                     rows.append({"model": label, "agents": int(win.num_agents), "requested": int(n),
                                  "seconds_pooled": pooled, "context_agents": int(ctx), "parameters": n_params, **res,
                                  "ratio_to_tick_p95": res["tick_p95_s"] / TICK_S})

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import logging
 from pathlib import Path
-from typing import Dict, Optional
+from typing import Dict, List, Mapping, Optional
 
 from descent_pyg.core.airports import get_airport, normalize_icao
 from descent_pyg.core.errors import DescentInputError
@@ -16,6 +16,7 @@ from descent_pyg.live.output import JsonLinesWriter, prediction_records
 from descent_pyg.live.runtime import MODEL_NAME, load_runtime
 from descent_pyg.live.source import LineSource
 from descent_pyg.live.tracks import TrackStore
+from descent_pyg.live.web.display import open_display
 from descent_pyg.live.zones import RunwayZones
 
 log = logging.getLogger(__name__)
@@ -29,22 +30,38 @@ def _require_reports(loop: LiveLoop, feed: str, follow: bool) -> None:
 
 def run_session(checkpoint: Path, airport: str, feed: str, out: Optional[str], alerts: Optional[str], fmt: str = "auto",
                 follow: bool = False, realtime: bool = False, data_root: Optional[Path] = None,
-                live: Optional[LiveConfig] = None, threads: Optional[int] = None) -> Dict[str, object]:
-    """Run ``descent live`` until the feed ends or SIGINT / SIGTERM; returns the loop's summary."""
+                live: Optional[LiveConfig] = None, threads: Optional[int] = None,
+                serve: Optional[str] = None) -> Dict[str, object]:
+    """Run ``descent live`` until the feed ends or SIGINT / SIGTERM; returns the loop's summary.
+
+    ``serve``: ``HOST:PORT`` of the live display (:mod:`descent_pyg.live.web`), called once per tick with the
+    tick's window, prediction records and alert records; alerts are then computed even without ``alerts``.
+    """
     rt = load_runtime(checkpoint, airport, data_root, live, threads)
     source = LineSource(feed, follow=follow)
+    display = open_display(serve, rt.airfield, rt.live) if serve else None
     preds, alert_out = JsonLinesWriter(out), JsonLinesWriter(alerts)
-    engine = AlertEngine(RunwayZones.from_airfield(rt.airfield), AlertTracker(rt.airport.frame, rt.live, alert_out.write),
-                         rt.live) if alerts else None
+    tick_alerts: List[Mapping] = []
+
+    def emit(record: Mapping) -> None:
+        alert_out.write(record)
+        tick_alerts.append(record)
+
+    engine = AlertEngine(RunwayZones.from_airfield(rt.airfield), AlertTracker(rt.airport.frame, rt.live, emit),
+                         rt.live) if alerts or display else None
 
     def on_tick(win: object, predictions: Dict[str, object]) -> None:
         pred = predictions[MODEL_NAME]
-        for rec in prediction_records(pred, rt.airport.frame, rt.icao):
+        records = list(prediction_records(pred, rt.airport.frame, rt.icao))
+        for rec in records:
             preds.write(rec)
         if engine is not None:
             engine(pred)
         preds.flush()
         alert_out.flush()
+        if display is not None:
+            display(win, records, tick_alerts)
+        tick_alerts.clear()
 
     loop = LiveLoop(rt.airport, rt.store(), rt.runner(), on_tick, fmt=fmt, source_path=feed, realtime=realtime)
     try:
@@ -54,6 +71,8 @@ def run_session(checkpoint: Path, airport: str, feed: str, out: Optional[str], a
             engine.finish()
         preds.close()
         alert_out.close()
+        if display is not None:
+            display.close()
     summary.update(predictions=preds.count, alert_records=alert_out.count, stopped_by_signal=loop.stop)
     log.info("live: %s", summary)
     _require_reports(loop, feed, follow)
