@@ -33,8 +33,8 @@
     return s;
   }
   function pxToMetres() {
-    const box = svg.getBoundingClientRect();
-    return state.view ? state.view[2] / Math.max(1, box.width) : 1;
+    const box = svg.getBoundingClientRect();  // the view box is fitted whole ("meet"): the larger ratio applies
+    return state.view ? Math.max(state.view[2] / Math.max(1, box.width), state.view[3] / Math.max(1, box.height)) : 1;
   }
 
   function setView(v) {
