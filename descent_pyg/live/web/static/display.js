@@ -33,11 +33,15 @@
     return s;
   }
   function pxToMetres() {
-    const box = svg.getBoundingClientRect();  // the view box is fitted whole ("meet"): the larger ratio applies
-    return state.view ? Math.max(state.view[2] / Math.max(1, box.width), state.view[3] / Math.max(1, box.height)) : 1;
+    const box = svg.getBoundingClientRect();
+    return state.view ? state.view[2] / Math.max(1, box.width) : 1;
   }
 
   function setView(v) {
+    const box = svg.getBoundingClientRect();  // keep the page's aspect ratio: one scale on both axes
+    const aspect = Math.max(1, box.width) / Math.max(1, box.height);
+    if (v[2] / v[3] < aspect) { const w = v[3] * aspect; v = [v[0] - (w - v[2]) / 2, v[1], w, v[3]]; }
+    else { const h = v[2] / aspect; v = [v[0], v[1] - (h - v[3]) / 2, v[2], h]; }
     state.view = v;
     svg.setAttribute("viewBox", v.map((n) => n.toFixed(1)).join(" "));
   }
