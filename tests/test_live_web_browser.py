@@ -1,5 +1,5 @@
 """The live display in headless Chromium: a replay of an error-injected simulated root through ``descent live
---serve`` (airfield drawn, the page's agents are the feed's at each tick, an injected incursion's alert in the panel
+--follow --serve`` (airfield drawn, the page's agents are the feed's at each tick, an injected incursion's alert in the panel
 while open and gone after it closes, a screenshot), and 40 agents in-process (update time per tick measured in the
 page; hostile callsigns stay text; clicking an agent shows it).
 
@@ -15,6 +15,7 @@ import json
 import os
 import re
 import shutil
+import signal
 import statistics
 import subprocess
 import sys
@@ -134,10 +135,13 @@ def test_replay_of_an_injected_incursion_in_the_browser(tmp_path: Path, browser)
     ckpt = _untrained(root, tmp_path / "untrained.pt")
     header, frames, base, name, event = _replay_window(root)
     out, alerts, err = tmp_path / "p.jsonl", tmp_path / "a.jsonl", tmp_path / "stderr.txt"
+    feed = tmp_path / name  # an Amelia file name: feed times are its window start plus Frame
+    feed.write_text(header + "\n")
     cmd = [sys.executable, "-m", "descent_pyg.cli.main", "live", "--checkpoint", str(ckpt), "--airport", "KMDW",
-           "--data-root", str(root), "--input", "-", "--out", str(out), "--alerts", str(alerts), "--serve", "127.0.0.1:0"]
+           "--data-root", str(root), "--input", str(feed), "--follow", "--out", str(out), "--alerts", str(alerts),
+           "--serve", "127.0.0.1:0"]
     with open(err, "w") as err_fh:
-        proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stderr=err_fh, env=ENV, cwd=tmp_path)
+        proc = subprocess.Popen(cmd, stderr=err_fh, env=ENV, cwd=tmp_path)
     seen: Dict[int, Dict] = {}
     shot = tmp_path / "live_display.png"
     try:
@@ -146,11 +150,10 @@ def test_replay_of_an_injected_incursion_in_the_browser(tmp_path: Path, browser)
                     600, log).group(1)
         assert url.startswith("http://127.0.0.1:")
         assert _open_page(browser, url) > 1000
-        proc.stdin.write((header + "\n").encode())
         order = sorted(frames)
         for k, f in enumerate(order):
-            proc.stdin.write(("\n".join(frames[f]) + "\n").encode())  # closes second f-1: its tick runs
-            proc.stdin.flush()
+            with open(feed, "a") as fh:  # the followed file grows by one second: second f-1 closes, its tick runs
+                fh.write("\n".join(frames[f]) + "\n")
             if k == 0:
                 continue
             t = base + order[k - 1]
@@ -158,7 +161,7 @@ def test_replay_of_an_injected_incursion_in_the_browser(tmp_path: Path, browser)
                             120, log)
             if not shot.exists() and t >= event["t"] - 5 and any(st == "open" for _, st in seen[t]["alerts"]):
                 browser.save_screenshot(str(shot))
-        proc.stdin.close()
+        proc.send_signal(signal.SIGTERM)
         assert proc.wait(timeout=300) == 0, log()
     finally:
         if proc.poll() is None:
