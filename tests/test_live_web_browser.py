@@ -51,7 +51,10 @@ def browser(tmp_path_factory: pytest.TempPathFactory):
     opts.binary_location = binary
     for arg in CHROME_ARGS + (f"--user-data-dir={tmp_path_factory.mktemp('chrome')}",):
         opts.add_argument(arg)
-    drv = webdriver.Chrome(service=Service(driver), options=opts)
+    try:
+        drv = webdriver.Chrome(service=Service(driver), options=opts)
+    except Exception as exc:  # noqa: BLE001 (selenium raises several kinds; the message says what happened)
+        pytest.fail(f"Chromium did not start through chromedriver ({type(exc).__name__}: {str(exc)[:300]})")
     drv.set_page_load_timeout(120)
     drv.set_script_timeout(60)
     try:
