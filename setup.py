@@ -13,7 +13,8 @@ setup(
     # descent_pyg.core.config_files).
     packages=find_packages(include=["descent_pyg", "descent_pyg.*"]) + ["descent_pyg.configs"],
     package_dir={"descent_pyg.configs": "configs"},
-    package_data={"descent_pyg": ["assets/*", "assets/maps/*.osm.gz", "assets/airports/*.yaml"],
+    package_data={"descent_pyg": ["assets/*", "assets/maps/*.osm.gz", "assets/airports/*.yaml",
+                                 "live/web/static/*"],
                   "descent_pyg.configs": ["cpu/*.yaml", "paper/*.yaml"]},
     include_package_data=True,
     install_requires=[
@@ -26,7 +27,8 @@ setup(
     ],
     extras_require={
         "viz": ["matplotlib>=3.7,<4"],
-        "test": ["pytest>=7,<10", "pytest-xdist>=3,<4", "geographiclib>=2.0,<3", "matplotlib>=3.7,<4"],
+        "test": ["pytest>=7,<10", "pytest-xdist>=3,<4", "geographiclib>=2.0,<3", "matplotlib>=3.7,<4",
+                 "selenium>=4.20,<5"],
     },
     entry_points={"console_scripts": ["descent=descent_pyg.cli.main:main"]},
 )

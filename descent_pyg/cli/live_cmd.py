@@ -61,6 +61,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", default="-", help="predictions, JSON lines (default stdout)")
     p.add_argument("--alerts", default=None, help="alerts, JSON lines")
     p.add_argument("--realtime", action="store_true", help="the same as --pace realtime")
+    p.add_argument("--serve", default=None, metavar="HOST:PORT",
+                   help="serve the live display page on this address (PORT alone: 127.0.0.1; off by default)")
     p.set_defaults(func=run_live)
 
 
@@ -106,6 +108,7 @@ def run_live(args: argparse.Namespace) -> int:
     summary = run_session(Path(args.checkpoint), args.airport, args.input, args.out, args.alerts, fmt=args.format,
                           follow=args.follow, realtime=pace == "realtime",
                           data_root=Path(args.data_root) if args.data_root else None, live=live_config(args),
-                          threads=args.threads, csv_start=args.csv_start, predictor=args.predictor)
+                          threads=args.threads, csv_start=args.csv_start, predictor=args.predictor,
+                          serve=args.serve)
     print(json.dumps(summary, sort_keys=True), file=sys.stderr)
     return 0
