@@ -26,6 +26,7 @@ from typing import Callable, Dict, List
 import pytest
 import torch
 
+from descent_pyg.live.tracks import DEFAULT_SILENCE_S
 from test_live_fixtures import TINY, live_ckpt, live_root  # noqa: F401
 
 CHROME_ARGS = ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
@@ -116,7 +117,7 @@ def _replay_window(root: Path) -> tuple:
     return lines[0], frames, base, csv.name, event
 
 
-def _feed_agents(frames: Dict[int, List[str]], frame: int, silence_s: int = 10) -> set:
+def _feed_agents(frames: Dict[int, List[str]], frame: int, silence_s: int = int(DEFAULT_SILENCE_S)) -> set:
     """Agents whose newest report at or before ``frame`` is at most ``silence_s`` old (the track store's rule)."""
     return {int(ln.split(",")[1]) for f in range(frame - silence_s, frame + 1) for ln in frames.get(f, ())}
 

@@ -135,14 +135,14 @@ def bench_live(agents: Sequence[int], models: Dict[str, tuple], data_root: Optio
                 win, pooled = pooled_window(wins, n, cfg.scenes.min_valid_points)
                 for ctx in context_agents:
                     runner = TickRunner(LiveScenes(airport, af, cfg, ctx), {label: served}, z_bounds)
-                    served = ServedTicks(af, LiveConfig(), airport) if serve else None
-                    emit = served.alert_events.append if served is not None else None
+                    display = ServedTicks(af, LiveConfig(), airport) if serve else None
+                    emit = display.alert_events.append if display is not None else None
                     engine = AlertEngine(zones, AlertTracker(frame, LiveConfig(), emit), LiveConfig())  # fresh episodes per cell
                     try:
-                        res = tick_latency(runner, engine, win, repeats, served)
+                        res = tick_latency(runner, engine, win, repeats, display)
                     finally:
-                        if served is not None:
-                            served.close()
+                        if display is not None:
+                            display.close()
                     rows.append({"model": label, "agents": int(win.num_agents), "requested": int(n),
                                  "seconds_pooled": pooled, "context_agents": int(ctx), "parameters": n_params, **res,
                                  "ratio_to_tick_p95": res["tick_p95_s"] / TICK_S})

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import logging
 import random
 from pathlib import Path
@@ -79,9 +80,14 @@ def run_training(cfg: Config, out_dir: Optional[Path] = None, resume: bool = Fal
         airfields = train_ds.airfields()
         rasters = raster_set(airfields, train_ds.airports) if cfg.loss.sdf_weight else None
         trainer = Trainer(cfg, model, rasters, train_ds.airports, out, ctx)
-        if resume and (out / "last.pt").is_file():
-            trainer.resume(out / "last.pt")
-        record = trainer.fit(train_ds, val_ds)
+        try:
+            if resume and (out / "last.pt").is_file():
+                trainer.resume(out / "last.pt")
+            record = trainer.fit(train_ds, val_ds)
+        finally:
+            trainer.release_ddp()  # before the process group goes (distributed_run's exit)
+            del trainer
+            gc.collect()
         if model.calibration is not None and ctx.is_main and (out / "best.pt").is_file():
             calibrate_checkpoint(out / "best.pt", model, val_ds, cfg.train.batch_size)
         return record

@@ -99,6 +99,12 @@ class Trainer:
         self.state = TrainState()
         self._fit_start: Optional[float] = None  # clock at the start of fit (the cosine schedule's time share)
 
+    def release_ddp(self) -> None:
+        """Drop the DDP wrapper while the process group is still alive. Freed later, during or after
+        ``destroy_process_group``, its reducer can hold the last reference to the gloo group, whose destructor then
+        waits for gloo's threads with the GIL held while one of them waits for the GIL (a hang at exit)."""
+        self.net = self.model
+
     # ----------------------------------------------------------------------------------------- I/O
     def checkpoint_state(self, metrics: Dict[str, float]) -> dict:
         return {"model": self.model.state_dict(), "optimizer": self.opt.state_dict(), "scheduler": self.sched.state_dict(),
