@@ -63,12 +63,9 @@ def cell_table(fams: Dict[Tuple[str, str], Family], scope: str, airport: str, st
 
 def manoeuvre_table(fams: Dict[Tuple[str, str], Family], scope: str, airport: str, strategy: str = "critical") -> List[str]:
     """mFDE@50 by manoeuvre class, mean ± std over seeds (scene counts in the header)."""
-    counts = []
-    for cls in MANOEUVRES:
-        fam = fams.get((scope, "prs")) or next(iter(fams.values()))
-        run = next(iter(fam.values()))
-        node = next(iter(run["predictors"].values()))["results"].get(airport, {}).get(strategy, {})
-        counts.append(node.get("by_manoeuvre", {}).get(cls, {}).get("count", 0))
+    run = next(iter((fams.get((scope, "prs")) or next(iter(fams.values()))).values()))
+    node = next(iter(run["predictors"].values()))["results"].get(airport, {}).get(strategy, {})
+    counts = [node.get("by_manoeuvre", {}).get(cls, {}).get("count", 0) for cls in MANOEUVRES]
     out = ["| model | " + " | ".join(f"{c} ({n})" for c, n in zip(MANOEUVRES, counts)) + " |", "|---" * (len(MANOEUVRES) + 1) + "|"]
     for label, fam, predictor in _rows_for(fams, scope, airport):
         cells = [_fmt(cell_stat(fam, predictor, airport, strategy, "xy_2d/fde@50", "by_manoeuvre", c), "xy_2d/fde@50")
@@ -108,7 +105,7 @@ def paired_table(rows: Sequence[Dict]) -> List[str]:
     index = {(r["comparison"], r["airport"], r["focal"], r["metric"]): r for r in rows if r["manoeuvre"] is None}
     for comp, airport, focal in dict.fromkeys((r["comparison"], r["airport"], r["focal"]) for r in rows if r["manoeuvre"] is None):
         cells = [index[(comp, airport, focal, m)] for m in metrics]
-        out.append(f"| {comp} | {airport} | {focal} | " + " | ".join(_diff(_D(c)) for c in cells)
+        out.append(f"| {comp} | {airport} | {focal} | " + " | ".join(_diff(_as_difference(c)) for c in cells)
                    + f" | {cells[0]['seeds']} | {cells[0]['scenes']} |")
     return out
 
@@ -118,12 +115,12 @@ def paired_manoeuvre_table(rows: Sequence[Dict]) -> List[str]:
     index = {(r["comparison"], r["airport"], r["manoeuvre"]): r for r in rows if r["manoeuvre"]}
     for comp, airport in dict.fromkeys((r["comparison"], r["airport"]) for r in rows if r["manoeuvre"]):
         cells = [index.get((comp, airport, c)) for c in MANOEUVRES]
-        out.append(f"| {comp} | {airport} | " + " | ".join("–" if c is None else f"{_diff(_D(c))} (n {c['scenes']})"
+        out.append(f"| {comp} | {airport} | " + " | ".join("–" if c is None else f"{_diff(_as_difference(c))} (n {c['scenes']})"
                                                           for c in cells) + " |")
     return out
 
 
-def _D(row: Dict) -> PairedDifference:
+def _as_difference(row: Dict) -> PairedDifference:
     """A paired-difference row read back."""
     return PairedDifference(row["mean"], row["low"], row["high"], row["seeds"], row["scenes"])
 
