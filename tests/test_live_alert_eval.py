@@ -109,7 +109,7 @@ def test_decision_leads_bound_the_warning_of_a_causal_predictor() -> None:
 def test_alerts_eval_cli(tmp_path: Path, live_root: Path, live_ckpt: Path) -> None:  # noqa: F811
     out = tmp_path / "eval"
     cmd = [sys.executable, "-m", "descent_pyg.cli.main", "alerts-eval", "--checkpoint", str(live_ckpt), "--airport",
-           "KMDW", "--data-root", str(live_root), "--out-dir", str(out), "--max-seconds", "40", "--operating-points", "0.9:3"]
+           "KMDW", "--data-root", str(live_root), "--out-dir", str(out), "--max-seconds", "40", "--batch-ticks", "8", "--operating-points", "0.9:3"]
     res = subprocess.run(cmd, capture_output=True, text=True, env=ENV, timeout=240)
     assert res.returncode == 0, res.stderr[-2000:]
     rep = json.loads((out / "alerts_eval.json").read_text())

@@ -14,6 +14,10 @@ from pathlib import Path
 from descent_pyg.cli.live_cmd import _common, live_config
 from descent_pyg.core.errors import DescentInputError
 
+# Successive replayed seconds predicted in one batch: a KMDW or KSFO tick holds 5-40 agents, so 32 ticks make
+# batches of a few hundred scenes, past which a batch no longer speeds a 2-core replay up.
+BATCH_TICKS = 32
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("alerts-eval", help="replay recorded data through the live path; recall / precision / "
@@ -25,24 +29,33 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--operating-points", nargs="+", default=[], metavar="P:N",
                    help="also score these settings of the alert logic in the same replay: joint probability P "
                         "(--min-probability) and N consecutive ticks (confirm_ticks), e.g. 0.3:1 0.7:2")
+    p.add_argument("--batch-ticks", type=int, default=BATCH_TICKS,
+                   help=f"predict this many successive seconds in one batch (default {BATCH_TICKS}; the alerts do "
+                        "not depend on it, only the speed)")
+    p.add_argument("--jobs", type=int, default=1,
+                   help="replay the files in this many processes (default 1; the results do not depend on it)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNGs")
     p.set_defaults(func=run_alerts_eval)
 
 
 def run_alerts_eval(args: argparse.Namespace) -> int:
-    from descent_pyg.live.alert_eval import OperatingPoint, replay_root
+    from descent_pyg.live.alert_eval import OperatingPoint, RuntimeSpec, replay_root, replay_root_parallel
     from descent_pyg.live.alert_report import write_report
     from descent_pyg.live.runtime import load_runtime
 
     if args.data_root is None:
         raise DescentInputError("--data-root is required (the recorded root to replay)", field="--data-root")
-    for name in ("max_files", "max_seconds"):
+    for name in ("max_files", "max_seconds", "batch_ticks", "jobs"):
         if getattr(args, name) is not None and getattr(args, name) < 1:
             raise DescentInputError(f"--{name.replace('_', '-')} must be >= 1", field=f"--{name.replace('_', '-')}")
     points = [OperatingPoint.parse(text) for text in args.operating_points]
     root = Path(args.data_root)
-    rt = load_runtime(Path(args.checkpoint), args.airport, root, live_config(args), args.threads)
-    replays = replay_root(rt, root, args.max_files, args.max_seconds, points)
+    spec = RuntimeSpec(Path(args.checkpoint), args.airport, root, live_config(args), args.threads)
+    rt = load_runtime(spec.checkpoint, spec.airport, root, spec.live, spec.threads)
+    if args.jobs > 1:
+        replays = replay_root_parallel(spec, root, args.jobs, args.max_files, args.max_seconds, points, args.batch_ticks)
+    else:
+        replays = replay_root(rt, root, args.max_files, args.max_seconds, points, args.batch_ticks)
     out = Path(args.out_dir)
     write_report(rt, replays, out, figures=not args.no_figures)
     print((out / "alerts_eval.md").read_text())

@@ -40,6 +40,7 @@ from typing import Dict, List, Optional, Sequence
 
 import numpy as np
 
+from descent_pyg.core.airports import normalize_icao
 from descent_pyg.core.errors import DescentInputError
 from descent_pyg.data.amelia_csv import TrackFile, airport_limits, list_track_files, read_track_file
 from descent_pyg.live.alerts import INCURSION, KINDS, WARNING, Alert, AlertEngine, AlertTracker
@@ -190,11 +191,12 @@ def head_csv(path: Path, seconds: int, folder: Path) -> Path:
 
 
 def replay_file(rt: Runtime, root: Path, path: Path, max_seconds: Optional[int] = None,
-                points: Sequence[OperatingPoint] = ()) -> Replay:
+                points: Sequence[OperatingPoint] = (), batch_ticks: int = 1) -> Replay:
     """Replay one Amelia CSV (its first ``max_seconds`` seconds, or all) through the live path.
 
     Each predictor (and the recorded future) goes through the runtime's alert settings and through each of
-    ``points``.
+    ``points``. ``batch_ticks`` successive seconds are predicted in one batch (:class:`~descent_pyg.live.loop.LiveLoop`);
+    the tick callback reads only its window and predictions, so the alerts do not depend on it.
     """
     zones = RunwayZones.from_airfield(rt.airfield)
     runner = rt.runner(with_baseline=True)
@@ -214,7 +216,8 @@ def replay_file(rt: Runtime, root: Path, path: Path, max_seconds: Optional[int] 
                 if name in engines:
                     engines[name](pred)
 
-    loop = LiveLoop(rt.airport, rt.store(smooth=False), runner, on_tick, fmt="csv", source_path=str(path))
+    loop = LiveLoop(rt.airport, rt.store(smooth=False), runner, on_tick, fmt="csv", source_path=str(path),
+                    batch_ticks=batch_ticks)
     with tempfile.TemporaryDirectory() as tmp:
         feed = path if max_seconds is None else head_csv(path, max_seconds, Path(tmp))
         loop.run(LineSource(str(feed)))
@@ -233,10 +236,54 @@ def replay_file(rt: Runtime, root: Path, path: Path, max_seconds: Optional[int] 
 
 
 def replay_root(rt: Runtime, root: Path, max_files: Optional[int] = None, max_seconds: Optional[int] = None,
-                points: Sequence[OperatingPoint] = ()) -> List[Replay]:
+                points: Sequence[OperatingPoint] = (), batch_ticks: int = 1) -> List[Replay]:
     """Replay the root's files at the runtime's airport (the first ``max_files``, or all)."""
     paths = list_track_files(root, rt.icao)[: max_files or None]
-    return [replay_file(rt, root, p, max_seconds, points) for p in paths]
+    return [replay_file(rt, root, p, max_seconds, points, batch_ticks) for p in paths]
+
+
+@dataclass(frozen=True)
+class RuntimeSpec:
+    """What a replay worker process loads its own :class:`~descent_pyg.live.runtime.Runtime` from
+    (:func:`~descent_pyg.live.runtime.load_runtime`'s arguments)."""
+
+    checkpoint: Path
+    airport: str
+    data_root: Path
+    live: LiveConfig
+    threads: int = 1
+
+
+_WORKER: Dict[str, Runtime] = {}  # the runtime of a replay worker process, loaded once by its initializer
+
+
+def _init_worker(spec: RuntimeSpec) -> None:
+    from descent_pyg.live.runtime import load_runtime
+
+    _WORKER["rt"] = load_runtime(spec.checkpoint, spec.airport, spec.data_root, spec.live, spec.threads)
+
+
+def _replay_in_worker(path: Path, root: Path, max_seconds: Optional[int], points: Sequence[OperatingPoint],
+                      batch_ticks: int) -> Replay:
+    return replay_file(_WORKER["rt"], root, path, max_seconds, points, batch_ticks)
+
+
+def replay_root_parallel(spec: RuntimeSpec, root: Path, jobs: int, max_files: Optional[int] = None,
+                         max_seconds: Optional[int] = None, points: Sequence[OperatingPoint] = (),
+                         batch_ticks: int = 1) -> List[Replay]:
+    """:func:`replay_root` with the files spread over ``jobs`` worker processes, in the root's file order.
+
+    Files are independent (each replay starts from an empty track store), so the replays equal the
+    sequential ones. Workers are spawned, not forked, so none inherits the parent's OpenMP threads.
+    """
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    paths = list_track_files(root, normalize_icao(spec.airport))[: max_files or None]
+    with ProcessPoolExecutor(max_workers=max(1, min(jobs, len(paths))), mp_context=multiprocessing.get_context("spawn"),
+                             initializer=_init_worker, initargs=(spec,)) as pool:
+        futures = [pool.submit(_replay_in_worker, p, root, max_seconds, tuple(points), batch_ticks) for p in paths]
+        return [f.result() for f in futures]
 
 
 def warning_time(alert: Alert, event: TrueEvent, horizon: int, late_s: int = LATE_S,

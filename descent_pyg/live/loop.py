@@ -51,6 +51,11 @@ class LiveLoop:
         fmt: ``auto``, ``csv``, ``traffic``, ``opensky`` or ``readsb`` (``adsb``: ``traffic``).
         source_path: the feed file (an Amelia file name gives the CSV's window start), or ``None``.
         realtime: run the clock on the wall clock (pace a recording, skip late ticks).
+        batch_ticks: outside real-time mode, how many closed seconds are predicted in one batch (1: each at
+            once). Each second's window is taken when it closes, so the batches change no input; a batch
+            gives each tick the prediction it would get alone (:meth:`TickRunner.run_many`). ``on_tick`` runs
+            when its batch does (at the latest at the end of each read chunk), so it must read only its window
+            and predictions, not the store.
         live: timing settings (``lag_s``, ``max_skew_s``, ``resync_reports``).
         csv_start: unix time of a CSV's Frame 0 (else from an Amelia file name, else 0).
         wall: the wall clock of real-time mode.
@@ -59,8 +64,11 @@ class LiveLoop:
     def __init__(self, airport: Airport, store: TrackStore, runner: Optional[TickRunner], on_tick: Optional[OnTick],
                  fmt: str = "auto", source_path: Optional[str] = None, realtime: bool = False,
                  live: Optional[LiveConfig] = None, csv_start: Optional[float] = None,
-                 wall: Callable[[], float] = time.time) -> None:
+                 wall: Callable[[], float] = time.time, batch_ticks: int = 1) -> None:
+        if batch_ticks < 1:
+            raise ValueError(f"batch_ticks must be >= 1, got {batch_ticks}")
         self.airport, self.store, self.runner, self.on_tick = airport, store, runner, on_tick
+        self.batch_ticks = batch_ticks
         self.fmt, self.realtime, self.csv_start = fmt, realtime, csv_start
         self.source_path = Path(source_path) if source_path not in (None, "-") else None
         cfg = live or LiveConfig()
@@ -71,6 +79,7 @@ class LiveLoop:
         self.open_sec: Optional[int] = None  # every second before it is closed
         self.max_sec: Optional[int] = None  # the newest accepted second
         self.pending: List[int] = []
+        self.queued: List[Tuple[Window, int, float]] = []  # (window, agents tracked, seconds to take it) to predict
         self.latencies: List[float] = []
         self.agents_per_tick: List[int] = []
         self.skipped = 0
@@ -189,7 +198,11 @@ class LiveLoop:
             self.tick(t)
 
     def tick(self, t: int) -> None:
-        """One prediction tick at second ``t`` (nothing to do while no agent is tracked)."""
+        """One prediction tick at second ``t`` (nothing to do while no agent is tracked).
+
+        The window is taken now; its prediction waits in the queue until ``batch_ticks`` windows are there (or
+        :meth:`flush`), so a batch's windows are exactly those one tick at a time would predict.
+        """
         t0 = time.perf_counter()
         before = set(self.store.tracks)
         self.store.expire(t)
@@ -197,13 +210,28 @@ class LiveLoop:
         self.stats.tick(float(t))
         if not self.store.tracks:
             return
+        self.queued.append((self.store.window(t), len(self.store.tracks), time.perf_counter() - t0))
+        if self.realtime or len(self.queued) >= self.batch_ticks:
+            self.flush()
+
+    def flush(self) -> None:
+        """Predict the queued windows in one batch and hand each tick to ``on_tick``, in order.
+
+        A tick's latency is its window's time plus its share of the batch's.
+        """
+        if not self.queued:
+            return
+        queued, self.queued = self.queued, []
+        t0 = time.perf_counter()
+        wins = [win for win, _, _ in queued]
         if self.runner is not None or self.on_tick is not None:
-            win = self.store.window(t)
-            preds = self.runner.run(win) if self.runner is not None else {}
+            preds = self.runner.run_many(wins) if self.runner is not None else [{} for _ in wins]
             if self.on_tick is not None:
-                self.on_tick(win, preds)
-        self.latencies.append(time.perf_counter() - t0)
-        self.agents_per_tick.append(len(self.store.tracks))
+                for win, pred in zip(wins, preds):
+                    self.on_tick(win, pred)
+        share = (time.perf_counter() - t0) / len(queued)
+        self.latencies.extend(took + share for _, _, took in queued)
+        self.agents_per_tick.extend(count for _, count, _ in queued)
 
     def run(self, source: LineSource) -> Dict[str, object]:
         """Consume ``source`` until its end or a stop signal; returns the summary."""
@@ -219,6 +247,7 @@ class LiveLoop:
                 self.handle_lines(chunk)
                 if not self.stop:
                     self.close_due()
+                self.flush()
             tail = source.close()
             if tail is not None and tail.strip():
                 self.stats.lines += 1
@@ -239,6 +268,7 @@ class LiveLoop:
             self._ingest(r, txt)
         if not self.stop and self.max_sec is not None:
             self._close_through(self.max_sec)
+        self.flush()
 
     def _on_signal(self, signum: int, frame: object) -> None:
         log.info("signal %d: stopping after the current line", signum)

@@ -8,7 +8,7 @@ of any architecture and the constant-velocity baseline go through the same code.
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
-from typing import Callable, Dict, Mapping, Optional
+from typing import Callable, Dict, List, Mapping, Optional, Sequence
 
 import numpy as np
 import torch
@@ -22,6 +22,8 @@ from descent_pyg.maps.airfield import Airfield
 from descent_pyg.sampling.segment_arrays import segment_arrays
 
 Predictor = Callable[[object], Dict[str, torch.Tensor]]
+# The entries of a predictor's output that a tick's prediction is made of, one row per focal agent.
+PER_FOCAL = ("loc", "logits", "focal_pos", "focal_yaw")
 
 
 @dataclass
@@ -121,11 +123,37 @@ class TickRunner:
     def __init__(self, scenes: LiveScenes, predictors: Mapping[str, Predictor], z_bounds: tuple) -> None:
         self.scenes, self.predictors, self.z_bounds = scenes, dict(predictors), z_bounds
 
-    @torch.no_grad()
     def run(self, win: Window) -> Dict[str, TickPrediction]:
-        rows = self.scenes.focal_rows(win)
+        """Every predictor's prediction of one tick."""
+        return self.run_many([win])[0]
+
+    @torch.no_grad()
+    def run_many(self, wins: Sequence[Window]) -> List[Dict[str, TickPrediction]]:
+        """The predictions of several ticks, from one batch of all their heterographs per predictor.
+
+        Each scene is its own graph in the batch (no message crosses scenes), so a tick's predictions do not
+        depend on which ticks share its batch; only the float summation order inside the batched matrix
+        products may differ (``tests/test_live_batched_ticks.py`` bounds it and checks that the alerts agree).
+        """
         fut = self.scenes.cfg.scenes.fut_len
-        if len(rows) == 0:
-            return {name: empty_prediction(win.t, fut) for name in self.predictors}
-        batch = Batch.from_data_list(self.scenes.items(win, rows))
-        return {name: to_prediction(p(batch), win, rows, self.z_bounds) for name, p in self.predictors.items()}
+        rows = [self.scenes.focal_rows(w) for w in wins]
+        items = [it for w, r in zip(wins, rows) if len(r) for it in self.scenes.items(w, r)]
+        outs = {}
+        if items:
+            batch = Batch.from_data_list(items)
+            outs = {name: p(batch) for name, p in self.predictors.items()}
+        preds: List[Dict[str, TickPrediction]] = []
+        start = 0
+        for w, r in zip(wins, rows):
+            if len(r) == 0:
+                preds.append({name: empty_prediction(w.t, fut) for name in self.predictors})
+                continue
+            part = slice(start, start + len(r))
+            preds.append({name: to_prediction(_rows(out, part), w, r, self.z_bounds) for name, out in outs.items()})
+            start += len(r)
+        return preds
+
+
+def _rows(out: Mapping[str, torch.Tensor], part: slice) -> Dict[str, torch.Tensor]:
+    """The focal rows ``part`` of the entries :func:`to_prediction` reads (all ``[B, ...]``)."""
+    return {key: out[key][part] for key in PER_FOCAL}
