@@ -132,6 +132,17 @@ def test_alerts_eval_cli(tmp_path: Path, live_root: Path, live_ckpt: Path) -> No
     assert all((out / f"alerts_curve_{kind}.png").stat().st_size > 1000 for kind in (INCURSION, SEPARATION))
     assert len(rep["operating_curves"][INCURSION]["descent"]) > 1 and len(rep["operating_curves"][INCURSION]["state logic"]) == 1
     assert "Warnings (the stage an operator hears" in md
+    assert rep["operating_curves"][INCURSION]["descent"][0]["hours"] == pytest.approx(40 / 3600)
+    curves = subprocess.run([sys.executable, "-m", "descent_pyg.cli.main", "alerts-curves", "--compliant", str(out),
+                             "--injected", str(out / "alerts_eval.json"), "--out-dir", str(tmp_path / "curves")],
+                            capture_output=True, text=True, env=ENV, timeout=240)
+    assert curves.returncode == 0, curves.stderr[-2000:]
+    pooled = json.loads((tmp_path / "curves" / "operating_curves.json").read_text())
+    assert pooled["airport"] == "KMDW" and set(pooled["chosen"]) == {INCURSION, SEPARATION}
+    assert set(pooled["curves"][SEPARATION]) == set(rep["metrics"])
+    assert [p["false_warnings"] for p in pooled["curves"][SEPARATION]["descent"]] == \
+        [p["false_warnings"] for p in rep["operating_curves"][SEPARATION]["descent"]]
+    assert (tmp_path / "curves" / f"curve_{SEPARATION}.png").stat().st_size > 1000
 
 
 def test_bench_live_pools_agents_to_the_requested_count(live_root: Path) -> None:  # noqa: F811

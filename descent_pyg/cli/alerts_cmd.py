@@ -1,9 +1,12 @@
 """``descent alerts-eval``: replay a recorded root through the live path and score DESCENT's and constant
 velocity's alerts against the true events.
 
+and ``descent alerts-curves``: the operating curves of one airport from several such replays.
+
 Example::
 
     descent alerts-eval --checkpoint run/best.pt --airport KMDW --data-root /tmp/inj --out-dir /tmp/alerts_eval
+    descent alerts-curves --compliant /tmp/ae_compliant --injected /tmp/alerts_eval --out-dir /tmp/curves
 """
 
 from __future__ import annotations
@@ -37,6 +40,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-figures", action="store_true", help="skip the PNGs")
     p.set_defaults(func=run_alerts_eval)
 
+    c = sub.add_parser("alerts-curves", help="operating curves of one airport from alerts-eval reports: false "
+                       "warnings from compliant roots, recall from error-injected ones; the chosen operating point")
+    c.add_argument("--compliant", nargs="+", required=True, type=Path, metavar="DIR",
+                   help="alerts-eval output directories (or alerts_eval.json files) of roots without injected errors")
+    c.add_argument("--injected", nargs="+", required=True, type=Path, metavar="DIR",
+                   help="alerts-eval outputs of error-injected roots (simulate --inject-errors)")
+    c.add_argument("--max-false-per-hour", type=float, default=1.0,
+                   help="false-warning budget the operating point is chosen within (default 1 per hour)")
+    c.add_argument("--out-dir", required=True, type=Path, help="operating_curves.json, .md and one PNG per kind")
+    c.set_defaults(func=run_alerts_curves)
+
 
 def run_alerts_eval(args: argparse.Namespace) -> int:
     from descent_pyg.live.alert_eval import OperatingPoint, RuntimeSpec, replay_root, replay_root_parallel
@@ -59,4 +73,31 @@ def run_alerts_eval(args: argparse.Namespace) -> int:
     out = Path(args.out_dir)
     write_report(rt, replays, out, figures=not args.no_figures)
     print((out / "alerts_eval.md").read_text())
+    return 0
+
+
+def run_alerts_curves(args: argparse.Namespace) -> int:
+    import json
+
+    from descent_pyg.live.alert_curves import choose, combine, load_report, markdown
+    from descent_pyg.live.alert_plots import curve_png
+    from descent_pyg.live.alerts import KINDS
+
+    if not args.max_false_per_hour >= 0:
+        raise DescentInputError("--max-false-per-hour must be >= 0", field="--max-false-per-hour")
+    compliant = [load_report(p) for p in args.compliant]
+    injected = [load_report(p) for p in args.injected]
+    curves = {kind: combine(compliant, injected, kind) for kind in KINDS}
+    chosen = {kind: choose(curves[kind], args.max_false_per_hour) for kind in KINDS}
+    airport = compliant[0]["info"]["airport"]
+    sources = {"compliant": [r["_path"] for r in compliant], "injected": [r["_path"] for r in injected]}
+    out = args.out_dir
+    out.mkdir(parents=True, exist_ok=True)
+    pngs = {kind: str(curve_png(curves[kind], kind, out / f"curve_{kind}.png")) for kind in KINDS}
+    report = {"airport": airport, "max_false_per_hour": args.max_false_per_hour, "sources": sources,
+              "curves": curves, "chosen": chosen, "figures": pngs}
+    (out / "operating_curves.json").write_text(json.dumps(report, indent=1, sort_keys=True))
+    text = markdown(airport, curves, chosen, args.max_false_per_hour, sources)
+    (out / "operating_curves.md").write_text(text)
+    print(text)
     return 0

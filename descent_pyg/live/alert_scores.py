@@ -95,14 +95,21 @@ def restage(alert: Alert, threshold: float) -> Alert:
 def operating_curve(replays: Sequence[Replay], horizon: int, name: str, kind: str,
                     thresholds: Sequence[float] = CURVE_THRESHOLDS, leads: Sequence[int] = (5, 10)) -> List[Dict]:
     """Per warning threshold: recall before onset (a warning tick ahead of it), at each lead, and false warnings
-    per hour of predictor ``name`` for ``kind``; as replayed (one point) where ``thresholds`` is empty."""
+    per hour of predictor ``name`` for ``kind``; as replayed (one point) where ``thresholds`` is empty.
+
+    Incursion points also carry the median reaction delay and the warned-before-onset count over the incursions
+    whose side file says when they were decided (:func:`incursion_timing`, at that threshold)."""
     points = []
     for q in thresholds or [None]:
         reps = [dataclasses.replace(r, alerts={name: [a if q is None else restage(a, q) for a in r.alerts[name]]})
                 for r in replays]
         row = metrics(reps, horizon, tuple(sorted({1, *leads})), stage=WARNING)[name][kind]
+        timing = incursion_timing(reps, horizon).get(name, {}) if kind == INCURSION else {}
         points.append({"threshold": q, "recall_before_onset": row["recall_at_1s"],
                        **{f"recall_at_{lead}s": row[f"recall_at_{lead}s"] for lead in leads},
                        "false_warnings_per_hour": row["false_alerts_per_hour"], "false_warnings": row["false_alerts"],
-                       "events": row["events"]})
+                       "hours": row["hours"], "events": row["events"],
+                       "median_reaction_delay_s": timing.get("median_reaction_delay_s"),
+                       "reaction_delays_s": timing.get("reaction_delays_s", []),
+                       "timed_events": timing.get("events", 0), "warned_before_onset": timing.get("warned_before_onset", 0)})
     return points

@@ -1,0 +1,52 @@
+"""Operating curves pooled over alerts-eval reports, and the operating point chosen within a false-warning budget."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from descent_pyg.core.errors import DescentInputError
+from descent_pyg.live.alert_curves import choose, combine, load_report
+from descent_pyg.live.alerts import INCURSION
+
+
+def _point(q, false, hours, events, recall, delays=()):
+    return {"threshold": q, "false_warnings": false, "hours": hours, "events": events, "recall_before_onset": recall,
+            "recall_at_5s": recall / 2, "recall_at_10s": 0.0, "reaction_delays_s": list(delays),
+            "timed_events": len(delays)}
+
+
+def _report(airport, points):
+    return {"info": {"airport": airport}, "operating_curves": {INCURSION: {"descent": points}}}
+
+
+def test_compliant_false_warnings_and_injected_recall_pool_per_threshold() -> None:
+    compliant = [_report("KMDW", [_point(0.5, 3, 5.0, 0, 0.0), _point(0.9, 1, 5.0, 0, 0.0)]),
+                 _report("KMDW", [_point(0.5, 5, 5.0, 0, 0.0), _point(0.9, 0, 5.0, 0, 0.0)])]
+    injected = [_report("KMDW", [_point(0.5, 40, 4.0, 10, 0.9, (1, 2, 3)), _point(0.9, 9, 4.0, 10, 0.6, (4,))]),
+                _report("KMDW", [_point(0.5, 10, 2.0, 30, 0.5, (5,)), _point(0.9, 2, 2.0, 30, 0.2, (6, 7))])]
+    curves = combine(compliant, injected, INCURSION)
+    low, high = curves["descent"]
+    assert (low["threshold"], low["false_warnings"], low["hours"]) == (0.5, 8, 10.0)
+    assert low["false_warnings_per_hour"] == pytest.approx(0.8)  # the injected roots' false alerts do not count
+    assert low["caught_before_onset"] == 9 + 15 and low["recall_before_onset"] == pytest.approx(24 / 40)
+    assert low["median_reaction_delay_s"] == 2.5 and low["timed_events"] == 4
+    assert high["false_warnings_per_hour"] == pytest.approx(0.1) and high["recall_before_onset"] == pytest.approx(12 / 40)
+    assert low["recall_lo"] < 0.6 < low["recall_hi"]
+    assert choose(curves, 1.0)["descent"]["threshold"] == 0.5  # the higher recall within the budget
+    assert choose(curves, 0.5)["descent"]["threshold"] == 0.9
+    assert choose(curves, 0.05)["descent"] is None
+
+
+def test_reports_of_two_airports_or_no_report_are_refused(tmp_path: Path) -> None:
+    with pytest.raises(DescentInputError, match="several airports"):
+        combine([_report("KMDW", [_point(0.5, 1, 1.0, 0, 0.0)])], [_report("KSFO", [_point(0.5, 1, 1.0, 1, 1.0)])],
+                INCURSION)
+    with pytest.raises(DescentInputError, match="no alerts_eval.json") as err:
+        load_report(tmp_path)
+    assert str(tmp_path / "alerts_eval.json") in str(err.value)
+    (tmp_path / "alerts_eval.json").write_text(json.dumps({"info": {}}))
+    with pytest.raises(DescentInputError, match="operating_curves"):
+        load_report(tmp_path)
