@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -143,6 +144,31 @@ def test_alerts_eval_cli(tmp_path: Path, live_root: Path, live_ckpt: Path) -> No
     assert [p["false_warnings"] for p in pooled["curves"][SEPARATION]["descent"]] == \
         [p["false_warnings"] for p in rep["operating_curves"][SEPARATION]["descent"]]
     assert (tmp_path / "curves" / f"curve_{SEPARATION}.png").stat().st_size > 1000
+
+
+@pytest.mark.parametrize("jobs", ["1", "2"])
+def test_alerts_eval_stops_on_sigterm_without_writing(tmp_path: Path, live_root: Path, live_ckpt: Path,  # noqa: F811
+                                                      jobs: str) -> None:
+    out = tmp_path / "eval"
+    cmd = [sys.executable, "-m", "descent_pyg.cli.main", "alerts-eval", "--checkpoint", str(live_ckpt), "--airport",
+           "KMDW", "--data-root", str(live_root), "--out-dir", str(out), "--no-figures", "--jobs", jobs]
+    proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True, env=ENV)
+    try:
+        seen = []
+        for line in proc.stderr:  # the runtime is loaded once its log line is out: the replay is under way
+            seen.append(line)
+            if "live KMDW: checkpoint" in line:
+                break
+        proc.send_signal(signal.SIGTERM)
+        rest = proc.communicate(timeout=120)[1]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 130, "".join(seen)[-2000:] + rest[-2000:]
+    assert "stopped by a signal" in rest and not (out / "alerts_eval.json").exists()
+    if jobs == "2":  # the worker was terminated with its parent, not left replaying
+        assert subprocess.run(["pgrep", "-f", str(live_ckpt)], capture_output=True).returncode == 1
 
 
 def test_bench_live_pools_agents_to_the_requested_count(live_root: Path) -> None:  # noqa: F811

@@ -12,6 +12,8 @@ Example::
 from __future__ import annotations
 
 import argparse
+import signal
+import sys
 from pathlib import Path
 
 from descent_pyg.cli.live_cmd import _common, live_config
@@ -37,6 +39,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "not depend on it, only the speed)")
     p.add_argument("--jobs", type=int, default=1,
                    help="replay the files in this many processes (default 1; the results do not depend on it)")
+    p.add_argument("--no-model", action="store_true",
+                   help="replay constant velocity, the state logic and the recorded future only (no DESCENT: most "
+                        "of a tick's time), e.g. for their false-warning rates over many hours")
     p.add_argument("--no-figures", action="store_true", help="skip the PNGs")
     p.set_defaults(func=run_alerts_eval)
 
@@ -53,7 +58,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run_alerts_eval(args: argparse.Namespace) -> int:
-    from descent_pyg.live.alert_eval import OperatingPoint, RuntimeSpec, replay_root, replay_root_parallel
+    from descent_pyg.live.alert_eval import OperatingPoint, ReplayStopped, RuntimeSpec, replay_root, replay_root_parallel
     from descent_pyg.live.alert_report import write_report
     from descent_pyg.live.runtime import load_runtime
 
@@ -64,12 +69,25 @@ def run_alerts_eval(args: argparse.Namespace) -> int:
             raise DescentInputError(f"--{name.replace('_', '-')} must be >= 1", field=f"--{name.replace('_', '-')}")
     points = [OperatingPoint.parse(text) for text in args.operating_points]
     root = Path(args.data_root)
+
+    def stop(signum: int, frame: object) -> None:  # wherever the replay is: it ends as a whole, scoring nothing
+        raise ReplayStopped(f"stopped by a signal ({signal.Signals(signum).name})")
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, stop)
     spec = RuntimeSpec(Path(args.checkpoint), args.airport, root, live_config(args), args.threads)
-    rt = load_runtime(spec.checkpoint, spec.airport, root, spec.live, spec.threads)
-    if args.jobs > 1:
-        replays = replay_root_parallel(spec, root, args.jobs, args.max_files, args.max_seconds, points, args.batch_ticks)
-    else:
-        replays = replay_root(rt, root, args.max_files, args.max_seconds, points, args.batch_ticks)
+    model = not args.no_model
+
+    try:
+        rt = load_runtime(spec.checkpoint, spec.airport, root, spec.live, spec.threads)
+        if args.jobs > 1:
+            replays = replay_root_parallel(spec, root, args.jobs, args.max_files, args.max_seconds, points,
+                                           args.batch_ticks, model)
+        else:
+            replays = replay_root(rt, root, args.max_files, args.max_seconds, points, args.batch_ticks, model)
+    except ReplayStopped as stopped:
+        print(f"descent alerts-eval: {stopped}; nothing written", file=sys.stderr)
+        return 130
     out = Path(args.out_dir)
     write_report(rt, replays, out, figures=not args.no_figures)
     print((out / "alerts_eval.md").read_text())

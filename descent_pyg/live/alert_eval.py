@@ -190,16 +190,23 @@ def head_csv(path: Path, seconds: int, folder: Path) -> Path:
     return out
 
 
+class ReplayStopped(BaseException):
+    """A replay ended by SIGINT / SIGTERM (raised by the caller's signal handler; the live loop leaves signals
+    to it): the whole evaluation stops, it is not scored on a partial file. A ``BaseException``, as
+    ``KeyboardInterrupt`` is, so that no ``except Exception`` on the way (a logging handler's) swallows it."""
+
+
 def replay_file(rt: Runtime, root: Path, path: Path, max_seconds: Optional[int] = None,
-                points: Sequence[OperatingPoint] = (), batch_ticks: int = 1) -> Replay:
+                points: Sequence[OperatingPoint] = (), batch_ticks: int = 1, model: bool = True) -> Replay:
     """Replay one Amelia CSV (its first ``max_seconds`` seconds, or all) through the live path.
 
     Each predictor (and the recorded future) goes through the runtime's alert settings and through each of
     ``points``. ``batch_ticks`` successive seconds are predicted in one batch (:class:`~descent_pyg.live.loop.LiveLoop`);
-    the tick callback reads only its window and predictions, so the alerts do not depend on it.
+    the tick callback reads only its window and predictions, so the alerts do not depend on it. Without ``model``
+    only constant velocity, the recorded future and the state logic are replayed (DESCENT is most of a tick's time).
     """
     zones = RunwayZones.from_airfield(rt.airfield)
-    runner = rt.runner(with_baseline=True)
+    runner = rt.runner(with_baseline=True, model=model)
     track = read_track_file(path, airport_limits(root, rt.icao))
     names = list(runner.predictors) + [RECORDED_FUTURE]
     recorders = {name: _Recorder(name, rt, zones, rt.live) for name in names + [STATE_LOGIC]}
@@ -217,7 +224,7 @@ def replay_file(rt: Runtime, root: Path, path: Path, max_seconds: Optional[int] 
                     engines[name](pred)
 
     loop = LiveLoop(rt.airport, rt.store(smooth=False), runner, on_tick, fmt="csv", source_path=str(path),
-                    batch_ticks=batch_ticks)
+                    batch_ticks=batch_ticks, handle_signals=False)
     with tempfile.TemporaryDirectory() as tmp:
         feed = path if max_seconds is None else head_csv(path, max_seconds, Path(tmp))
         loop.run(LineSource(str(feed)))
@@ -236,10 +243,10 @@ def replay_file(rt: Runtime, root: Path, path: Path, max_seconds: Optional[int] 
 
 
 def replay_root(rt: Runtime, root: Path, max_files: Optional[int] = None, max_seconds: Optional[int] = None,
-                points: Sequence[OperatingPoint] = (), batch_ticks: int = 1) -> List[Replay]:
+                points: Sequence[OperatingPoint] = (), batch_ticks: int = 1, model: bool = True) -> List[Replay]:
     """Replay the root's files at the runtime's airport (the first ``max_files``, or all)."""
     paths = list_track_files(root, rt.icao)[: max_files or None]
-    return [replay_file(rt, root, p, max_seconds, points, batch_ticks) for p in paths]
+    return [replay_file(rt, root, p, max_seconds, points, batch_ticks, model) for p in paths]
 
 
 @dataclass(frozen=True)
@@ -264,26 +271,35 @@ def _init_worker(spec: RuntimeSpec) -> None:
 
 
 def _replay_in_worker(path: Path, root: Path, max_seconds: Optional[int], points: Sequence[OperatingPoint],
-                      batch_ticks: int) -> Replay:
-    return replay_file(_WORKER["rt"], root, path, max_seconds, points, batch_ticks)
+                      batch_ticks: int, model: bool) -> Replay:
+    return replay_file(_WORKER["rt"], root, path, max_seconds, points, batch_ticks, model)
 
 
 def replay_root_parallel(spec: RuntimeSpec, root: Path, jobs: int, max_files: Optional[int] = None,
                          max_seconds: Optional[int] = None, points: Sequence[OperatingPoint] = (),
-                         batch_ticks: int = 1) -> List[Replay]:
+                         batch_ticks: int = 1, model: bool = True) -> List[Replay]:
     """:func:`replay_root` with the files spread over ``jobs`` worker processes, in the root's file order.
 
     Files are independent (each replay starts from an empty track store), so the replays equal the
-    sequential ones. Workers are spawned, not forked, so none inherits the parent's OpenMP threads.
+    sequential ones. Workers are spawned, not forked, so none inherits the parent's OpenMP threads; they are
+    terminated when the parent stops (a signal, an error), not left to finish their files.
     """
     import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
 
     paths = list_track_files(root, normalize_icao(spec.airport))[: max_files or None]
-    with ProcessPoolExecutor(max_workers=max(1, min(jobs, len(paths))), mp_context=multiprocessing.get_context("spawn"),
-                             initializer=_init_worker, initargs=(spec,)) as pool:
-        futures = [pool.submit(_replay_in_worker, p, root, max_seconds, tuple(points), batch_ticks) for p in paths]
-        return [f.result() for f in futures]
+    ctx = multiprocessing.get_context("spawn")
+    pool = ctx.Pool(processes=max(1, min(jobs, len(paths))), initializer=_init_worker, initargs=(spec,))
+    try:
+        pending = [pool.apply_async(_replay_in_worker, (p, root, max_seconds, tuple(points), batch_ticks, model))
+                   for p in paths]
+        replays = [r.get() for r in pending]
+        pool.close()
+    except BaseException:
+        pool.terminate()
+        raise
+    finally:
+        pool.join()
+    return replays
 
 
 def warning_time(alert: Alert, event: TrueEvent, horizon: int, late_s: int = LATE_S,

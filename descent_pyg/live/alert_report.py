@@ -13,7 +13,7 @@ from descent_pyg.live.alert_eval import (LEADS_S, RECORDED_FUTURE, STATE_LOGIC, 
 from descent_pyg.live.alert_plots import all_pngs, curve_png
 from descent_pyg.live.alert_scores import CURVE_THRESHOLDS, incursion_timing, operating_curve, with_intervals
 from descent_pyg.live.alerts import KINDS, WARNING
-from descent_pyg.live.runtime import MODEL_NAME, Runtime
+from descent_pyg.live.runtime import CV_NAME, MODEL_NAME, Runtime
 
 
 def _cell(v: object, fmt: str) -> str:
@@ -159,7 +159,8 @@ def write_report(rt: Runtime, replays: Sequence[Replay], out_dir: Path, figures:
               "operating_points": points,
               "events": [e.record() for r in replays for e in r.events]}
     if figures and replays:
-        report["figures"] = all_pngs(replays, rt.airfield, out_dir, MODEL_NAME, horizon)
+        shown = MODEL_NAME if MODEL_NAME in replays[0].alerts else CV_NAME  # --no-model replays have no DESCENT
+        report["figures"] = all_pngs(replays, rt.airfield, out_dir, shown, horizon)
         report["figures"].update({f"curve_{kind}": str(curve_png(curves[kind], kind, out_dir / f"alerts_curve_{kind}.png"))
                                   for kind in KINDS})
     (out_dir / "alerts_eval.json").write_text(json.dumps(report, indent=1, sort_keys=True))

@@ -56,6 +56,8 @@ class LiveLoop:
             gives each tick the prediction it would get alone (:meth:`TickRunner.run_many`). ``on_tick`` runs
             when its batch does (at the latest at the end of each read chunk), so it must read only its window
             and predictions, not the store.
+        handle_signals: stop gracefully on SIGINT / SIGTERM (after the current line) while running; ``False``
+            leaves the caller's handling (a replay tool that ends as a whole).
         live: timing settings (``lag_s``, ``max_skew_s``, ``resync_reports``).
         csv_start: unix time of a CSV's Frame 0 (else from an Amelia file name, else 0).
         wall: the wall clock of real-time mode.
@@ -64,11 +66,12 @@ class LiveLoop:
     def __init__(self, airport: Airport, store: TrackStore, runner: Optional[TickRunner], on_tick: Optional[OnTick],
                  fmt: str = "auto", source_path: Optional[str] = None, realtime: bool = False,
                  live: Optional[LiveConfig] = None, csv_start: Optional[float] = None,
-                 wall: Callable[[], float] = time.time, batch_ticks: int = 1) -> None:
+                 wall: Callable[[], float] = time.time, batch_ticks: int = 1, handle_signals: bool = True) -> None:
         if batch_ticks < 1:
             raise ValueError(f"batch_ticks must be >= 1, got {batch_ticks}")
         self.airport, self.store, self.runner, self.on_tick = airport, store, runner, on_tick
         self.batch_ticks = batch_ticks
+        self.handle_signals = handle_signals
         self.fmt, self.realtime, self.csv_start = fmt, realtime, csv_start
         self.source_path = Path(source_path) if source_path not in (None, "-") else None
         cfg = live or LiveConfig()
@@ -235,7 +238,8 @@ class LiveLoop:
 
     def run(self, source: LineSource) -> Dict[str, object]:
         """Consume ``source`` until its end or a stop signal; returns the summary."""
-        previous = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        previous = ({s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+                    if self.handle_signals else {})
         line_no = 0
         try:
             while not self.stop:
