@@ -128,6 +128,9 @@ def test_a_roll_uses_a_crossing_runway_until_it_has_passed_the_intersection() ->
     assert runway_use(standing, CROSSED, LiveConfig())[1][0].all()
     away = _roll_north(200.0, 20.0)
     assert not runway_use(away, CROSSED, LiveConfig())[1][0].any()
+    taxi = _roll_north(-900.0, 10.0)  # taxiing along 18/36 towards the intersection: uses 18/36 only
+    occ, used = runway_use(taxi, CROSSED, LiveConfig())
+    assert occ[1].all() and not used[0, :80].any()
 
 
 def _crossing_tick(roll_y0: float) -> TickPrediction:

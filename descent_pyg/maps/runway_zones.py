@@ -4,7 +4,7 @@ The runway lines of the map include AmeliaMaps' ``EXTENSION_M`` (1609 m) extensi
 runway is the middle part (:func:`paved_extent`, the simulator's rule as well). A runway is *occupied*
 (:func:`occupancy`) by a point inside its paved strip (``runway_half_width_m`` of the centreline) or on short
 final (within ``final_zone_m`` of a paved end on the extended centreline, moving towards the runway faster than
-``final_min_speed_mps``). It is *in use* (:func:`runway_use`) by an agent that occupies it, or that occupies a
+``final_min_speed_mps``). It is *in use* (:func:`runway_use`) by an agent that occupies it, or that rolls on a
 runway crossing it and has not yet passed the intersection: a take-off roll or a landing on a crossing runway
 will run through it. That is the clearance rule ATC applies to intersecting runways, and the simulator's: a
 take-off owns every runway its roll crosses from its hold line until it has passed it, and a landing takes the
@@ -90,6 +90,10 @@ class RunwayZones:
 TOUCH_M = 60.0
 # Slower than this along its runway, an agent has no direction of travel: it may still roll either way.
 STANDING_MPS = 1.0
+# Faster than this along its runway, an agent rolls (a take-off or a landing): above every taxi speed (the
+# simulator's taxi straights are 9-15 m/s, airlines' taxi limit is about 30 kt), so a taxi crossing or a
+# back-taxi of a runway does not put the runways crossing it in use.
+ROLLING_MPS = 18.0
 
 
 def _meeting_arc(a: Tuple[np.ndarray, np.ndarray], b: Tuple[np.ndarray, np.ndarray]) -> float:
@@ -149,9 +153,10 @@ def _occupancy(along: np.ndarray, cross: np.ndarray, v_along: np.ndarray, zones:
 def runway_use(points: np.ndarray, zones: RunwayZones, cfg: ZoneGeometry) -> Tuple[np.ndarray, np.ndarray]:
     """Which runway each point occupies, and which it uses (see the module docstring).
 
-    An agent on runway ``j`` uses a runway ``i`` that crosses ``j`` while the intersection lies ahead of it
-    along ``j`` (or within ``runway_half_width_m`` behind it), or while it stands on ``j``
-    (slower than ``STANDING_MPS`` along it: a lined-up aircraft may roll either way).
+    An agent on runway ``j`` uses a runway ``i`` that crosses ``j`` while it rolls along ``j`` (``ROLLING_MPS`` or
+    faster) with the intersection ahead of it (or within ``runway_half_width_m`` behind it), or while it stands
+    on ``j`` (slower than ``STANDING_MPS`` along it: a lined-up aircraft may roll either way). Taxiing on or
+    across ``j`` uses only ``j``.
 
     Shapes:
         points ``[..., T, 2]`` (T >= 2) -> occupied, used: ``[..., R, T]`` bool (used includes occupied).
@@ -162,6 +167,7 @@ def runway_use(points: np.ndarray, zones: RunwayZones, cfg: ZoneGeometry) -> Tup
     for i, j in zip(*np.nonzero(np.isfinite(zones.cross_at))):
         # i's intersection with j, as an arc position along j: cross_at[j, i]
         ahead = (zones.cross_at[j, i] - along[..., j, :]) * np.sign(v_along[..., j, :])
-        through = (np.abs(v_along[..., j, :]) < STANDING_MPS) | (ahead >= -cfg.runway_half_width_m)
+        speed = np.abs(v_along[..., j, :])
+        through = (speed < STANDING_MPS) | ((speed >= ROLLING_MPS) & (ahead >= -cfg.runway_half_width_m))
         used[..., i, :] |= occ[..., j, :] & through
     return occ, used
