@@ -131,6 +131,9 @@ def test_a_roll_uses_a_crossing_runway_until_it_has_passed_the_intersection() ->
     taxi = _roll_north(-900.0, 10.0)  # taxiing along 18/36 towards the intersection: uses 18/36 only
     occ, used = runway_use(taxi, CROSSED, LiveConfig())
     assert occ[1].all() and not used[0, :80].any()
+    across = np.stack([1500.0 + 8.0 * np.arange(-1, F + 1, dtype=float) - 20.0, np.full(F + 2, -900.0)], -1)
+    occ, used = runway_use(across, CROSSED, LiveConfig())  # crossing 18/36 at right angles: no speed along it
+    assert occ[1, :3].all() and not used[0].any()
 
 
 def _crossing_tick(roll_y0: float) -> TickPrediction:

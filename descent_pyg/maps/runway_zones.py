@@ -88,7 +88,8 @@ class RunwayZones:
 
 # Paved centrelines that end within this distance of each other meet (a runway end on another's edge).
 TOUCH_M = 60.0
-# Slower than this along its runway, an agent has no direction of travel: it may still roll either way.
+# Slower than this (its whole speed, not only along the runway: a crossing at right angles moves across it), an
+# agent stands and has no direction of travel: lined up, it may still roll either way.
 STANDING_MPS = 1.0
 # Faster than this along its runway, an agent rolls (a take-off or a landing): above every taxi speed (the
 # simulator's taxi straights are 9-15 m/s, airlines' taxi limit is about 30 kt), so a taxi crossing or a
@@ -155,8 +156,8 @@ def runway_use(points: np.ndarray, zones: RunwayZones, cfg: ZoneGeometry) -> Tup
 
     An agent on runway ``j`` uses a runway ``i`` that crosses ``j`` while it rolls along ``j`` (``ROLLING_MPS`` or
     faster) with the intersection ahead of it (or within ``runway_half_width_m`` behind it), or while it stands
-    on ``j`` (slower than ``STANDING_MPS`` along it: a lined-up aircraft may roll either way). Taxiing on or
-    across ``j`` uses only ``j``.
+    on ``j`` (slower than ``STANDING_MPS``: a lined-up aircraft may roll either way). Taxiing on or across ``j``
+    uses only ``j``.
 
     Shapes:
         points ``[..., T, 2]`` (T >= 2) -> occupied, used: ``[..., R, T]`` bool (used includes occupied).
@@ -164,10 +165,12 @@ def runway_use(points: np.ndarray, zones: RunwayZones, cfg: ZoneGeometry) -> Tup
     along, cross, v_along = axis_coords(points, zones)
     occ = _occupancy(along, cross, v_along, zones, cfg)
     used = occ.copy()
+    step = np.linalg.norm(np.diff(points, axis=-2), axis=-1)  # [..., T-1] m/s
+    standing = np.concatenate([step[..., :1], step], axis=-1) < STANDING_MPS  # [..., T], as axis_coords' first point
     for i, j in zip(*np.nonzero(np.isfinite(zones.cross_at))):
         # i's intersection with j, as an arc position along j: cross_at[j, i]
         ahead = (zones.cross_at[j, i] - along[..., j, :]) * np.sign(v_along[..., j, :])
-        speed = np.abs(v_along[..., j, :])
-        through = (speed < STANDING_MPS) | ((speed >= ROLLING_MPS) & (ahead >= -cfg.runway_half_width_m))
+        rolling = np.abs(v_along[..., j, :]) >= ROLLING_MPS
+        through = standing | (rolling & (ahead >= -cfg.runway_half_width_m))
         used[..., i, :] |= occ[..., j, :] & through
     return occ, used
