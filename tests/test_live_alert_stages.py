@@ -43,6 +43,10 @@ def test_a_crossing_behind_a_roll_that_has_passed_is_no_conflict() -> None:
     assert not apart_on_runway(np.array(0.0), np.array(40.0), np.array(200.0), np.array(60.0), cfg)  # chasing it
     assert apart_on_runway(np.array(0.0), np.array(3.0), np.array(200.0), np.array(60.0), cfg)  # crossing at an angle
     assert not apart_on_runway(np.array(0.0), np.array(0.0), np.array(20.0), np.array(60.0), cfg)  # still alongside
+    # a landing behind a departure: separated from 6,000 ft (1,829 m) down the runway unless it catches up
+    assert apart_on_runway(np.array(0.0), np.array(70.0), np.array(3000.0), np.array(83.0), cfg)
+    assert not apart_on_runway(np.array(0.0), np.array(70.0), np.array(1500.0), np.array(83.0), cfg)
+    assert not apart_on_runway(np.array(0.0), np.array(70.0), np.array(3000.0), np.array(40.0), cfg)
 
 
 def test_an_episode_escalates_from_caution_to_warning_once() -> None:
