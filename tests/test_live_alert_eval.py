@@ -164,11 +164,11 @@ def test_alerts_eval_stops_on_sigterm_without_writing(tmp_path: Path, live_root:
     finally:
         if proc.poll() is None:
             proc.kill()
-            proc.wait()
+            proc.wait(timeout=30)
     assert proc.returncode == 130, "".join(seen)[-2000:] + rest[-2000:]
     assert "stopped by a signal" in rest and not (out / "alerts_eval.json").exists()
     if jobs == "2":  # the worker was terminated with its parent, not left replaying
-        assert subprocess.run(["pgrep", "-f", str(live_ckpt)], capture_output=True).returncode == 1
+        assert subprocess.run(["pgrep", "-f", str(live_ckpt)], capture_output=True, timeout=30).returncode == 1
 
 
 def test_bench_live_pools_agents_to_the_requested_count(live_root: Path) -> None:  # noqa: F811
