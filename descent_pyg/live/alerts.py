@@ -42,8 +42,12 @@ SEPARATION, INCURSION = "separation", "runway_incursion"
 KINDS = (SEPARATION, INCURSION)
 CAUTION, WARNING = "caution", "warning"
 STAGES = (CAUTION, WARNING)
-# A caution becomes a warning from this joint conflict probability (docs/alerts.md: the operating point).
-WARNING_PROBABILITY = 0.8
+# A caution becomes a warning from this joint conflict probability, chosen from the operating curves (docs/alerts.md,
+# "Measured"; simulated traffic, trained KMDW / KSFO checkpoints): no threshold reaches 1 false warning per hour, so
+# it is the highest one whose incursion recall before onset stays at or above the state logic's at both airports.
+# At 0.95, false incursion warnings 15.0 / 14.7 per hour (0.8: 25.3 / 24.7), recall before onset 0.54 / 0.65
+# (state logic 0.44 / 0.61); false separation warnings 44.7 / 17.7 per hour (0.8: 82.0 / 39.7) at KMDW / KSFO.
+WARNING_PROBABILITY = 0.95
 Key = Tuple[str, Tuple[int, int], str]
 
 
