@@ -7,6 +7,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -154,11 +155,15 @@ def test_alerts_eval_stops_on_sigterm_without_writing(tmp_path: Path, live_root:
            "KMDW", "--data-root", str(live_root), "--out-dir", str(out), "--no-figures", "--jobs", jobs]
     proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True, env=ENV)
     try:
-        seen = []
-        for line in proc.stderr:  # the runtime is loaded once its log line is out: the replay is under way
+        seen, loaded = [], 0
+        for line in proc.stderr:  # a runtime is loaded once its log line is out (the parent's, then the worker's)
             seen.append(line)
-            if "live KMDW: checkpoint" in line:
+            loaded += "live KMDW: checkpoint" in line
+            if loaded == int(jobs):
                 break
+        kids = [int(k) for k in subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True,
+                                               timeout=30).stdout.split()]
+        assert len(kids) >= int(jobs) - 1, kids  # the worker (and the pool's helper processes) are running
         proc.send_signal(signal.SIGTERM)
         rest = proc.communicate(timeout=120)[1]
     finally:
@@ -167,8 +172,18 @@ def test_alerts_eval_stops_on_sigterm_without_writing(tmp_path: Path, live_root:
             proc.wait(timeout=30)
     assert proc.returncode == 130, "".join(seen)[-2000:] + rest[-2000:]
     assert "stopped by a signal" in rest and not (out / "alerts_eval.json").exists()
-    if jobs == "2":  # the worker was terminated with its parent, not left replaying
-        assert subprocess.run(["pgrep", "-f", str(live_ckpt)], capture_output=True, timeout=30).returncode == 1
+    deadline = time.monotonic() + 30
+    while [k for k in kids if _alive(k)] and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert not [k for k in kids if _alive(k)]  # the worker was terminated with its parent, not left replaying
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0] != "Z"  # a zombie has ended
 
 
 def test_bench_live_pools_agents_to_the_requested_count(live_root: Path) -> None:  # noqa: F811

@@ -264,8 +264,11 @@ class RuntimeSpec:
 _WORKER: Dict[str, Runtime] = {}  # the runtime of a replay worker process, loaded once by its initializer
 
 
-def _init_worker(spec: RuntimeSpec) -> None:
+def _init_worker(spec: RuntimeSpec, log_level: int = logging.INFO) -> None:
     from descent_pyg.live.runtime import load_runtime
+
+    if not logging.getLogger().handlers:  # a spawned worker starts unconfigured: log its files as the parent does
+        logging.basicConfig(level=log_level, format="%(levelname)s %(name)s: %(message)s")
 
     _WORKER["rt"] = load_runtime(spec.checkpoint, spec.airport, spec.data_root, spec.live, spec.threads)
 
@@ -288,7 +291,8 @@ def replay_root_parallel(spec: RuntimeSpec, root: Path, jobs: int, max_files: Op
 
     paths = list_track_files(root, normalize_icao(spec.airport))[: max_files or None]
     ctx = multiprocessing.get_context("spawn")
-    pool = ctx.Pool(processes=max(1, min(jobs, len(paths))), initializer=_init_worker, initargs=(spec,))
+    pool = ctx.Pool(processes=max(1, min(jobs, len(paths))), initializer=_init_worker,
+                    initargs=(spec, logging.getLogger().getEffectiveLevel()))
     try:
         pending = [pool.apply_async(_replay_in_worker, (p, root, max_seconds, tuple(points), batch_ticks, model))
                    for p in paths]
