@@ -19,8 +19,8 @@ from pathlib import Path
 from descent_pyg.cli.live_cmd import _common, live_config
 from descent_pyg.core.errors import DescentInputError
 
-# Successive replayed seconds predicted in one batch: a KMDW or KSFO tick holds 5-40 agents, so 32 ticks make
-# batches of a few hundred scenes, past which a batch no longer speeds a 2-core replay up.
+# Successive replayed seconds predicted in one batch. Against one tick at a time it saved 13 % of the replay of
+# 300 s of a simulated KMDW hour (48.1 -> 42.0 s on a loaded 2-core VM); other sizes were not measured.
 BATCH_TICKS = 32
 
 

@@ -66,8 +66,8 @@ def combine(compliant: Sequence[Mapping[str, object]], injected: Sequence[Mappin
         thresholds = set.intersection(*(set(t) for t in per_report))
         points = []
         for q in sorted(thresholds, key=lambda v: -1.0 if v is None else v):
-            comp = [_by_threshold(r["operating_curves"][kind][name])[q] for r in compliant]
-            inj = [_by_threshold(r["operating_curves"][kind][name])[q] for r in injected]
+            comp = [by_q[q] for by_q in per_report[:len(compliant)]]
+            inj = [by_q[q] for by_q in per_report[len(compliant):]]
             false = sum(int(p["false_warnings"]) for p in comp)
             hours = sum(float(p["hours"]) for p in comp)
             events = sum(int(p["events"]) for p in inj)

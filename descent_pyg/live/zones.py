@@ -7,9 +7,8 @@ agent class are live settings too (:func:`separation_minima`).
 Two agents on one runway are not in conflict once one of them has passed the other and runs away from it
 (:func:`left_behind`): a crossing or a line-up behind a departure that has rolled past the crossing point, or
 behind a landing that has passed it, or a landing 6,000 ft behind a departure, is what ATC clears and what
-runway status lights allow (a runway entrance
-light goes off once the fast traffic has passed its intersection). The simulator allows it too: a departure
-keeps its runway's lock only until it is airborne.
+runway status lights allow (a runway entrance light goes off once the fast traffic has passed its intersection).
+The simulator allows it too: a departure keeps its runway's lock only until it is airborne.
 """
 
 from __future__ import annotations
@@ -64,8 +63,9 @@ def left_behind(along_a: np.ndarray, v_a: np.ndarray, along_b: np.ndarray, v_b: 
     in its direction of travel, and ``a`` does not follow it down the runway (``a``'s speed in ``b``'s direction
     is below ``CHASE_SHARE`` of ``b``'s: a crossing at an angle moves a few m/s along the runway, a second
     take-off roll as fast as the first) or follows it ``SAME_RUNWAY_SEPARATION_M`` or more behind without
-    catching up (a landing or a take-off behind a departure that is 6,000 ft down the runway). Arc positions and speeds along the same runway axis
-    (:func:`~descent_pyg.maps.runway_zones.axis_coords`); any broadcastable shapes; NaN gives False.
+    catching up (a landing or a take-off behind a departure that is 6,000 ft down the runway). Arc positions and
+    speeds along the same runway axis (:func:`~descent_pyg.maps.runway_zones.axis_coords`); any broadcastable
+    shapes; NaN gives False.
     """
     way = np.sign(v_b)
     speed_b = np.abs(v_b)
