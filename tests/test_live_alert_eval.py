@@ -122,6 +122,14 @@ def test_alerts_eval_cli(tmp_path: Path, live_root: Path, live_ckpt: Path) -> No
     assert rep["info"]["hours"] == pytest.approx(40 / 3600)
     assert all(e["t"] < 1672574400 + 40 for e in rep["events"])
     assert rep["metrics"]["descent"]
+    for name, kinds in rep["metrics"].items():  # the episode records add up to the tables
+        for kind, row in kinds.items():
+            mine = [a for a in rep["alerts"] if a["predictor"] == name and a["kind"] == kind]
+            assert len(mine) == row["alerts"] and sum(not a["matched"]["caution"] for a in mine) == row["false_alerts"]
+            warned = [a for a in mine if a["first_warning_t"] is not None]
+            assert len(warned) == rep["metrics_warning"][name][kind]["alerts"]
+            caught = [e for e in rep["events"] if e["kind"] == kind and e["warnable"] and e["warning_s"]["caution"][name] is not None]
+            assert len(caught) == row["caught"]
     for row in rep["metrics"]["descent"].values():
         assert {"recall_at_10s", "recall_at_20s", "recall_at_30s", "precision", "median_warning_s",
                 "false_alerts_per_hour"} <= set(row)

@@ -120,37 +120,59 @@ def test_a_roll_uses_a_crossing_runway_until_it_has_passed_the_intersection() ->
     from descent_pyg.live.zones import runway_use
 
     toward = _roll_north(-900.0, 20.0)  # reaches y = 0 after 45 s
-    occ, used = runway_use(toward, CROSSED, LiveConfig())
+    occ, via = runway_use(toward, CROSSED, LiveConfig())  # [R, T], [R, R, T]: via[0, 1] = uses 09/27 through 18/36
     assert occ[1].all() and not occ[0, :44].any()
-    assert used[0, :46].all()  # through the intersection...
-    assert not used[0, 48:].any()  # ...and no longer once past it by more than the half width
+    assert via[0, 1, :46].all()  # through the intersection...
+    assert not via[0, 1, 48:].any()  # ...and no longer once past it by more than the half width
+    assert not via[1].any() and not via[:, 0].any()  # only 09/27 through 18/36
     standing = _roll_north(200.0, 0.0)  # lined up beyond the intersection, no direction yet
-    assert runway_use(standing, CROSSED, LiveConfig())[1][0].all()
+    assert runway_use(standing, CROSSED, LiveConfig())[1][0, 1].all()
     away = _roll_north(200.0, 20.0)
-    assert not runway_use(away, CROSSED, LiveConfig())[1][0].any()
+    assert not runway_use(away, CROSSED, LiveConfig())[1][0, 1].any()
     taxi = _roll_north(-900.0, 10.0)  # taxiing along 18/36 towards the intersection: uses 18/36 only
-    occ, used = runway_use(taxi, CROSSED, LiveConfig())
-    assert occ[1].all() and not used[0, :80].any()
+    occ, via = runway_use(taxi, CROSSED, LiveConfig())
+    assert occ[1].all() and not via[0, 1, :80].any()
     across = np.stack([1500.0 + 8.0 * np.arange(-1, F + 1, dtype=float) - 20.0, np.full(F + 2, -900.0)], -1)
-    occ, used = runway_use(across, CROSSED, LiveConfig())  # crossing 18/36 at right angles: no speed along it
-    assert occ[1, :3].all() and not used[0].any()
+    occ, via = runway_use(across, CROSSED, LiveConfig())  # crossing 18/36 at right angles: no speed along it
+    assert occ[1, :3].all() and not via[0].any()
 
 
-def _crossing_tick(roll_y0: float) -> TickPrediction:
-    """An aircraft driving onto 09/27 at x = 2200 m (14 s to the strip edge) while a take-off rolls on 18/36."""
+def _crossing_tick(roll_y0: float, entrant_x: float = 1560.0) -> TickPrediction:
+    """An aircraft driving onto 09/27 at ``entrant_x`` (14 s to the strip edge; 60 m from 18/36's centreline by
+    default, inside its holding positions) while a take-off rolls on 18/36."""
     roll = _roll_north(roll_y0, 20.0)
     steps = np.arange(-1, F + 1, dtype=float)
-    drive = np.stack([np.full(F + 2, 2200.0), -100.0 + 5.0 * steps], -1)
+    drive = np.stack([np.full(F + 2, entrant_x), -100.0 + 5.0 * steps], -1)
     paths = np.stack([roll, drive])
     return TickPrediction(0, np.array([1, 2]), np.array([0, 0]), paths[:, 1], paths[:, None, 2:], np.ones((2, 1)),
                           np.zeros(2), np.array([20.0, 5.0]), paths[:, 0])
 
 
-def test_entering_a_runway_whose_crossing_runway_rolls_towards_it_is_an_incursion() -> None:
+def test_entering_a_runway_at_the_intersection_that_a_crossing_roll_heads_for_is_an_incursion() -> None:
     (cand,) = incursion_candidates(_crossing_tick(-900.0), CROSSED, LiveConfig(), set())
     assert (cand.kind, cand.agents, cand.runway) == (INCURSION, (1, 2), "09/27")
-    assert 10 <= cand.step <= 20 and cand.xy[0] == pytest.approx(2200.0)  # the entrant's place, on 09/27
+    assert 10 <= cand.step <= 20 and cand.xy[0] == pytest.approx(1560.0)  # the entrant's place, on 09/27
     # the roll has passed the intersection (y = 0) before the entrant gets there: no conflict
     assert incursion_candidates(_crossing_tick(100.0), CROSSED, LiveConfig(), set()) == []
+    # crossing 09/27 700 m from the intersection: out of the roll's way, as ATC and the simulator allow
+    assert incursion_candidates(_crossing_tick(-900.0, entrant_x=2200.0), CROSSED, LiveConfig(), set()) == []
     # without the crossing runway there is nothing to conflict with
     assert incursion_candidates(_crossing_tick(-900.0), ZONES, LiveConfig(), set()) == []
+
+
+def test_the_state_logic_confines_a_crossing_roll_to_its_intersection() -> None:
+    """A missed hold-short of 09/27 while a take-off on 18/36 rolls towards their intersection: a warning at the
+    intersection (60 m from 18/36's centreline), nothing 700 m away from it."""
+    from descent_pyg.live.alerts import WARNING, AlertTracker
+    from descent_pyg.live.state_logic import StateLogicEngine
+
+    cfg = dataclasses.replace(LiveConfig(), confirm_ticks=1)
+    eng = StateLogicEngine(CROSSED, AlertTracker(get_airport("KMDW").frame, cfg), cfg)
+    stages = {}
+    for x in (1560.0, 2200.0):
+        pos = np.array([[1500.0, -600.0], [x, -45.0]])  # the roll 600 m short of y = 0; the entrant 15 m off the strip
+        prev = np.array([[1500.0, -630.0], [x, -55.0]])  # 30 m/s north; closing at 10 m/s
+        tick = TickPrediction(0, np.array([1, 2]), np.array([0, 0]), pos, np.zeros((2, 1, F, 2)), np.ones((2, 1)),
+                              np.zeros(2), np.array([30.0, 10.0]), prev)
+        stages[x] = [(c.runway, c.stage) for c in eng.candidates(tick)]
+    assert stages == {1560.0: [("09/27", WARNING)], 2200.0: []}

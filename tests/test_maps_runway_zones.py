@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from descent_pyg.maps.airfield import load_airfield
-from descent_pyg.maps.runway_zones import (EXTENSION_M, MIN_PAVED_M, RunwayZones, ZoneGeometry, paved_extent,
-                                           runway_use)
+from descent_pyg.maps.runway_zones import (CROSSING_ZONE_M, EXTENSION_M, MIN_PAVED_M, RunwayZones, ZoneGeometry,
+                                           crossing_stretch, paved_extent, runway_use, uses)
 
 
 @pytest.fixture(scope="module")
@@ -44,9 +44,27 @@ def test_a_roll_occupies_its_runway_and_uses_the_crossings_ahead(zones):
     assert len(crossing) and (z.cross_at[0, crossing] > start + 300.0).all()
     roll = np.stack([_along(z, 0, start), _along(z, 0, start + 60.0)])  # 60 m/s along runway 0
     beside = np.stack([_along(z, 1, z.paved[1, 0] + 200.0, 120.0)] * 2)  # standing 120 m off runway 1
-    occupied, used = runway_use(np.stack([roll, beside]), z, ZoneGeometry())  # [2, R, 2]
+    occupied, via = runway_use(np.stack([roll, beside]), z, ZoneGeometry())  # [2, R, 2], [2, R, R, 2]
     assert occupied[0, :, -1].tolist() == [k == 0 for k in range(len(z))]
-    assert used[0, crossing, -1].all() and not occupied[0, crossing, -1].any()  # in use through the crossing
+    assert via[0, crossing, 0, -1].all() and not occupied[0, crossing, -1].any()  # in use through the crossing
+    assert not np.delete(via[0, :, :, -1], 0, axis=1).any()  # through runway 0 only
     back = np.stack([_along(z, 0, z.cross_at[0, crossing].max() + 200.0), _along(z, 0, z.cross_at[0, crossing].max() + 260.0)])
-    assert not runway_use(back, z, ZoneGeometry())[1][crossing, -1].any()  # past every crossing: no longer in use
-    assert not occupied[1, :, -1].any() and not used[1, :, -1].any()  # 120 m off the centreline: off the strip
+    assert not runway_use(back, z, ZoneGeometry())[1][crossing, :, -1].any()  # past every crossing: no longer in use
+    assert not occupied[1, :, -1].any() and not via[1, :, :, -1].any()  # 120 m off the centreline: off the strip
+
+
+def test_a_crossing_roll_uses_only_the_stretch_of_the_crossed_runway_inside_its_holding_positions(zones):
+    """An entrant of a crossed runway meets the roll only between the rolling runway's holding positions."""
+    _, z = zones
+    k = int(np.flatnonzero(np.isfinite(z.cross_at[:, 0]))[0])  # a runway crossing runway 0
+    meet = z.cross_at[k, 0]  # arc along k of the intersection
+    roll = np.stack([_along(z, 0, z.paved[0, 0] + 200.0), _along(z, 0, z.paved[0, 0] + 260.0)])
+    occ, via = runway_use(roll, z, ZoneGeometry())
+    span = z.cross_span[k, 0]
+    assert span >= CROSSING_ZONE_M
+    for offset, meets in [(0.0, True), (0.9 * span, True), (1.1 * span, False), (400.0, False)]:
+        entrant = np.stack([_along(z, k, meet + offset, 40.0), _along(z, k, meet + offset, 20.0)])  # onto runway k
+        assert uses(occ, via, crossing_stretch(entrant, z))[k, -1] == meets, offset
+        rel = entrant[-1] - z.origin[0]  # the entrant's distance from runway 0's centreline is what decides
+        assert (abs(rel[0] * z.axis[0][1] - rel[1] * z.axis[0][0]) <= 1.001 * CROSSING_ZONE_M) == meets
+    assert uses(occ, via, crossing_stretch(entrant, z))[0, -1]  # its own runway: used wherever the entrant is

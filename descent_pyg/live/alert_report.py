@@ -9,10 +9,10 @@ from typing import Dict, List, Mapping, Optional, Sequence
 import numpy as np
 
 from descent_pyg.live.alert_eval import (LEADS_S, RECORDED_FUTURE, STATE_LOGIC, Replay, decision_leads, incursion_causes, metrics,
-                                         point_metrics)
+                                         match, point_metrics)
 from descent_pyg.live.alert_plots import all_pngs, curve_png
 from descent_pyg.live.alert_scores import CURVE_THRESHOLDS, incursion_timing, operating_curve, with_intervals
-from descent_pyg.live.alerts import KINDS, WARNING
+from descent_pyg.live.alerts import KINDS, STAGES, WARNING
 from descent_pyg.live.runtime import CV_NAME, MODEL_NAME, Runtime
 
 
@@ -134,6 +134,28 @@ def _thresholds(name: str) -> Sequence[float]:
     return () if name in (RECORDED_FUTURE, STATE_LOGIC) else CURVE_THRESHOLDS
 
 
+def episode_records(replays: Sequence[Replay], horizon: int) -> Dict[str, List[Dict[str, object]]]:
+    """Every true event with each predictor's warning time per stage (``warning_s``: ``{stage: {predictor: s or
+    None}}``), and every alert episode with whether it matched an event (``matched``: ``{stage: bool}``), each
+    with its file: what a post-hoc analysis (by manoeuvre, by place) reads without replaying."""
+    events: List[Dict[str, object]] = []
+    alerts: List[Dict[str, object]] = []
+    for r in replays:
+        scored = {stage: match(r, horizon, stage) for stage in STAGES}
+        for k, e in enumerate(r.events):
+            events.append({**e.record(), "file": r.file.name,
+                           "warning_s": {stage: scored[stage]["matches"][k].warning for stage in STAGES}})
+        for name, episodes in r.alerts.items():
+            for a in episodes:
+                alerts.append({"predictor": name, "file": r.file.name, "id": a.id, "kind": a.kind,
+                               "agents": list(a.agents), "runway": a.runway or None, "first_t": int(a.first_t),
+                               "first_warning_t": a.first_warning_t, "closed_t": a.closed_t,
+                               "max_probability": round(float(a.max_prob), 3),
+                               "x_m": round(float(a.xy[0]), 1), "y_m": round(float(a.xy[1]), 1),
+                               "matched": {stage: a.id in scored[stage]["matched_alerts"][name] for stage in STAGES}})
+    return {"events": events, "alerts": alerts}
+
+
 def write_report(rt: Runtime, replays: Sequence[Replay], out_dir: Path, figures: bool = True) -> Dict[str, object]:
     """Write ``alerts_eval.json``, ``alerts_eval.md`` (and the PNGs) under ``out_dir``; returns the JSON content."""
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -157,7 +179,7 @@ def write_report(rt: Runtime, replays: Sequence[Replay], out_dir: Path, figures:
     report = {"info": info, "metrics": table, "metrics_warning": warning, "incursion_timing": timing,
               "operating_curves": curves, "incursions_by_cause": causes, "incursion_decision_leads": decided,
               "operating_points": points,
-              "events": [e.record() for r in replays for e in r.events]}
+              **episode_records(replays, horizon)}
     if figures and replays:
         shown = MODEL_NAME if MODEL_NAME in replays[0].alerts else CV_NAME  # --no-model replays have no DESCENT
         report["figures"] = all_pngs(replays, rt.airfield, out_dir, shown, horizon)

@@ -8,8 +8,9 @@ Each agent's modes are independent draws with their probabilities; a pair's conf
   new alert (an open one stays open while the conflict lasts);
 - *runway incursion*: one agent (the entrant) is predicted to occupy a runway that it does not occupy now
   (:func:`~descent_pyg.live.zones.occupancy`: the strip, or short final) while the other uses it at the
-  same second (:func:`~descent_pyg.live.zones.runway_use`: occupies it, or rolls or lands on a runway
-  crossing it and has not passed the intersection yet), unless at that second one of the two has passed the
+  same second at the entrant's place (:func:`~descent_pyg.live.zones.runway_use`: occupies it, or rolls or
+  lands on a runway crossing it, has not passed the intersection yet, and the entrant is at that intersection,
+  :func:`~descent_pyg.live.zones.crossing_stretch`), unless at that second one of the two has passed the
   other on the runway and runs away from it (:func:`~descent_pyg.live.zones.apart_on_runway`); where both
   could be the entrant, the more probable one (on a tie the later one).
 
@@ -36,7 +37,8 @@ from descent_pyg.core.geodesy import AirportFrame
 from descent_pyg.live.config import LiveConfig
 from descent_pyg.live.output import iso_time
 from descent_pyg.live.predict import TickPrediction
-from descent_pyg.live.zones import RunwayZones, apart_on_runway, axis_coords, runway_use, separation_minima
+from descent_pyg.live.zones import (RunwayZones, apart_on_runway, axis_coords, crossing_stretch, runway_use,
+                                    separation_minima, uses)
 
 SEPARATION, INCURSION = "separation", "runway_incursion"
 KINDS = (SEPARATION, INCURSION)
@@ -127,18 +129,20 @@ def _mode_point(pred: TickPrediction, path: np.ndarray, i: int, j: int, s: int, 
 def incursion_candidates(pred: TickPrediction, zones: RunwayZones, cfg: LiveConfig, open_keys: Set[Key]) -> List[Candidate]:
     """Pairs with one agent predicted to enter a runway while the other uses it at the same second.
 
-    The entrant occupies the runway at that second and not now; the other agent uses it then
-    (:func:`~descent_pyg.live.zones.runway_use`: on it, or on a crossing runway before the intersection).
-    An open episode goes on while its conflict is predicted, entrant on the runway or not.
+    The entrant occupies the runway at that second and not now; the other agent uses it then at the entrant's
+    place (:func:`~descent_pyg.live.zones.uses`: on it, or on a crossing runway before the intersection with the
+    entrant on the intersection's stretch). An open episode goes on while its conflict is predicted, entrant on
+    the runway or not.
     """
     if pred.num_agents < 2 or len(zones) == 0:
         return []
     path = _paths(pred)
-    occ, used = (a[..., 1:] for a in runway_use(path, zones, cfg))  # [B, k, R, F+1], step 0 = now
+    occ, via = (a[..., 1:] for a in runway_use(path, zones, cfg))  # [B, k, R, F+1], [B, k, R, R, F+1]; step 0 = now
+    near = crossing_stretch(path, zones)[..., 1:]  # [B, k, R, R, F+1]
     along, _, v_along = (a[..., 1:] for a in axis_coords(path, zones))  # [B, k, R, F+1]
     out = []
     for r in range(len(zones)):
-        users = np.flatnonzero(used[:, :, r].any((1, 2)))
+        users = np.flatnonzero((occ[:, :, r] | via[:, :, r].any(2)).any((1, 2)))
         if len(users) < 2 or not occ[users, :, r].any():
             continue
         on_now = occ[:, :, r, 0].any(1)  # [B]
@@ -152,8 +156,10 @@ def incursion_candidates(pred: TickPrediction, zones: RunwayZones, cfg: LiveConf
         apart = apart_on_runway(along[ai, :, r][:, :, None], v_along[ai, :, r][:, :, None],
                                 along[aj, :, r][:, None], v_along[aj, :, r][:, None], cfg)  # [P, k, k, F+1]
         occ_i, occ_j = occ[ai, :, r][:, :, None], occ[aj, :, r][:, None]
-        i_in = occ_i & used[aj, :, r][:, None] & ~(apart & occ_j) & (is_open | ~on_now[ai])[:, None, None, None]
-        j_in = used[ai, :, r][:, :, None] & occ_j & ~(apart & occ_i) & (is_open | ~on_now[aj])[:, None, None, None]
+        j_uses = uses(occ_j, via[aj, :, r][:, None], near[ai, :, r][:, :, None])  # at i's place: [P, k, k, F+1]
+        i_uses = uses(occ_i, via[ai, :, r][:, :, None], near[aj, :, r][:, None])  # at j's place
+        i_in = occ_i & j_uses & ~(apart & occ_j) & (is_open | ~on_now[ai])[:, None, None, None]
+        j_in = i_uses & occ_j & ~(apart & occ_i) & (is_open | ~on_now[aj])[:, None, None, None]
         joint = pred.probs[ai][:, :, None] * pred.probs[aj][:, None, :]  # [P, k, k]
         prob, step = _best(i_in | j_in, joint)
         for p in np.flatnonzero(prob >= cfg.min_probability):

@@ -4,7 +4,7 @@ In the manner of ASDE-X Safety Logic and runway status lights (RWSL), no traject
 each tick, every agent's position now and one second before (its velocity) is set against the runway zones
 (:mod:`descent_pyg.live.zones`), and an alert is raised where a runway is *in use* by one agent
 (:func:`~descent_pyg.live.zones.runway_use` at this second: on its strip, on short final, or rolling on a
-crossing runway towards the intersection) and another, not on the strip, is about to enter it:
+crossing runway towards the intersection, where the other is at that intersection) and another, not on the strip, is about to enter it:
 
 - *committed*: it closes on the strip edge so fast that stopping short of it would take a deceleration of
   at least ``caution_decel_mps2`` (caution) or ``warning_decel_mps2`` (warning). Taxi traffic that will hold
@@ -35,7 +35,7 @@ import numpy as np
 from descent_pyg.live.alerts import CAUTION, INCURSION, WARNING, AlertTracker, Candidate
 from descent_pyg.live.config import LiveConfig
 from descent_pyg.live.predict import TickPrediction
-from descent_pyg.live.zones import RunwayZones, apart_on_runway, axis_coords, runway_use
+from descent_pyg.live.zones import RunwayZones, apart_on_runway, axis_coords, crossing_stretch, runway_use, uses
 
 STOPPED_MPS = 0.5
 STAGE_PROB = {CAUTION: 0.5, WARNING: 1.0}
@@ -74,7 +74,9 @@ class StateLogicEngine:
         if pred.num_agents < 2 or len(self.zones) == 0:
             return []
         path = np.stack([pred.prev, pred.pos], 1)  # [B, 2, 2]
-        occ, used = (a[:, :, 1] for a in runway_use(path, self.zones, self.cfg))  # [B, R] now
+        occ_t, via = (a[..., 1:] for a in runway_use(path, self.zones, self.cfg))  # [B, R, 1], [B, R, R, 1]: now
+        near = crossing_stretch(path, self.zones)[..., 1:]  # [B, R, R, 1]
+        occ = occ_t[..., 0]  # [B, R]
         along, cross, v_along = (a[:, :, 1] for a in axis_coords(path, self.zones))  # [B, R]
         cross_prev = axis_coords(path, self.zones)[1][:, :, 0]
         gap = cross - self.cfg.runway_half_width_m  # [B, R] m to the strip edge (<= 0 on the strip)
@@ -84,7 +86,7 @@ class StateLogicEngine:
         strip = occ & (gap <= 0) & beside
         out: List[Candidate] = []
         for r in range(len(self.zones)):
-            users = np.flatnonzero(used[:, r])
+            users = np.flatnonzero(occ[:, r] | via[:, r, :, 0].any(1))
             if len(users) == 0:
                 continue
             for e in range(pred.num_agents):
@@ -92,8 +94,8 @@ class StateLogicEngine:
                 if stage is None:
                     continue
                 for u in users:
-                    if u == e or (occ[e, r] and not strip[u, r]):
-                        continue
+                    if u == e or (occ[e, r] and not strip[u, r]) or not uses(occ_t[u], via[u], near[e])[r, 0]:
+                        continue  # u not on the strip (e on final), or u's crossing runway meets r away from e
                     if apart_on_runway(along[e, r], v_along[e, r], along[u, r], v_along[u, r], self.cfg):
                         continue
                     pair = tuple(sorted((int(pred.agent_ids[e]), int(pred.agent_ids[u]))))

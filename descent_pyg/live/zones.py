@@ -1,6 +1,6 @@
 """Conflict geometry shared by the alerts (on predicted modes) and the true events (on recorded tracks).
 
-The runway geometry itself (paved strips, short finals, use through crossing runways) is
+The runway geometry itself (paved strips, short finals, use at the intersections of crossing runways) is
 :mod:`descent_pyg.maps.runway_zones`; here it takes its settings from ``LiveConfig``. Separation minima by
 agent class are live settings too (:func:`separation_minima`).
 
@@ -20,7 +20,7 @@ import numpy as np
 from descent_pyg.core import keys as K
 from descent_pyg.live.config import LiveConfig
 from descent_pyg.maps import runway_zones
-from descent_pyg.maps.runway_zones import RunwayZones, ZoneGeometry, axis_coords
+from descent_pyg.maps.runway_zones import RunwayZones, ZoneGeometry, axis_coords, crossing_stretch, uses
 
 # An agent moving along the runway at this share of the speed of one ahead of it follows it down the runway.
 CHASE_SHARE = 0.5
@@ -30,7 +30,8 @@ CHASE_SHARE = 0.5
 # airborne).
 SAME_RUNWAY_SEPARATION_M = 1829.0
 
-__all__ = ["RunwayZones", "axis_coords", "apart_on_runway", "left_behind", "occupancy", "runway_use", "separation_minima", "zone_geometry"]
+__all__ = ["RunwayZones", "axis_coords", "apart_on_runway", "crossing_stretch", "left_behind", "occupancy", "runway_use",
+           "separation_minima", "uses", "zone_geometry"]
 
 
 def zone_geometry(cfg: LiveConfig) -> ZoneGeometry:
@@ -44,7 +45,10 @@ def occupancy(points: np.ndarray, zones: RunwayZones, cfg: LiveConfig) -> np.nda
 
 
 def runway_use(points: np.ndarray, zones: RunwayZones, cfg: LiveConfig) -> Tuple[np.ndarray, np.ndarray]:
-    """:func:`descent_pyg.maps.runway_zones.runway_use` with ``cfg``'s zones. ``[..., T, 2]`` -> two ``[..., R, T]``."""
+    """:func:`descent_pyg.maps.runway_zones.runway_use` with ``cfg``'s zones.
+
+    Shapes: ``[..., T, 2]`` -> occupied ``[..., R, T]``, via ``[..., R, R, T]``.
+    """
     return runway_zones.runway_use(points, zones, zone_geometry(cfg))
 
 

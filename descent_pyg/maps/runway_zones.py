@@ -4,11 +4,14 @@ The runway lines of the map include AmeliaMaps' ``EXTENSION_M`` (1609 m) extensi
 runway is the middle part (:func:`paved_extent`, the simulator's rule as well). A runway is *occupied*
 (:func:`occupancy`) by a point inside its paved strip (``runway_half_width_m`` of the centreline) or on short
 final (within ``final_zone_m`` of a paved end on the extended centreline, moving towards the runway faster than
-``final_min_speed_mps``). It is *in use* (:func:`runway_use`) by an agent that occupies it, or that rolls on a
-runway crossing it and has not yet passed the intersection: a take-off roll or a landing on a crossing runway
-will run through it. That is the clearance rule ATC applies to intersecting runways, and the simulator's: a
-take-off owns every runway its roll crosses from its hold line until it has passed it, and a landing takes the
-runways it crosses when it reaches them (:mod:`descent_pyg.sim.locks`).
+``final_min_speed_mps``). It is *in use* (:func:`runway_use`) by an agent that occupies it, and, at their
+intersection, by one that rolls on a runway crossing it and has not yet passed the intersection: a take-off roll or
+a landing on a crossing runway will run through it. That use covers only the stretch of the runway inside the
+crossing runway's holding positions (:data:`CROSSING_ZONE_M` of its centreline, :func:`crossing_stretch`): a roll on
+runway ``j`` meets nothing that crosses runway ``i`` farther from the intersection. That is the clearance rule ATC
+applies to intersecting runways, and the simulator's: a take-off owns every runway its roll crosses from its hold
+line until it has passed it, and a landing takes the runways it crosses when it reaches them
+(:mod:`descent_pyg.sim.locks`).
 
 One geometry serves the simulator's runway locks (:mod:`descent_pyg.sim.world` takes its paved extent from here),
 the live alerts and the true events (:mod:`descent_pyg.live.zones`, with the settings of ``LiveConfig``); it
@@ -50,7 +53,9 @@ class RunwayZones:
 
     ``cross_at [R, R]`` (derived): arc position along runway ``i`` of the point where runway ``j``'s paved
     centreline crosses or comes within ``TOUCH_M`` of runway ``i``'s, NaN where they do not meet (and on
-    the diagonal).
+    the diagonal). ``cross_span [R, R]`` (derived): half the length of runway ``i``'s stretch within
+    :data:`CROSSING_ZONE_M` of runway ``j``'s centreline (``CROSSING_ZONE_M / sin`` of their angle, the angle taken
+    as at least ``MIN_CROSSING_DEG``), NaN where they do not meet.
     """
 
     names: List[str]
@@ -58,6 +63,7 @@ class RunwayZones:
     axis: np.ndarray
     paved: np.ndarray
     cross_at: np.ndarray = field(init=False, repr=False)
+    cross_span: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         n = len(self.names)
@@ -66,6 +72,9 @@ class RunwayZones:
             for j in range(n):
                 if i != j:
                     self.cross_at[i, j] = self.paved[i, 0] + _meeting_arc(self._paved_ends(i), self._paved_ends(j))
+        sine = np.abs(self.axis[:, None, 0] * self.axis[None, :, 1] - self.axis[:, None, 1] * self.axis[None, :, 0])
+        sine = np.maximum(sine, np.sin(np.radians(MIN_CROSSING_DEG)))  # [R, R]
+        self.cross_span = np.where(np.isfinite(self.cross_at), CROSSING_ZONE_M / sine, np.nan)
 
     def _paved_ends(self, i: int) -> Tuple[np.ndarray, np.ndarray]:
         return self.origin[i] + self.axis[i] * self.paved[i, 0], self.origin[i] + self.axis[i] * self.paved[i, 1]
@@ -95,6 +104,16 @@ STANDING_MPS = 1.0
 # simulator's taxi straights are 9-15 m/s, airlines' taxi limit is about 30 kt), so a taxi crossing or a
 # back-taxi of a runway does not put the runways crossing it in use.
 ROLLING_MPS = 18.0
+# A roll on runway j uses a runway i that it crosses within this distance of j's centreline: between j's runway
+# holding positions, 250 ft from the centreline for the approach category C/D runways of these airports (FAA AC
+# 150/5300-13B, runway to holding position separation). Traffic crossing runway i farther from the intersection is
+# not in the roll's way: the simulator lets a crossing of i go ahead while a landing on j is still short of i (the
+# landing books i only from a few seconds before it reaches it), and the recorded future warned of every such
+# crossing, 150-500 m from the intersection, while runway i's whole length counted as in use.
+CROSSING_ZONE_M = 76.0
+# Runways that meet at a shallower angle than this (a runway end touching another's edge) are taken as meeting at
+# it, so that the stretch of runway i within CROSSING_ZONE_M of j stays short.
+MIN_CROSSING_DEG = 30.0
 
 
 def _meeting_arc(a: Tuple[np.ndarray, np.ndarray], b: Tuple[np.ndarray, np.ndarray]) -> float:
@@ -152,19 +171,20 @@ def _occupancy(along: np.ndarray, cross: np.ndarray, v_along: np.ndarray, zones:
 
 
 def runway_use(points: np.ndarray, zones: RunwayZones, cfg: ZoneGeometry) -> Tuple[np.ndarray, np.ndarray]:
-    """Which runway each point occupies, and which it uses (see the module docstring).
+    """Which runway each point occupies, and which crossing runways it uses at their intersection.
 
-    An agent on runway ``j`` uses a runway ``i`` that crosses ``j`` while it rolls along ``j`` (``ROLLING_MPS`` or
-    faster) with the intersection ahead of it (or within ``runway_half_width_m`` behind it), or while it stands
-    on ``j`` (slower than ``STANDING_MPS``: a lined-up aircraft may roll either way). Taxiing on or across ``j``
-    uses only ``j``.
+    An agent on runway ``j`` uses a runway ``i`` that crosses ``j`` (``via[..., i, j, t]``) while it rolls along
+    ``j`` (``ROLLING_MPS`` or faster) with the intersection ahead of it (or within ``runway_half_width_m`` behind
+    it), or while it stands on ``j`` (slower than ``STANDING_MPS``: a lined-up aircraft may roll either way).
+    Taxiing on or across ``j`` uses only ``j``. That use is of runway ``i``'s stretch at the intersection
+    (:func:`crossing_stretch`); :func:`uses` combines the two for an entrant at a given place.
 
     Shapes:
-        points ``[..., T, 2]`` (T >= 2) -> occupied, used: ``[..., R, T]`` bool (used includes occupied).
+        points ``[..., T, 2]`` (T >= 2) -> occupied ``[..., R, T]`` bool, via ``[..., R, R, T]`` bool.
     """
     along, cross, v_along = axis_coords(points, zones)
     occ = _occupancy(along, cross, v_along, zones, cfg)
-    used = occ.copy()
+    via = np.zeros(occ.shape[:-2] + (len(zones), len(zones), occ.shape[-1]), dtype=bool)
     step = np.linalg.norm(np.diff(points, axis=-2), axis=-1)  # [..., T-1] m/s
     standing = np.concatenate([step[..., :1], step], axis=-1) < STANDING_MPS  # [..., T], as axis_coords' first point
     for i, j in zip(*np.nonzero(np.isfinite(zones.cross_at))):
@@ -172,5 +192,26 @@ def runway_use(points: np.ndarray, zones: RunwayZones, cfg: ZoneGeometry) -> Tup
         ahead = (zones.cross_at[j, i] - along[..., j, :]) * np.sign(v_along[..., j, :])
         rolling = np.abs(v_along[..., j, :]) >= ROLLING_MPS
         through = standing | (rolling & (ahead >= -cfg.runway_half_width_m))
-        used[..., i, :] |= occ[..., j, :] & through
-    return occ, used
+        via[..., i, j, :] = occ[..., j, :] & through
+    return occ, via
+
+
+def crossing_stretch(points: np.ndarray, zones: RunwayZones) -> np.ndarray:
+    """Whether each point lies along runway ``i`` within ``cross_span[i, j]`` of its intersection with runway ``j``
+    (arc position only: where on runway ``i``, were the point on it, a roll on ``j`` would meet it).
+
+    Shapes:
+        points ``[..., T, 2]`` (T >= 2) -> ``[..., R, R, T]`` bool (False where the runways do not meet).
+    """
+    along = axis_coords(points, zones)[0]  # [..., R, T]
+    with np.errstate(invalid="ignore"):
+        return np.abs(along[..., :, None, :] - zones.cross_at[:, :, None]) <= zones.cross_span[:, :, None]
+
+
+def uses(occ: np.ndarray, via: np.ndarray, near: np.ndarray) -> np.ndarray:
+    """Does an agent use a runway at the place of another: it occupies it, or it uses it through a crossing
+    runway (:func:`runway_use`'s ``via``) and the other's place lies on that intersection's stretch
+    (:func:`crossing_stretch`'s ``near``, of the other agent)? Broadcastable shapes ``[..., R, T]``,
+    ``[..., R, R, T]``, ``[..., R, R, T]`` -> ``[..., R, T]`` bool.
+    """
+    return occ | (via & near).any(-2)
