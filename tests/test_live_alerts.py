@@ -137,10 +137,30 @@ def test_a_roll_uses_a_crossing_runway_until_it_has_passed_the_intersection() ->
     assert occ[1, :3].all() and not via[0].any()
 
 
-def _crossing_tick(roll_y0: float, entrant_x: float = 1560.0) -> TickPrediction:
+def _takeoff_north(y0: float, v0: float, accel: float = 2.0) -> np.ndarray:
+    """``[F+2, 2]``: previous, now, then F seconds along 18/36 (x = 1500) from ``y0``, at ``v0`` now and gaining
+    ``accel`` m/s per second."""
+    steps = np.arange(-1, F + 1, dtype=float)
+    return np.stack([np.full(F + 2, 1500.0), y0 + v0 * steps + 0.5 * accel * steps ** 2], -1)
+
+
+def test_a_take_off_uses_the_whole_crossed_runway_a_landing_its_intersection() -> None:
+    from descent_pyg.maps.runway_zones import VIA_INTERSECTION, VIA_RUNWAY
+    from descent_pyg.live.zones import runway_use
+
+    landing = runway_use(_roll_north(-900.0, 20.0), CROSSED, LiveConfig())[1][0, 1]  # [T] uses 09/27 through 18/36
+    assert (landing[2:46] == VIA_INTERSECTION).all()
+    takeoff = runway_use(_takeoff_north(-900.0, 20.0), CROSSED, LiveConfig())[1][0, 1]
+    reach = int(np.argmax(_takeoff_north(-900.0, 20.0)[:, 1] > 30.0))  # the first point past the intersection
+    assert (takeoff[2:reach] == VIA_RUNWAY).all() and not takeoff[reach + 1:].any()
+    assert (runway_use(_roll_north(200.0, 0.0), CROSSED, LiveConfig())[1][0, 1] == VIA_RUNWAY).all()  # lined up
+
+
+def _crossing_tick(roll_y0: float, entrant_x: float = 1560.0, accel: float = 0.0) -> TickPrediction:
     """An aircraft driving onto 09/27 at ``entrant_x`` (14 s to the strip edge; 60 m from 18/36's centreline by
-    default, inside its holding positions) while a take-off rolls on 18/36."""
-    roll = _roll_north(roll_y0, 20.0)
+    default, inside its holding positions) while an aircraft rolls on 18/36 at 20 m/s, gaining ``accel`` m/s per
+    second (0: a landing roll; 2: a take-off)."""
+    roll = _takeoff_north(roll_y0, 20.0, accel)
     steps = np.arange(-1, F + 1, dtype=float)
     drive = np.stack([np.full(F + 2, entrant_x), -100.0 + 5.0 * steps], -1)
     paths = np.stack([roll, drive])
@@ -154,25 +174,36 @@ def test_entering_a_runway_at_the_intersection_that_a_crossing_roll_heads_for_is
     assert 10 <= cand.step <= 20 and cand.xy[0] == pytest.approx(1560.0)  # the entrant's place, on 09/27
     # the roll has passed the intersection (y = 0) before the entrant gets there: no conflict
     assert incursion_candidates(_crossing_tick(100.0), CROSSED, LiveConfig(), set()) == []
-    # crossing 09/27 700 m from the intersection: out of the roll's way, as ATC and the simulator allow
+    # crossing 09/27 700 m from the intersection: out of a landing's way, as the simulator allows
     assert incursion_candidates(_crossing_tick(-900.0, entrant_x=2200.0), CROSSED, LiveConfig(), set()) == []
+    # but a take-off owns every runway it will cross until it has passed it (the simulator's runway locks)
+    (cand,) = incursion_candidates(_crossing_tick(-1500.0, entrant_x=2200.0, accel=2.0), CROSSED, LiveConfig(), set())
+    assert (cand.agents, cand.runway) == ((1, 2), "09/27") and cand.xy[0] == pytest.approx(2200.0)
     # without the crossing runway there is nothing to conflict with
     assert incursion_candidates(_crossing_tick(-900.0), ZONES, LiveConfig(), set()) == []
 
 
 def test_the_state_logic_confines_a_crossing_roll_to_its_intersection() -> None:
-    """A missed hold-short of 09/27 while a take-off on 18/36 rolls towards their intersection: a warning at the
-    intersection (60 m from 18/36's centreline), nothing 700 m away from it."""
+    """A missed hold-short of 09/27 while a landing on 18/36 rolls towards their intersection: a warning at the
+    intersection (60 m from 18/36's centreline), nothing 700 m away from it; a take-off: a warning there too."""
     from descent_pyg.live.alerts import WARNING, AlertTracker
     from descent_pyg.live.state_logic import StateLogicEngine
 
     cfg = dataclasses.replace(LiveConfig(), confirm_ticks=1)
-    eng = StateLogicEngine(CROSSED, AlertTracker(get_airport("KMDW").frame, cfg), cfg)
+
+    def tick(t: int, x: float, roll_prev: float, roll_now: float) -> TickPrediction:
+        pos = np.array([[1500.0, roll_now], [x, -45.0]])  # the roll short of y = 0; the entrant 15 m off the strip
+        prev = np.array([[1500.0, roll_prev], [x, -55.0]])  # closing at 10 m/s
+        return TickPrediction(t, np.array([1, 2]), np.array([0, 0]), pos, np.zeros((2, 1, F, 2)), np.ones((2, 1)),
+                              np.zeros(2), np.array([roll_now - roll_prev, 10.0]), prev)
+
     stages = {}
-    for x in (1560.0, 2200.0):
-        pos = np.array([[1500.0, -600.0], [x, -45.0]])  # the roll 600 m short of y = 0; the entrant 15 m off the strip
-        prev = np.array([[1500.0, -630.0], [x, -55.0]])  # 30 m/s north; closing at 10 m/s
-        tick = TickPrediction(0, np.array([1, 2]), np.array([0, 0]), pos, np.zeros((2, 1, F, 2)), np.ones((2, 1)),
-                              np.zeros(2), np.array([30.0, 10.0]), prev)
-        stages[x] = [(c.runway, c.stage) for c in eng.candidates(tick)]
+    for x in (1560.0, 2200.0):  # a landing at a steady 30 m/s
+        eng = StateLogicEngine(CROSSED, AlertTracker(get_airport("KMDW").frame, cfg), cfg)
+        eng.candidates(tick(0, x, -660.0, -630.0))
+        stages[x] = [(c.runway, c.stage) for c in eng.candidates(tick(1, x, -630.0, -600.0))]
     assert stages == {1560.0: [("09/27", WARNING)], 2200.0: []}
+    # a take-off gaining 2 m/s per second owns all of 09/27 until it has passed the intersection
+    eng = StateLogicEngine(CROSSED, AlertTracker(get_airport("KMDW").frame, cfg), cfg)
+    assert eng.candidates(tick(0, 2200.0, -658.0, -630.0)) == []  # one second seen: its speed change is not known
+    assert [(c.runway, c.stage) for c in eng.candidates(tick(1, 2200.0, -630.0, -600.0))] == [("09/27", WARNING)]

@@ -11,7 +11,8 @@ import numpy as np
 from descent_pyg.live.alert_eval import (LEADS_S, RECORDED_FUTURE, STATE_LOGIC, Replay, decision_leads, incursion_causes, metrics,
                                          match, point_metrics)
 from descent_pyg.live.alert_plots import all_pngs, curve_png
-from descent_pyg.live.alert_scores import CURVE_THRESHOLDS, incursion_timing, operating_curve, with_intervals
+from descent_pyg.live.alert_scores import (CURVE_THRESHOLDS, LOCK_ONLY, SHARED, incursion_timing, operating_curve,
+                                          with_intervals)
 from descent_pyg.live.alerts import KINDS, STAGES, WARNING
 from descent_pyg.live.runtime import CV_NAME, MODEL_NAME, Runtime
 
@@ -87,13 +88,18 @@ def _warning_lines(table: Mapping[str, Mapping[str, Mapping]], timing: Mapping[s
                          f"{_cell(fr['per_hour'], '.1f')} [{_cell(fr['per_hour_lo'], '.1f')}, {_cell(fr['per_hour_hi'], '.1f')}] |")
     if timing:
         lines += ["", "Injected incursions at the warning stage (reaction delay: first warning - side file `decided_t`):", "",
-                  "| predictor | events | warned before onset [95 % Wilson] | median warning | median reaction delay |",
-                  "|---|---|---|---|---|"]
-        for name, r in timing.items():
-            lines.append(f"| {_name(name)} | {r['events']} | {r['warned_before_onset']} ({_cell(r['share_warned'], '.2f')}) "
-                         f"[{_cell(r['share_lo'], '.2f')}, {_cell(r['share_hi'], '.2f')}] | {_cell(r['median_warning_s'], '.0f')} s | "
-                         f"{_cell(r['median_reaction_delay_s'], '.0f')} s |")
+                  "| predictor | incursions | events | warned before onset [95 % Wilson] | median warning | median reaction delay |",
+                  "|---|---|---|---|---|---|"]
+        for name, row in timing.items():
+            parts = [("all", row)] + [(f"{label} ({LOCK_NOTE[label]})", r) for label, r in row["by_source"].items()]
+            for label, r in parts:
+                lines.append(f"| {_name(name)} | {label} | {r['events']} | {r['warned_before_onset']} "
+                             f"({_cell(r['share_warned'], '.2f')}) [{_cell(r['share_lo'], '.2f')}, {_cell(r['share_hi'], '.2f')}] | "
+                             f"{_cell(r['median_warning_s'], '.0f')} s | {_cell(r['median_reaction_delay_s'], '.0f')} s |")
     return lines
+
+
+LOCK_NOTE = {SHARED: "both on the runway in the tracks", LOCK_ONLY: "only the side file: never on it together"}
 
 
 def _name(name: str) -> str:

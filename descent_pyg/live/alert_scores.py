@@ -4,7 +4,9 @@ and operating curves.
 - Per injected incursion (warnable, side file with ``decided_t``) and predictor, at the warning stage:
   *warning time* (onset - first warning tick), *reaction delay* (first warning tick - ``decided_t``: how long
   after the error became a fact the warning came; the physical limit is 0) and *warned before onset*
-  (a warning tick before the onset second). Shares carry Wilson 95 % intervals with their counts.
+  (a warning tick before the onset second), also split by whether the tracks show the two agents on the runway
+  together (``SHARED``) or only the side file names the incursion (``LOCK_ONLY``). Shares carry Wilson 95 %
+  intervals with their counts.
 - False alerts are alert episodes (what a controller hears once) that match no event; their rate per hour
   carries an exact (Garwood) Poisson 95 % interval with its count and hours.
 - Operating curves (:func:`operating_curve`): a warning threshold ``q`` re-stages each episode post hoc (a tick
@@ -48,27 +50,48 @@ def poisson_rate(count: int, hours: float) -> Dict[str, Optional[float]]:
     return {"count": count, "hours": hours, "per_hour": count / hours, "per_hour_lo": lo / hours, "per_hour_hi": hi / hours}
 
 
-def incursion_timing(replays: Sequence[Replay], horizon: int) -> Dict[str, Dict[str, object]]:
+# Injected incursions by what the tracks show (TrueEvent.source): "shared", the entrant and the other agent on the
+# runway together (found in the tracks, a conflict on the runway); "lock only", only the side file names it (the
+# runway was the other's by the simulator's locks, but the two never shared it: an entry behind an aircraft taxiing
+# away along the runway, or onto a runway booked by an aircraft still elsewhere).
+SHARED, LOCK_ONLY = "shared", "lock only"
+
+
+def timing_rows(records: Sequence[Dict[str, object]], names: Sequence[str]) -> Dict[str, Dict[str, object]]:
     """``{predictor: {events, warned_before_onset, share_warned, share_lo, share_hi, median_warning_s,
-    median_reaction_delay_s, reaction_delays_s}}`` over the warnable incursions whose side file gives ``decided_t``
-    (``{}`` when none does), at the warning stage."""
-    scored = [match(r, horizon, WARNING) for r in replays]
-    ms = [m for s in scored for m in s["matches"]
-          if m.event.kind == INCURSION and m.event.warnable and m.event.decided_t is not None]
-    if not ms:
-        return {}
+    median_reaction_delay_s, reaction_delays_s, by_source}}`` of incursion records ``{t, decided_t, source,
+    warning: {predictor: s or None}}`` (as :func:`incursion_timing` builds them, or as ``alerts_eval.json``'s
+    events hold them under ``warning_s["warning"]``). ``by_source``: the same for the ``SHARED`` and ``LOCK_ONLY``
+    incursions."""
     out: Dict[str, Dict[str, object]] = {}
-    for name in replays[0].alerts:
-        warned = [m for m in ms if m.warning[name] is not None]
-        before = sum(m.warning[name] > 0 for m in warned)
-        delays = [int(m.event.t - m.warning[name] - m.event.decided_t) for m in warned]
-        lo, hi = wilson(before, len(ms))
-        out[name] = {"events": len(ms), "warned_before_onset": before, "share_warned": before / len(ms),
-                     "share_lo": lo, "share_hi": hi,
-                     "median_warning_s": float(np.median([m.warning[name] for m in warned])) if warned else None,
-                     "median_reaction_delay_s": float(np.median(delays)) if delays else None,
-                     "reaction_delays_s": sorted(delays)}
+    for name in names:
+        row = _timing_row(records, name)
+        row["by_source"] = {label: _timing_row([r for r in records if (r["source"] == "side_file") == (label == LOCK_ONLY)], name)
+                            for label in (SHARED, LOCK_ONLY)}
+        out[name] = row
     return out
+
+
+def _timing_row(records: Sequence[Dict[str, object]], name: str) -> Dict[str, object]:
+    warned = [r for r in records if r["warning"][name] is not None]
+    before = sum(r["warning"][name] > 0 for r in warned)
+    delays = [int(r["t"] - r["warning"][name] - r["decided_t"]) for r in warned]
+    lo, hi = wilson(before, len(records))
+    return {"events": len(records), "warned_before_onset": before,
+            "share_warned": before / len(records) if records else None, "share_lo": lo, "share_hi": hi,
+            "median_warning_s": float(np.median([r["warning"][name] for r in warned])) if warned else None,
+            "median_reaction_delay_s": float(np.median(delays)) if delays else None,
+            "reaction_delays_s": sorted(delays)}
+
+
+def incursion_timing(replays: Sequence[Replay], horizon: int) -> Dict[str, Dict[str, object]]:
+    """:func:`timing_rows` over the warnable incursions whose side file gives ``decided_t`` (``{}`` when none
+    does), at the warning stage."""
+    scored = [match(r, horizon, WARNING) for r in replays]
+    records = [{"t": m.event.t, "decided_t": m.event.decided_t, "source": m.event.source, "warning": m.warning}
+               for s in scored for m in s["matches"]
+               if m.event.kind == INCURSION and m.event.warnable and m.event.decided_t is not None]
+    return timing_rows(records, list(replays[0].alerts)) if records else {}
 
 
 def with_intervals(table: Dict[str, Dict[str, Dict]]) -> Dict[str, Dict[str, Dict]]:

@@ -28,7 +28,7 @@ The thresholds are the fields of :class:`StateLogicConfig`, justified in docs/al
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Dict, List
+from typing import Dict, List, Tuple
 
 import numpy as np
 
@@ -68,15 +68,30 @@ class StateLogicEngine:
         self.zones, self.tracker, self.cfg, self.logic = zones, tracker, cfg, logic
         self.last_t = None
         self._held: Dict[tuple, int] = {}  # (agent id, runway) -> last second it stood in the hold zone
+        self._before: Dict[int, Tuple[int, np.ndarray]] = {}  # agent id -> (tick, its position one second before it)
+
+    def _recent(self, pred: TickPrediction) -> np.ndarray:
+        """``[B, 3, 2]``: each agent's position two seconds before, one second before, and now, so that its speed
+        change along a runway tells a take-off from a landing (:func:`~descent_pyg.live.zones.runway_use`); an
+        agent first seen at the previous tick or later is taken at constant velocity."""
+        t = int(pred.t)
+        two = 2.0 * pred.prev - pred.pos  # [B, 2] constant velocity
+        for b, g in enumerate(pred.agent_ids.tolist()):
+            seen = self._before.get(int(g))
+            if seen is not None and seen[0] == t - 1:
+                two[b] = seen[1]
+        self._before = {int(g): (t, pred.prev[b].copy()) for b, g in enumerate(pred.agent_ids.tolist())}
+        return np.stack([two, pred.prev, pred.pos], 1)
 
     def candidates(self, pred: TickPrediction) -> List[Candidate]:
         """The tick's incursion candidates (entrant and user per runway, with their stage)."""
+        recent = self._recent(pred)  # [B, 3, 2]
         if pred.num_agents < 2 or len(self.zones) == 0:
             return []
-        path = np.stack([pred.prev, pred.pos], 1)  # [B, 2, 2]
-        occ_t, via = (a[..., 1:] for a in runway_use(path, self.zones, self.cfg))  # [B, R, 1], [B, R, R, 1]: now
-        near = crossing_stretch(path, self.zones)[..., 1:]  # [B, R, R, 1]
+        occ_t, via = (a[..., 2:] for a in runway_use(recent, self.zones, self.cfg))  # [B, R, 1], [B, R, R, 1]: now
+        near = crossing_stretch(recent, self.zones)[..., 2:]  # [B, R, R, 1]
         occ = occ_t[..., 0]  # [B, R]
+        path = recent[:, 1:]  # [B, 2, 2]: one second before, now
         along, cross, v_along = (a[:, :, 1] for a in axis_coords(path, self.zones))  # [B, R]
         cross_prev = axis_coords(path, self.zones)[1][:, :, 0]
         gap = cross - self.cfg.runway_half_width_m  # [B, R] m to the strip edge (<= 0 on the strip)

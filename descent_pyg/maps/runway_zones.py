@@ -4,14 +4,14 @@ The runway lines of the map include AmeliaMaps' ``EXTENSION_M`` (1609 m) extensi
 runway is the middle part (:func:`paved_extent`, the simulator's rule as well). A runway is *occupied*
 (:func:`occupancy`) by a point inside its paved strip (``runway_half_width_m`` of the centreline) or on short
 final (within ``final_zone_m`` of a paved end on the extended centreline, moving towards the runway faster than
-``final_min_speed_mps``). It is *in use* (:func:`runway_use`) by an agent that occupies it, and, at their
-intersection, by one that rolls on a runway crossing it and has not yet passed the intersection: a take-off roll or
-a landing on a crossing runway will run through it. That use covers only the stretch of the runway inside the
-crossing runway's holding positions (:data:`CROSSING_ZONE_M` of its centreline, :func:`crossing_stretch`): a roll on
-runway ``j`` meets nothing that crosses runway ``i`` farther from the intersection. That is the clearance rule ATC
-applies to intersecting runways, and the simulator's: a take-off owns every runway its roll crosses from its hold
-line until it has passed it, and a landing takes the runways it crosses when it reaches them
-(:mod:`descent_pyg.sim.locks`).
+``final_min_speed_mps``). It is *in use* (:func:`runway_use`) by an agent that occupies it, and by one on a
+runway crossing it that will run through the intersection: a take-off (lined up, or rolling and gaining speed)
+uses the whole crossed runway until it has passed the intersection, a landing (rolling and not gaining speed:
+on final or slowing down) only the crossed runway's stretch inside its own runway's holding positions
+(:data:`CROSSING_ZONE_M` of its centreline, :func:`crossing_stretch`). These are the simulator's runway locks
+(:mod:`descent_pyg.sim.locks`): a take-off owns every runway its roll crosses from its hold line until it has passed
+it, and a landing takes the runways it crosses only when it reaches them, so that traffic may cross them elsewhere
+while it is still short of them.
 
 One geometry serves the simulator's runway locks (:mod:`descent_pyg.sim.world` takes its paved extent from here),
 the live alerts and the true events (:mod:`descent_pyg.live.zones`, with the settings of ``LiveConfig``); it
@@ -104,13 +104,18 @@ STANDING_MPS = 1.0
 # simulator's taxi straights are 9-15 m/s, airlines' taxi limit is about 30 kt), so a taxi crossing or a
 # back-taxi of a runway does not put the runways crossing it in use.
 ROLLING_MPS = 18.0
-# A roll on runway j uses a runway i that it crosses within this distance of j's centreline: between j's runway
+# A landing on runway j uses a runway i that it crosses within this distance of j's centreline: between j's runway
 # holding positions, 250 ft from the centreline for the approach category C/D runways of these airports (FAA AC
-# 150/5300-13B, runway to holding position separation). Traffic crossing runway i farther from the intersection is
-# not in the roll's way: the simulator lets a crossing of i go ahead while a landing on j is still short of i (the
-# landing books i only from a few seconds before it reaches it), and the recorded future warned of every such
-# crossing, 150-500 m from the intersection, while runway i's whole length counted as in use.
+# 150/5300-13B, runway to holding position separation). The simulator lets traffic cross runway i elsewhere while a
+# landing on j is still short of i (the landing books i only from a few seconds before it reaches it), and the
+# recorded future warned of every such crossing, 150-500 m from the intersection, while the whole of runway i
+# counted as in use.
 CROSSING_ZONE_M = 76.0
+# Gaining speed faster than this (m/s per s) along its runway, a roll is a take-off (the simulator's take-off rolls
+# accelerate at 1.8-2.4 m/s²); a landing holds its approach speed on final and slows down after touchdown.
+TAKEOFF_ACCEL_MPS2 = 0.5
+# runway_use's ``via`` codes: no use, use of the crossed runway's stretch at the intersection, use of all of it.
+VIA_NONE, VIA_INTERSECTION, VIA_RUNWAY = 0, 1, 2
 # Runways that meet at a shallower angle than this (a runway end touching another's edge) are taken as meeting at
 # it, so that the stretch of runway i within CROSSING_ZONE_M of j stays short.
 MIN_CROSSING_DEG = 30.0
@@ -171,34 +176,39 @@ def _occupancy(along: np.ndarray, cross: np.ndarray, v_along: np.ndarray, zones:
 
 
 def runway_use(points: np.ndarray, zones: RunwayZones, cfg: ZoneGeometry) -> Tuple[np.ndarray, np.ndarray]:
-    """Which runway each point occupies, and which crossing runways it uses at their intersection.
+    """Which runway each point occupies, and how it uses the runways crossing its own.
 
     An agent on runway ``j`` uses a runway ``i`` that crosses ``j`` (``via[..., i, j, t]``) while it rolls along
     ``j`` (``ROLLING_MPS`` or faster) with the intersection ahead of it (or within ``runway_half_width_m`` behind
-    it), or while it stands on ``j`` (slower than ``STANDING_MPS``: a lined-up aircraft may roll either way).
-    Taxiing on or across ``j`` uses only ``j``. That use is of runway ``i``'s stretch at the intersection
-    (:func:`crossing_stretch`); :func:`uses` combines the two for an entrant at a given place.
+    it), or while it stands on ``j`` (slower than ``STANDING_MPS``: a lined-up aircraft may roll either way). A
+    take-off (standing, or gaining ``TAKEOFF_ACCEL_MPS2`` or more along ``j``) uses all of ``i``
+    (``VIA_RUNWAY``), a landing only its stretch at the intersection (``VIA_INTERSECTION``,
+    :func:`crossing_stretch`). Taxiing on or across ``j`` uses only ``j``. :func:`uses` combines the two for an
+    entrant at a given place.
 
     Shapes:
-        points ``[..., T, 2]`` (T >= 2) -> occupied ``[..., R, T]`` bool, via ``[..., R, R, T]`` bool.
+        points ``[..., T, 2]`` (T >= 2) -> occupied ``[..., R, T]`` bool, via ``[..., R, R, T]`` int8 (``VIA_*``).
     """
     along, cross, v_along = axis_coords(points, zones)
     occ = _occupancy(along, cross, v_along, zones, cfg)
-    via = np.zeros(occ.shape[:-2] + (len(zones), len(zones), occ.shape[-1]), dtype=bool)
+    via = np.zeros(occ.shape[:-2] + (len(zones), len(zones), occ.shape[-1]), dtype=np.int8)
     step = np.linalg.norm(np.diff(points, axis=-2), axis=-1)  # [..., T-1] m/s
     standing = np.concatenate([step[..., :1], step], axis=-1) < STANDING_MPS  # [..., T], as axis_coords' first point
+    speed = np.abs(v_along)  # [..., R, T]
+    gain = np.diff(speed, axis=-1)  # [..., R, T-1]
+    gaining = np.concatenate([gain[..., :1], gain], axis=-1) >= TAKEOFF_ACCEL_MPS2  # [..., R, T]
     for i, j in zip(*np.nonzero(np.isfinite(zones.cross_at))):
         # i's intersection with j, as an arc position along j: cross_at[j, i]
         ahead = (zones.cross_at[j, i] - along[..., j, :]) * np.sign(v_along[..., j, :])
-        rolling = np.abs(v_along[..., j, :]) >= ROLLING_MPS
-        through = standing | (rolling & (ahead >= -cfg.runway_half_width_m))
-        via[..., i, j, :] = occ[..., j, :] & through
+        rolling = occ[..., j, :] & ~standing & (speed[..., j, :] >= ROLLING_MPS) & (ahead >= -cfg.runway_half_width_m)
+        takeoff = (occ[..., j, :] & standing) | (rolling & gaining[..., j, :])
+        via[..., i, j, :] = np.where(takeoff, VIA_RUNWAY, np.where(rolling, VIA_INTERSECTION, VIA_NONE))
     return occ, via
 
 
 def crossing_stretch(points: np.ndarray, zones: RunwayZones) -> np.ndarray:
     """Whether each point lies along runway ``i`` within ``cross_span[i, j]`` of its intersection with runway ``j``
-    (arc position only: where on runway ``i``, were the point on it, a roll on ``j`` would meet it).
+    (arc position only: where on runway ``i``, were the point on it, a landing on ``j`` would meet it).
 
     Shapes:
         points ``[..., T, 2]`` (T >= 2) -> ``[..., R, R, T]`` bool (False where the runways do not meet).
@@ -209,9 +219,9 @@ def crossing_stretch(points: np.ndarray, zones: RunwayZones) -> np.ndarray:
 
 
 def uses(occ: np.ndarray, via: np.ndarray, near: np.ndarray) -> np.ndarray:
-    """Does an agent use a runway at the place of another: it occupies it, or it uses it through a crossing
-    runway (:func:`runway_use`'s ``via``) and the other's place lies on that intersection's stretch
-    (:func:`crossing_stretch`'s ``near``, of the other agent)? Broadcastable shapes ``[..., R, T]``,
-    ``[..., R, R, T]``, ``[..., R, R, T]`` -> ``[..., R, T]`` bool.
+    """Does an agent use a runway at the place of another: it occupies it, it takes off on a runway crossing it
+    (:func:`runway_use`'s ``via`` is ``VIA_RUNWAY``), or it lands on one and the other's place lies on that
+    intersection's stretch (``VIA_INTERSECTION`` and :func:`crossing_stretch`'s ``near``, of the other agent)?
+    Broadcastable shapes ``[..., R, T]``, ``[..., R, R, T]``, ``[..., R, R, T]`` -> ``[..., R, T]`` bool.
     """
-    return occ | (via & near).any(-2)
+    return occ | ((via == VIA_RUNWAY) | ((via == VIA_INTERSECTION) & near)).any(-2)
