@@ -253,3 +253,26 @@ def test_recorded_future_warns_of_a_planted_separation_at_the_lead_cap(live_root
     (m,) = [m for m in match(rep, 50)["matches"] if m.event is planted[0]]
     # the conflict is 40 s ahead at the first tick: the alert opens once it is within 35 s and confirmed
     assert m.warning["ref"] == int(cfg.max_lead_s) - (cfg.confirm_ticks - 1)
+
+
+def test_recorded_future_keeps_time_across_seconds_without_a_row(live_root: Path) -> None:  # noqa: F811
+    """A file's frames skip the seconds where no agent has a row; the recorded future of a tick after such a gap
+    is still the positions of the next seconds, not of the columns that follow."""
+    import dataclasses as dc
+
+    from descent_pyg.live.alert_eval import recorded_future
+
+    full = _track(live_root)
+    s0 = next(s for s in range(20, 3000, 7) if (full.present[:, s:s + 20].all(1)).sum() >= 1)
+    keep = np.ones(len(full.frames), dtype=bool)
+    keep[s0 + 3:s0 + 5] = False  # two seconds without a row
+    gap = dc.replace(full, frames=full.frames[keep], present=full.present[:, keep], org=full.org[:, keep],
+                     aircraft_row=full.aircraft_row[:, keep], values=full.values[:, keep])
+    col = s0 + 1  # a tick before the gap, in the gapped file's columns too
+    tick = recorded_future(gap, _tick_from_track(full, col), 10)
+    i = int(np.flatnonzero(full.present[:, s0:s0 + 20].all(1))[0])
+    row = int(np.flatnonzero(tick.agent_ids == full.agent_ids[i])[0])
+    truth = full.values[i, col + 1:col + 11][:, [K.SEQ_X, K.SEQ_Y]] * 1000.0  # [10, 2] seconds col+1 .. col+10
+    future = tick.modes[row, 0]
+    np.testing.assert_allclose(future[[0, 3, 4, 9]], truth[[0, 3, 4, 9]])  # around the gap: the same seconds
+    assert (np.abs(future[[1, 2]]) >= 1.0e6).all()  # seconds s0 + 3, s0 + 4 without a row: absent

@@ -96,8 +96,9 @@ class RecordedFuture:
     """The reference predictor of one recorded file: each tick's agents with their recorded next ``horizon``
     seconds as one mode of probability 1.
 
-    Seconds where an agent is not recorded (it left the file) are placed ``ABSENT_M`` off, apart per agent,
-    so they conflict with nothing. The file's positions are read once, not per tick.
+    Seconds where an agent is not recorded (it left the file, or the file has no row at that second) are placed
+    ``ABSENT_M`` off, apart per agent, so they conflict with nothing. The file's positions are read once, not per
+    tick, onto one column per second of its span (a file's frames skip the seconds without a row).
 
     Args:
         track: the recorded file.
@@ -105,10 +106,13 @@ class RecordedFuture:
     """
 
     def __init__(self, track: TrackFile, horizon: int) -> None:
-        xy = track_positions(track)[0]  # [N, T, 2] m, NaN where absent
-        self.xy = np.concatenate([xy, np.full((xy.shape[0], horizon, 2), np.nan)], axis=1)  # [N, T + F, 2]
+        xy = track_positions(track)[0]  # [N, T, 2] m, NaN where absent; column k is frame frames[k]
+        first = int(track.frames.min())
+        span = int(track.frames.max()) - first + 1
+        self.xy = np.full((xy.shape[0], span + horizon, 2), np.nan)  # [N, seconds + F, 2]
+        self.xy[:, track.frames.astype(np.int64) - first] = xy
         self.row = {int(a): n for n, a in enumerate(track.agent_ids)}
-        self.start = int(track.unix_start + track.frames[0])
+        self.start = int(track.unix_start) + first
         self.horizon = horizon
 
     def __call__(self, pred: TickPrediction) -> TickPrediction:
