@@ -100,3 +100,30 @@ def test_state_logic_raises_a_held_agent_that_goes() -> None:
     assert eng.candidates(_approach(0, 20.0, 0.0, 0.0)) == []  # holding short: no alert
     assert [c.stage for c in eng.candidates(_approach(5, 19.0, 1.5, 1.0))] == [CAUTION]
     assert [c.stage for c in eng.candidates(_approach(8, 12.0, 2.0, 2.0))] == [WARNING]  # edge within 8 s
+
+
+def test_alert_engine_takes_incursions_from_the_state_logic_and_separation_from_the_modes() -> None:
+    """What ``descent live`` runs by default: one tracker, the state logic's incursion stages, the modes'
+    separation conflicts."""
+    from descent_pyg.live.alerts import SEPARATION, AlertEngine
+
+    cfg = dataclasses.replace(LiveConfig(), confirm_ticks=1)
+    tracker = AlertTracker(FRAME, cfg)
+    eng = AlertEngine(ZONES, tracker, cfg, incursions=StateLogicEngine(ZONES, tracker, cfg).candidates)
+    tick = _approach(0, 15.0, 10.0, 10.0)  # the state logic warns: 10 m/s, 15 m from the strip edge
+    steps = np.arange(1, F + 1, dtype=float)[:, None]
+    tick = dataclasses.replace(tick, modes=np.stack([tick.pos[0] + [50.0, 0.0] * steps, tick.pos[0] + [50.0, 0.0] * steps + [0.0, 20.0]])[:, None])
+    eng(tick)  # the modes: the two 20 m apart from the next second on
+    kinds = {(a.kind, a.stage) for a in tracker.open.values()}
+    assert (INCURSION, WARNING) in kinds and {k for k, _ in kinds} == {INCURSION, SEPARATION}
+    assert [a.prob for a in tracker.open.values() if a.kind == INCURSION] == [1.0]  # the state logic's warning
+
+
+def test_live_refuses_an_unknown_incursion_alert_source(tmp_path: Path) -> None:
+    import pytest
+
+    from descent_pyg.core.errors import DescentInputError
+    from descent_pyg.live.session import run_session
+
+    with pytest.raises(DescentInputError, match="incursion alert source"):
+        run_session(tmp_path / "none.pt", "KMDW", "-", None, None, incursion_alerts="rules")

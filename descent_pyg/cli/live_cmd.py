@@ -60,6 +60,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="what predicts: the checkpoint's network, or the constant-velocity baseline on the same scenes")
     p.add_argument("--out", default="-", help="predictions, JSON lines (default stdout)")
     p.add_argument("--alerts", default=None, help="alerts, JSON lines")
+    p.add_argument("--incursion-alerts", default="state-logic", choices=("state-logic", "predictor"),
+                   help="runway-incursion alerts from the state-based safety logic (default: the fewer false warnings, "
+                        "docs/alerts.md) or from the predicted modes; separation alerts come from the modes")
     p.add_argument("--realtime", action="store_true", help="the same as --pace realtime")
     p.add_argument("--serve", default=None, metavar="HOST:PORT",
                    help="serve the live display page on this address (PORT alone: 127.0.0.1; off by default)")
@@ -109,6 +112,6 @@ def run_live(args: argparse.Namespace) -> int:
                           follow=args.follow, realtime=pace == "realtime",
                           data_root=Path(args.data_root) if args.data_root else None, live=live_config(args),
                           threads=args.threads, csv_start=args.csv_start, predictor=args.predictor,
-                          serve=args.serve)
+                          serve=args.serve, incursion_alerts=args.incursion_alerts)
     print(json.dumps(summary, sort_keys=True), file=sys.stderr)
     return 0

@@ -296,15 +296,21 @@ class AlertEngine:
         zones: the airport's runway zones.
         tracker: the episode tracker.
         cfg: alert settings.
+        incursions: where the incursion candidates of a tick come from instead of the predicted modes
+            (:func:`incursion_candidates`), e.g. the state logic's
+            :meth:`~descent_pyg.live.state_logic.StateLogicEngine.candidates`; separation stays on the modes.
     """
 
-    def __init__(self, zones: RunwayZones, tracker: AlertTracker, cfg: LiveConfig) -> None:
-        self.zones, self.tracker, self.cfg = zones, tracker, cfg
+    def __init__(self, zones: RunwayZones, tracker: AlertTracker, cfg: LiveConfig,
+                 incursions: Optional[Callable[[TickPrediction], List[Candidate]]] = None) -> None:
+        self.zones, self.tracker, self.cfg, self.incursions = zones, tracker, cfg, incursions
         self.last_t: Optional[int] = None
 
     def __call__(self, pred: TickPrediction) -> None:
         keys = set(self.tracker.open)
-        cands = separation_candidates(pred, self.cfg, keys) + incursion_candidates(pred, self.zones, self.cfg, keys)
+        runway = (self.incursions(pred) if self.incursions is not None
+                  else incursion_candidates(pred, self.zones, self.cfg, keys))
+        cands = separation_candidates(pred, self.cfg, keys) + runway
         self.tracker.update(int(pred.t), cands)
         self.last_t = int(pred.t)
 

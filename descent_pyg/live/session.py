@@ -15,11 +15,15 @@ from descent_pyg.live.loop import LiveLoop
 from descent_pyg.live.output import JsonLinesWriter, prediction_records
 from descent_pyg.live.runtime import CV_NAME, MODEL_NAME, load_runtime
 from descent_pyg.live.source import LineSource
+from descent_pyg.live.state_logic import StateLogicEngine
 from descent_pyg.live.tracks import DEFAULT_SILENCE_S, TrackStore
 from descent_pyg.live.web.display import open_display
 from descent_pyg.live.zones import RunwayZones
 
 log = logging.getLogger(__name__)
+
+STATE_LOGIC_SOURCE, PREDICTOR_SOURCE = "state-logic", "predictor"
+INCURSION_SOURCES = (STATE_LOGIC_SOURCE, PREDICTOR_SOURCE)
 
 
 def _require_reports(loop: LiveLoop, feed: str, follow: bool) -> None:
@@ -31,14 +35,20 @@ def _require_reports(loop: LiveLoop, feed: str, follow: bool) -> None:
 def run_session(checkpoint: Path, airport: str, feed: str, out: Optional[str], alerts: Optional[str], fmt: str = "auto",
                 follow: bool = False, realtime: bool = False, data_root: Optional[Path] = None,
                 live: Optional[LiveConfig] = None, threads: Optional[int] = None, csv_start: Optional[float] = None,
-                predictor: str = MODEL_NAME, serve: Optional[str] = None) -> Dict[str, object]:
+                predictor: str = MODEL_NAME, serve: Optional[str] = None,
+                incursion_alerts: str = STATE_LOGIC_SOURCE) -> Dict[str, object]:
     """Run ``descent live`` until the feed ends or SIGINT / SIGTERM; returns the loop's summary.
 
     ``predictor``: ``descent`` (the checkpoint's network) or ``constant_velocity`` (the baseline on the same
     scenes). Stale agents are predicted (flagged) but take no part in the alerts. ``serve``: ``HOST:PORT`` of the
     live display (:mod:`descent_pyg.live.web`), called once per tick with the tick's window, prediction records and
-    alert records; alerts are then computed even without ``alerts``.
+    alert records; alerts are then computed even without ``alerts``. ``incursion_alerts``: runway-incursion alerts
+    from the state logic (``state-logic``, the default: the fewer false warnings, docs/alerts.md) or from the
+    predictor's modes (``predictor``); separation alerts come from the predictor's modes either way.
     """
+    if incursion_alerts not in INCURSION_SOURCES:
+        raise DescentInputError(f"unknown incursion alert source {incursion_alerts!r}; one of {INCURSION_SOURCES}",
+                                field="--incursion-alerts")
     rt = load_runtime(checkpoint, airport, data_root, live, threads)
     source = LineSource(feed, follow=follow)
     display = open_display(serve, rt.airfield, rt.live) if serve else None
@@ -49,8 +59,11 @@ def run_session(checkpoint: Path, airport: str, feed: str, out: Optional[str], a
         alert_out.write(record)
         tick_alerts.append(record)
 
-    engine = AlertEngine(RunwayZones.from_airfield(rt.airfield), AlertTracker(rt.airport.frame, rt.live, emit),
-                         rt.live) if alerts or display else None
+    engine = None
+    if alerts or display:
+        zones, tracker = RunwayZones.from_airfield(rt.airfield), AlertTracker(rt.airport.frame, rt.live, emit)
+        logic = StateLogicEngine(zones, tracker, rt.live).candidates if incursion_alerts == STATE_LOGIC_SOURCE else None
+        engine = AlertEngine(zones, tracker, rt.live, incursions=logic)
     store = rt.store()
 
     def on_tick(win: object, predictions: Dict[str, object]) -> None:
