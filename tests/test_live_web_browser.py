@@ -101,11 +101,20 @@ def _untrained(root: Path, path: Path) -> Path:
 
 
 def _replay_window(root: Path) -> tuple:
-    """The CSV rows by Frame around the root's first injected incursion: ``(header, {frame: lines}, base, event)``."""
-    from descent_pyg.sim.errors import read_events
+    """The CSV rows by Frame around the root's first injected incursion whose two agents the tracks show on the
+    runway together (a conflict the alerts are for): ``(header, {frame: lines}, base, event)``."""
+    from descent_pyg.data.amelia_csv import airport_limits, read_track_file
+    from descent_pyg.live.config import LiveConfig
+    from descent_pyg.live.events import root_events
+    from descent_pyg.live.zones import RunwayZones
+    from descent_pyg.maps.airfield import load_airfield
 
-    event = next(e for e in read_events(root, "KMDW") if e["kind"] == "runway_incursion")
     csv = sorted((root / "raw_trajectories" / "kmdw").glob("*.csv"))[0]
+    zones = RunwayZones.from_airfield(load_airfield("KMDW", data_root=root))
+    tf = read_track_file(csv, airport_limits(root, "KMDW"))
+    found = next(e for e in root_events(root, "KMDW", tf, zones, LiveConfig(), 10)
+                 if e.kind == "runway_incursion" and e.source == "both" and e.warnable)
+    event = {**found.record(), "t": found.t}
     base = int(csv.stem.split("_")[-1])
     lines = csv.read_text().splitlines()
     first, last = event["t"] - base - 45, event["t"] - base + 40
@@ -176,11 +185,14 @@ def test_replay_of_an_injected_incursion_in_the_browser(tmp_path: Path, browser)
     predicted: Dict[int, set] = {}
     for r in records:
         predicted.setdefault(r["t"], set()).add(r["agent"])
+    last = max(seen)
     for t, page in seen.items():
         assert page["tick"] == t, f"the page skipped ahead of the stepped feed at {t}"
         assert sorted(page["agents"]) == sorted(_feed_agents(frames, t - base)), f"agents on the page at {t}"
         assert set(page["with_modes"]) == predicted.get(t, set()), f"agents with modes on the page at {t}"
-        assert {a for a, st in page["alerts"] if st == "open"} == _alerts_open_at(alert_events, t), f"open alerts at {t}"
+        # shutdown closes the alerts still open at the last tick, after the page's last update
+        heard = [e for e in alert_events if e["t"] < last or e["event"] != "close"]
+        assert {a for a, st in page["alerts"] if st == "open"} == _alerts_open_at(heard, t), f"open alerts at {t}"
     pair = sorted(event["agents"])
     mine = [e for e in alert_events if e["kind"] == "runway_incursion" and sorted(e["agents"]) == pair]
     assert mine, f"the live process raised no alert for the injected incursion {event} (alerts: {alert_events})"
