@@ -45,10 +45,12 @@ KINDS = (SEPARATION, INCURSION)
 CAUTION, WARNING = "caution", "warning"
 STAGES = (CAUTION, WARNING)
 # A caution becomes a warning from this joint conflict probability, chosen from the operating curves (docs/alerts.md,
-# "Measured"; simulated traffic, trained KMDW / KSFO checkpoints): no threshold reaches 1 false warning per hour, so
-# it is the highest one whose incursion recall before onset stays at or above the state logic's at both airports.
-# At 0.95, false incursion warnings 15.0 / 14.7 per hour (0.8: 25.3 / 24.7), recall before onset 0.54 / 0.65
-# (state logic 0.44 / 0.61); false separation warnings 44.7 / 17.7 per hour (0.8: 82.0 / 39.7) at KMDW / KSFO.
+# "Measured"; 10 compliant and 2-3 error-injected simulated hours per airport, trained KMDW / KSFO checkpoints). No
+# threshold reaches 1 false warning per hour, so runway-incursion alerts come from the state logic by default (0.0 /
+# 0.3 false warnings per hour) and this threshold serves the separation alerts: at 0.95, 19.9 / 17.6 false
+# separation warnings per hour at KMDW / KSFO with recall before onset 0.51 / 0.63; at 1.0, 11.6 / 10.1 with 0.43 /
+# 0.50; at 0.8, 41.7 / 34.2 with 0.66 / 0.67. With --incursion-alerts predictor, 0.95 gives 7.9 / 5.2 false
+# incursion warnings per hour.
 WARNING_PROBABILITY = 0.95
 Key = Tuple[str, Tuple[int, int], str]
 
