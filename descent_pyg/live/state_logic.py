@@ -1,10 +1,11 @@
 """State-based runway safety logic: incursion alerts from current position, speed and heading only.
 
 In the manner of ASDE-X Safety Logic and runway status lights (RWSL), no trajectory is learned or predicted:
-each tick, every agent's position now and one second before (its velocity) is set against the runway zones
-(:mod:`descent_pyg.live.zones`), and an alert is raised where a runway is *in use* by one agent
-(:func:`~descent_pyg.live.zones.runway_use` at this second: on its strip, on short final, or rolling on a
-crossing runway towards the intersection, where the other is at that intersection) and another, not on the strip, is about to enter it:
+each tick, every agent's position now and one and two seconds before (its velocity, and whether a roll gains
+speed) is set against the runway zones (:mod:`descent_pyg.live.zones`), and an alert is raised where a runway is
+*in use* by one agent (:func:`~descent_pyg.live.zones.uses` at this second: on its strip, on short final, taking
+off on a crossing runway towards the intersection, or landing on one with the other agent at that intersection)
+and another, not on the strip, is about to enter it:
 
 - *committed*: it closes on the strip edge so fast that stopping short of it would take a deceleration of
   at least ``caution_decel_mps2`` (caution) or ``warning_decel_mps2`` (warning). Taxi traffic that will hold
