@@ -8,7 +8,7 @@ import pytest
 
 from descent_pyg.maps.airfield import load_airfield
 from descent_pyg.maps.runway_zones import (CROSSING_ZONE_M, EXTENSION_M, MIN_PAVED_M, RunwayZones, ZoneGeometry,
-                                           crossing_stretch, paved_extent, runway_use, uses)
+                                           axis_coords, crossing_stretch, paved_extent, runway_use, uses)
 
 
 @pytest.fixture(scope="module")
@@ -64,7 +64,7 @@ def test_a_crossing_roll_uses_only_the_stretch_of_the_crossed_runway_inside_its_
     assert span >= CROSSING_ZONE_M
     for offset, meets in [(0.0, True), (0.9 * span, True), (1.1 * span, False), (400.0, False)]:
         entrant = np.stack([_along(z, k, meet + offset, 40.0), _along(z, k, meet + offset, 20.0)])  # onto runway k
-        assert uses(occ, via, crossing_stretch(entrant, z))[k, -1] == meets, offset
+        assert uses(occ, via, crossing_stretch(axis_coords(entrant, z)[0], z))[k, -1] == meets, offset
         rel = entrant[-1] - z.origin[0]  # the entrant's distance from runway 0's centreline is what decides
         assert (abs(rel[0] * z.axis[0][1] - rel[1] * z.axis[0][0]) <= 1.001 * CROSSING_ZONE_M) == meets
-    assert uses(occ, via, crossing_stretch(entrant, z))[0, -1]  # its own runway: used wherever the entrant is
+    assert uses(occ, via, crossing_stretch(axis_coords(entrant, z)[0], z))[0, -1]  # its own runway: used wherever the entrant is

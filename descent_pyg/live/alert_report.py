@@ -75,6 +75,9 @@ def _points_lines(points: Mapping[str, Mapping[str, Mapping[str, Mapping]]]) -> 
     return lines
 
 
+LOCK_NOTE = {SHARED: "both on the runway in the tracks", LOCK_ONLY: "only the side file: never on it together"}
+
+
 def _warning_lines(table: Mapping[str, Mapping[str, Mapping]], timing: Mapping[str, Mapping[str, object]]) -> List[str]:
     """Warnings only: false warnings per hour with their count and 95 % interval; the incursions' timing."""
     lines = ["", "Warnings (the stage an operator hears; false: episodes matching no event, 95 % Poisson interval):", "",
@@ -97,9 +100,6 @@ def _warning_lines(table: Mapping[str, Mapping[str, Mapping]], timing: Mapping[s
                              f"({_cell(r['share_warned'], '.2f')}) [{_cell(r['share_lo'], '.2f')}, {_cell(r['share_hi'], '.2f')}] | "
                              f"{_cell(r['median_warning_s'], '.0f')} s | {_cell(r['median_reaction_delay_s'], '.0f')} s |")
     return lines
-
-
-LOCK_NOTE = {SHARED: "both on the runway in the tracks", LOCK_ONLY: "only the side file: never on it together"}
 
 
 def _name(name: str) -> str:

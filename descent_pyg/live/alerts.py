@@ -8,9 +8,9 @@ Each agent's modes are independent draws with their probabilities; a pair's conf
   new alert (an open one stays open while the conflict lasts);
 - *runway incursion*: one agent (the entrant) is predicted to occupy a runway that it does not occupy now
   (:func:`~descent_pyg.live.zones.occupancy`: the strip, or short final) while the other uses it at the
-  same second at the entrant's place (:func:`~descent_pyg.live.zones.runway_use`: occupies it, or rolls or
-  lands on a runway crossing it, has not passed the intersection yet, and the entrant is at that intersection,
-  :func:`~descent_pyg.live.zones.crossing_stretch`), unless at that second one of the two has passed the
+  same second at the entrant's place (:func:`~descent_pyg.live.zones.uses`: occupies it, or takes off on a
+  runway crossing it and has not passed the intersection yet, or lands on one with the entrant at that
+  intersection, :func:`~descent_pyg.live.zones.crossing_stretch`), unless at that second one of the two has passed the
   other on the runway and runs away from it (:func:`~descent_pyg.live.zones.apart_on_runway`); where both
   could be the entrant, the more probable one (on a tie the later one).
 
@@ -132,16 +132,16 @@ def incursion_candidates(pred: TickPrediction, zones: RunwayZones, cfg: LiveConf
     """Pairs with one agent predicted to enter a runway while the other uses it at the same second.
 
     The entrant occupies the runway at that second and not now; the other agent uses it then at the entrant's
-    place (:func:`~descent_pyg.live.zones.uses`: on it, or on a crossing runway before the intersection with the
-    entrant on the intersection's stretch). An open episode goes on while its conflict is predicted, entrant on
+    place (:func:`~descent_pyg.live.zones.uses`: on it, or taking off on a crossing runway before the intersection,
+    or landing on one with the entrant on the intersection's stretch). An open episode goes on while its conflict is predicted, entrant on
     the runway or not.
     """
     if pred.num_agents < 2 or len(zones) == 0:
         return []
     path = _paths(pred)
     occ, via = (a[..., 1:] for a in runway_use(path, zones, cfg))  # [B, k, R, F+1], [B, k, R, R, F+1]; step 0 = now
-    near = crossing_stretch(path, zones)[..., 1:]  # [B, k, R, R, F+1]
     along, _, v_along = (a[..., 1:] for a in axis_coords(path, zones))  # [B, k, R, F+1]
+    near = crossing_stretch(along, zones)  # [B, k, R, R, F+1]
     out = []
     for r in range(len(zones)):
         users = np.flatnonzero((occ[:, :, r] | via[:, :, r].any(2)).any((1, 2)))

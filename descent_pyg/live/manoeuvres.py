@@ -24,8 +24,8 @@ import numpy as np
 from descent_pyg.data.amelia_csv import airport_limits, list_track_files, read_track_file
 from descent_pyg.live.alerts import SEPARATION, WARNING
 from descent_pyg.live.events import track_positions
+from descent_pyg.maps.runway_zones import STANDING_MPS
 
-STANDING_MPS = 1.0
 PARKED_S = 60
 HEADING_AT_DEG = 25.0
 SAME_WAY_DEG = 45.0
@@ -40,7 +40,8 @@ def _unit(v: np.ndarray) -> np.ndarray:
 def pair_manoeuvre(xy: np.ndarray, speed: np.ndarray, i: int, j: int, s: int) -> str:
     """The manoeuvre of agents ``i`` and ``j`` at column ``s``. Shapes: xy ``[N, T, 2]`` m, speed ``[N, T]`` m/s
     (one column per second)."""
-    vel = {k: xy[k, s] - xy[k, max(s - 1, 0)] if s > 0 else xy[k, 1] - xy[k, 0] for k in (i, j)}
+    before, now = (s - 1, s) if s > 0 else (0, 1)
+    vel = {k: xy[k, now] - xy[k, before] for k in (i, j)}
     if min(speed[i, s], speed[j, s]) < STANDING_MPS:
         still, mover = (i, j) if speed[i, s] <= speed[j, s] else (j, i)
         parked = s >= PARKED_S and bool(np.nanmax(speed[still, s - PARKED_S:s + 1]) < STANDING_MPS)

@@ -90,11 +90,10 @@ class StateLogicEngine:
         if pred.num_agents < 2 or len(self.zones) == 0:
             return []
         occ_t, via = (a[..., 2:] for a in runway_use(recent, self.zones, self.cfg))  # [B, R, 1], [B, R, R, 1]: now
-        near = crossing_stretch(recent, self.zones)[..., 2:]  # [B, R, R, 1]
+        along_t, cross_t, v_t = axis_coords(recent, self.zones)  # [B, R, 3]
+        near = crossing_stretch(along_t[..., 2:], self.zones)  # [B, R, R, 1]
         occ = occ_t[..., 0]  # [B, R]
-        path = recent[:, 1:]  # [B, 2, 2]: one second before, now
-        along, cross, v_along = (a[:, :, 1] for a in axis_coords(path, self.zones))  # [B, R]
-        cross_prev = axis_coords(path, self.zones)[1][:, :, 0]
+        along, cross, v_along, cross_prev = along_t[..., 2], cross_t[..., 2], v_t[..., 2], cross_t[..., 1]  # [B, R]
         gap = cross - self.cfg.runway_half_width_m  # [B, R] m to the strip edge (<= 0 on the strip)
         closing = cross_prev - cross  # [B, R] m/s towards the centreline
         lo, hi = self.zones.paved[:, 0], self.zones.paved[:, 1]

@@ -206,14 +206,14 @@ def runway_use(points: np.ndarray, zones: RunwayZones, cfg: ZoneGeometry) -> Tup
     return occ, via
 
 
-def crossing_stretch(points: np.ndarray, zones: RunwayZones) -> np.ndarray:
+def crossing_stretch(along: np.ndarray, zones: RunwayZones) -> np.ndarray:
     """Whether each point lies along runway ``i`` within ``cross_span[i, j]`` of its intersection with runway ``j``
     (arc position only: where on runway ``i``, were the point on it, a landing on ``j`` would meet it).
 
     Shapes:
-        points ``[..., T, 2]`` (T >= 2) -> ``[..., R, R, T]`` bool (False where the runways do not meet).
+        along ``[..., R, T]`` (arc positions, :func:`axis_coords`) -> ``[..., R, R, T]`` bool (False where the
+        runways do not meet).
     """
-    along = axis_coords(points, zones)[0]  # [..., R, T]
     with np.errstate(invalid="ignore"):
         return np.abs(along[..., :, None, :] - zones.cross_at[:, :, None]) <= zones.cross_span[:, :, None]
 
