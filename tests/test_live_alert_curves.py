@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from descent_pyg.core.errors import DescentInputError
-from descent_pyg.live.alert_curves import choose, combine, load_report
+from descent_pyg.live.alert_curves import choose, combine, load_report, parse_source
 from descent_pyg.live.alerts import INCURSION
 
 
@@ -50,3 +50,23 @@ def test_reports_of_two_airports_or_no_report_are_refused(tmp_path: Path) -> Non
     (tmp_path / "alerts_eval.json").write_text(json.dumps({"info": {}}))
     with pytest.raises(DescentInputError, match="operating_curves"):
         load_report(tmp_path)
+
+
+def test_each_predictor_pools_over_the_reports_that_hold_it(tmp_path: Path) -> None:
+    """A DESCENT replay and a baselines-only replay of the same roots: DESCENT from the first, the baseline from the
+    second only (``DIR:NAME``), not twice."""
+    both = {"info": {"airport": "KMDW"}, "operating_curves": {INCURSION: {
+        "descent": [_point(0.5, 4, 10.0, 0, 0.0)], "state logic": [_point(None, 9, 10.0, 0, 0.0)]}}}
+    (tmp_path / "a").mkdir()
+    (tmp_path / "a" / "alerts_eval.json").write_text(json.dumps(both))
+    assert parse_source(str(tmp_path / "a") + ":descent") == (tmp_path / "a", ["descent"])
+    assert parse_source(str(tmp_path / "a")) == (tmp_path / "a", None)
+    model = load_report(*parse_source(str(tmp_path / "a") + ":descent"))
+    rules = _report("KMDW", [])
+    rules["operating_curves"][INCURSION] = {"state logic": [_point(None, 1, 10.0, 0, 0.0)]}
+    injected = [_report("KMDW", [_point(0.5, 0, 2.0, 10, 0.5)])]
+    injected[0]["operating_curves"][INCURSION]["state logic"] = [_point(None, 0, 2.0, 10, 0.7)]
+    curves = combine([model, rules], injected, INCURSION)
+    assert curves["descent"][0]["false_warnings"] == 4 and curves["state logic"][0]["false_warnings"] == 1
+    with pytest.raises(DescentInputError, match="no predictor 'cv'"):
+        load_report(tmp_path / "a", ["cv"])

@@ -102,6 +102,66 @@ def test_state_logic_raises_a_held_agent_that_goes() -> None:
     assert [c.stage for c in eng.candidates(_approach(8, 12.0, 2.0, 2.0))] == [WARNING]  # edge within 8 s
 
 
+def _with_hold_line(hold_gap_m: float = 50.0) -> StateLogicEngine:
+    """The state logic with one holding position at 1800 m along the runway, ``hold_gap_m`` outside the strip edge
+    on the approaching aircraft's side (and one on the far side, which must not count)."""
+    from descent_pyg.maps.runway_holds import RunwayHolds
+
+    cfg = dataclasses.replace(LiveConfig(), confirm_ticks=1)
+    points = np.array([[1800.0, -(30.0 + hold_gap_m)], [1800.0, 30.0 + hold_gap_m], [1800.0, -900.0]])
+    holds = RunwayHolds.from_points(points, ZONES, cfg.runway_half_width_m, 150.0)
+    assert holds.runway.tolist() == [0, 0] and holds.side.tolist() == [-1.0, 1.0]  # the far-away node protects none
+    return StateLogicEngine(ZONES, AlertTracker(FRAME, cfg), cfg, holds=holds)
+
+
+def test_state_logic_cautions_from_the_holding_position_before_the_strip_edge() -> None:
+    # 10 m/s towards a hold line 50 m before the strip edge: stopping there needs 1.3, 1.7, 2.5 m/s² at 90, 80, 70 m
+    # from the edge (40, 30, 20 m before the line), where the strip-edge rule needs only 0.6 to 0.7
+    assert [c.stage for c in _state_logic().candidates(_approach(0, 70.0, 10.0, 10.0))] == []
+    stages = [[c.stage for c in _with_hold_line().candidates(_approach(0, gap, 10.0, 10.0))] for gap in (90.0, 80.0, 70.0)]
+    assert stages == [[], [CAUTION], [CAUTION]]
+    braking = [_with_hold_line().candidates(_approach(0, gap, v, v + 1.0)) for gap, v in ((90.0, 8.0), (70.0, 6.0), (55.0, 2.0))]
+    assert braking == [[], [], []]  # slowing for the line needs 1.0 and 1.2 m/s²; 5 m before it, no rule
+
+
+def test_state_logic_warns_one_that_needed_braking_and_did_not_brake() -> None:
+    # 10 m/s, 23 m from the strip edge: stopping there needs 2.2 m/s² now (caution) and needed 1.5 a second ago
+    kept = _state_logic()
+    kept.candidates(_approach(0, 33.0, 10.0, 10.0))
+    assert [c.stage for c in kept.candidates(_approach(1, 23.0, 10.0, 10.0))] == [WARNING]
+    braked = _state_logic()  # the same place and speed, after slowing from 11 m/s: caution only
+    braked.candidates(_approach(0, 34.0, 11.0, 11.0))
+    assert [c.stage for c in braked.candidates(_approach(1, 23.0, 10.0, 10.0))] == [CAUTION]
+
+
+def test_state_logic_warns_when_an_agent_held_at_its_holding_position_goes() -> None:
+    eng = _with_hold_line()
+    assert eng.candidates(_approach(0, 50.0, 0.0, 0.0)) == []  # waiting at its hold line while the runway is in use
+    assert [c.stage for c in eng.candidates(_approach(3, 48.8, 1.2, 1.2))] == [CAUTION]  # moving off: 1.2 m so far
+    assert [c.stage for c in eng.candidates(_approach(4, 46.5, 2.3, 2.3))] == [WARNING]  # 3.5 m past where it stood
+    queued = _with_hold_line()  # one that stood 25 m behind the line (second in a queue) moves up: caution only
+    assert queued.candidates(_approach(0, 75.0, 0.0, 0.0)) == []
+    assert [c.stage for c in queued.candidates(_approach(4, 70.0, 2.3, 2.3))] == [CAUTION]
+
+
+def _arrival_and_held(t: int, arrival_out_m: float, gap_m: float, entrant_speed: float, alt_ft: float = 0.0) -> TickPrediction:
+    """An arrival ``arrival_out_m`` short of the paved end on the extended centreline at 60 m/s (on short final within
+    900 m), and an aircraft
+    ``gap_m`` outside the strip edge (1800 m along) that moves towards the runway at ``entrant_speed`` at
+    ``alt_ft``."""
+    a, y = 500.0 - arrival_out_m, -(30.0 + gap_m)
+    return TickPrediction(t, np.array([1, 2]), np.array([0, 0]), np.array([[a, 0.0], [1800.0, y]]),
+                          np.zeros((2, 1, F, 2)), np.ones((2, 1)), np.array([300.0, alt_ft]),
+                          np.array([60.0, entrant_speed]), np.array([[a - 60.0, 0.0], [1800.0, y - entrant_speed]]))
+
+
+def test_state_logic_takes_no_departure_after_lift_off_for_an_entrant() -> None:
+    # a departure climbing out over a runway with an arrival on its final (as fast as a missed hold-short, 20 m from
+    # the strip edge, but 300 ft up) is no entrant; the same on the ground is warned
+    assert _with_hold_line().candidates(_arrival_and_held(0, 600.0, 20.0, 80.0, alt_ft=300.0)) == []
+    assert [c.stage for c in _with_hold_line().candidates(_arrival_and_held(0, 600.0, 20.0, 80.0))] == [WARNING]
+
+
 def test_alert_engine_takes_incursions_from_the_state_logic_and_separation_from_the_modes() -> None:
     """What ``descent live`` runs by default: one tracker, the state logic's incursion stages, the modes'
     separation conflicts."""

@@ -47,10 +47,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     c = sub.add_parser("alerts-curves", help="operating curves of one airport from alerts-eval reports: false "
                        "warnings from compliant roots, recall from error-injected ones; the chosen operating point")
-    c.add_argument("--compliant", nargs="+", required=True, type=Path, metavar="DIR",
-                   help="alerts-eval output directories (or alerts_eval.json files) of roots without injected errors")
-    c.add_argument("--injected", nargs="+", required=True, type=Path, metavar="DIR",
-                   help="alerts-eval outputs of error-injected roots (simulate --inject-errors)")
+    c.add_argument("--compliant", nargs="+", required=True, metavar="DIR[:NAME,...]",
+                   help="alerts-eval output directories (or alerts_eval.json files) of roots without injected errors; "
+                   "':NAME,...' takes only those predictors from one (each predictor is pooled over the reports "
+                   "holding it)")
+    c.add_argument("--injected", nargs="+", required=True, metavar="DIR[:NAME,...]",
+                   help="alerts-eval outputs of error-injected roots (simulate --inject-errors), the same way")
     c.add_argument("--max-false-per-hour", type=float, default=1.0,
                    help="false-warning budget the operating point is chosen within (default 1 per hour)")
     c.add_argument("--out-dir", required=True, type=Path, help="operating_curves.json, .md and one PNG per kind")
@@ -97,14 +99,14 @@ def run_alerts_eval(args: argparse.Namespace) -> int:
 def run_alerts_curves(args: argparse.Namespace) -> int:
     import json
 
-    from descent_pyg.live.alert_curves import choose, combine, load_report, markdown
+    from descent_pyg.live.alert_curves import choose, combine, load_report, markdown, parse_source
     from descent_pyg.live.alert_plots import curve_png
     from descent_pyg.live.alerts import KINDS
 
     if not args.max_false_per_hour >= 0:
         raise DescentInputError("--max-false-per-hour must be >= 0", field="--max-false-per-hour")
-    compliant = [load_report(p) for p in args.compliant]
-    injected = [load_report(p) for p in args.injected]
+    compliant = [load_report(*parse_source(p)) for p in args.compliant]
+    injected = [load_report(*parse_source(p)) for p in args.injected]
     curves = {kind: combine(compliant, injected, kind) for kind in KINDS}
     chosen = {kind: choose(curves[kind], args.max_false_per_hour) for kind in KINDS}
     airport = compliant[0]["info"]["airport"]

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Dict, List, Mapping, Optional, Sequence
+from typing import Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -22,8 +22,19 @@ from descent_pyg.live.alert_scores import poisson_rate, wilson
 RECALL_KEYS = ("recall_before_onset", "recall_at_5s", "recall_at_10s")
 
 
-def load_report(path: Path) -> Dict[str, object]:
-    """An ``alerts_eval.json`` (or the directory holding it)."""
+def parse_source(text: str) -> Tuple[Path, Optional[List[str]]]:
+    """``DIR`` or ``DIR:NAME[,NAME...]`` (a report and the predictors to take from it; all without names)."""
+    head, sep, tail = text.rpartition(":")
+    if sep and head and tail and "/" not in tail:
+        names = [n.strip() for n in tail.split(",") if n.strip()]
+        if names:
+            return Path(head), names
+    return Path(text), None
+
+
+def load_report(path: Path, only: Optional[Sequence[str]] = None) -> Dict[str, object]:
+    """An ``alerts_eval.json`` (or the directory holding it); with ``only``, its curves of those predictors alone
+    (each must be in the report)."""
     file = path / "alerts_eval.json" if path.is_dir() else path
     try:
         report = json.loads(file.read_text())
@@ -35,7 +46,14 @@ def load_report(path: Path) -> Dict[str, object]:
         if key not in report:
             raise DescentInputError(f"no {key!r} (written by an older descent alerts-eval?)", file=file,
                                     field=key)
-    report["_path"] = str(file)
+    if only is not None:
+        for kind, per in report["operating_curves"].items():
+            missing = [n for n in only if n not in per]
+            if missing:
+                raise DescentInputError(f"no predictor {missing[0]!r} in the report (it holds {sorted(per)})",
+                                        file=file, field=f"operating_curves.{kind}")
+            report["operating_curves"][kind] = {n: per[n] for n in only}
+    report["_path"] = str(file) + ("" if only is None else ":" + ",".join(only))
     return report
 
 
@@ -55,19 +73,24 @@ def combine(compliant: Sequence[Mapping[str, object]], injected: Sequence[Mappin
             kind: str) -> Dict[str, List[Dict[str, object]]]:
     """``{predictor: [point per threshold]}`` of ``kind``: false warnings per hour (with its Poisson interval)
     from ``compliant``, recall before onset and at 5 s / 10 s lead (with the Wilson interval of the first) and
-    the median reaction delay from ``injected``. Only thresholds and predictors every report holds are kept."""
+    the median reaction delay from ``injected``. Each predictor is pooled over the reports that hold it (one
+    replay may hold DESCENT, another the baselines: :func:`load_report`'s ``only``), and is kept where at least one
+    compliant and one injected report do; only the thresholds all of those reports hold are kept."""
     if not compliant or not injected:
         raise DescentInputError("need at least one compliant and one error-injected alerts_eval.json", field="--compliant")
     _airport([*compliant, *injected])
     curves: Dict[str, List[Dict[str, object]]] = {}
-    names = set.intersection(*(set(r["operating_curves"][kind]) for r in [*compliant, *injected]))
+    names = set().union(*(set(r["operating_curves"][kind]) for r in [*compliant, *injected]))
     for name in sorted(names):
-        per_report = [_by_threshold(r["operating_curves"][kind][name]) for r in [*compliant, *injected]]
-        thresholds = set.intersection(*(set(t) for t in per_report))
+        comp_r = [_by_threshold(r["operating_curves"][kind][name]) for r in compliant if name in r["operating_curves"][kind]]
+        inj_r = [_by_threshold(r["operating_curves"][kind][name]) for r in injected if name in r["operating_curves"][kind]]
+        if not comp_r or not inj_r:
+            continue
+        thresholds = set.intersection(*(set(t) for t in [*comp_r, *inj_r]))
         points = []
         for q in sorted(thresholds, key=lambda v: -1.0 if v is None else v):
-            comp = [by_q[q] for by_q in per_report[:len(compliant)]]
-            inj = [by_q[q] for by_q in per_report[len(compliant):]]
+            comp = [by_q[q] for by_q in comp_r]
+            inj = [by_q[q] for by_q in inj_r]
             false = sum(int(p["false_warnings"]) for p in comp)
             hours = sum(float(p["hours"]) for p in comp)
             events = sum(int(p["events"]) for p in inj)

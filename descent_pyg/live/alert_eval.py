@@ -166,7 +166,9 @@ class Replay:
 def make_engine(name: str, rt: Runtime, zones: RunwayZones, cfg: LiveConfig) -> object:
     """The alert engine of one entry: the state logic for ``STATE_LOGIC``, else the mode-based alert logic."""
     tracker = AlertTracker(rt.airport.frame, cfg)
-    return StateLogicEngine(zones, tracker, cfg) if name == STATE_LOGIC else AlertEngine(zones, tracker, cfg)
+    if name == STATE_LOGIC:
+        return StateLogicEngine.for_airfield(rt.airfield, zones, tracker, cfg, rt.z_bounds[0])
+    return AlertEngine(zones, tracker, cfg)
 
 
 class _Recorder:

@@ -62,7 +62,9 @@ def run_session(checkpoint: Path, airport: str, feed: str, out: Optional[str], a
     engine = None
     if alerts or display:
         zones, tracker = RunwayZones.from_airfield(rt.airfield), AlertTracker(rt.airport.frame, rt.live, emit)
-        logic = StateLogicEngine(zones, tracker, rt.live).candidates if incursion_alerts == STATE_LOGIC_SOURCE else None
+        logic = None
+        if incursion_alerts == STATE_LOGIC_SOURCE:
+            logic = StateLogicEngine.for_airfield(rt.airfield, zones, tracker, rt.live, rt.z_bounds[0]).candidates
         engine = AlertEngine(zones, tracker, rt.live, incursions=logic)
     store = rt.store()
 

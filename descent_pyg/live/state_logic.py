@@ -8,17 +8,26 @@ off on a crossing runway towards the intersection, or landing on one with the ot
 and another, not on the strip, is about to enter it:
 
 - *committed*: it closes on the strip edge so fast that stopping short of it would take a deceleration of
-  at least ``caution_decel_mps2`` (caution) or ``warning_decel_mps2`` (warning). Taxi traffic that will hold
-  short brakes for its hold line, which lies before the strip edge, so it never needs more than its own
-  braking (the simulator's 1.0–1.5 m/s², a normal taxi deceleration); an agent that misses its hold-short
-  keeps taxi speed and crosses both thresholds seconds before the edge;
-- *moving off a hold*: it stood still (below ``STOPPED_MPS``) within ``hold_zone_m`` of the strip in the last
-  ``held_memory_s`` seconds and now closes on the strip at ``moving_mps`` or more: caution at once, warning once
-  it would reach the edge within ``warning_tau_s`` at its closing speed. Compliant traffic leaves a hold
-  line only when the runway is free, i.e. not while the runway is in use;
+  at least ``caution_decel_mps2`` (caution) or ``warning_decel_mps2`` (warning), or it needed
+  ``caution_decel_mps2`` a second ago and has not braked since (by ``braking_mps2``: warning). Taxi traffic that
+  will hold short brakes for its hold line, which lies before the strip edge, from the second the line demands
+  it, so it never needs more than its own braking (the simulator's 1.0–1.5 m/s², a normal taxi deceleration)
+  and always slows once it needs that much; an agent that misses its hold-short keeps taxi speed and crosses
+  these thresholds seconds before the edge. The map's holding position on its way
+  (:class:`~descent_pyg.maps.runway_holds.RunwayHolds`) adds a caution where stopping there needs
+  ``caution_decel_mps2``;
+- *moving off a hold*: it stood still (below ``STOPPED_MPS``) within ``hold_zone_m`` of the strip of the runway
+  in use in the last ``held_memory_s`` seconds and now closes on it at ``moving_mps`` or more: caution at once,
+  warning once it would reach the edge within ``warning_tau_s`` at its closing speed, or as soon as it has
+  moved ``held_moved_m`` towards the runway if it stood at a holding position of the map (within
+  ``held_at_line_m``). Compliant traffic leaves a hold line only when the runway is free, i.e. not while the
+  runway is in use;
 - *arrival on final*: the entrant is on short final (it occupies the runway's final zone) while another agent
   is on the strip: warning at once (the final zone is about 13 s from the threshold).
 
+An aircraft ``AIRBORNE_FT`` or more above the ground altitude of the feed is not an entrant of a runway it does not
+occupy, and uses no runway crossing its own (a departure after lift-off overflies them; the simulator's departures
+release them at 15 m).
 Pairs where one agent has passed the other on the runway and runs away from it are not in conflict
 (:func:`~descent_pyg.live.zones.apart_on_runway`). Stages: ``caution`` and ``warning``
 (:data:`~descent_pyg.live.alerts.CAUTION`, :data:`~descent_pyg.live.alerts.WARNING`); a caution has
@@ -29,7 +38,7 @@ The thresholds are the fields of :class:`StateLogicConfig`, justified in docs/al
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Dict, List, Tuple
+from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 
@@ -37,8 +46,13 @@ from descent_pyg.live.alerts import CAUTION, INCURSION, WARNING, AlertTracker, C
 from descent_pyg.live.config import LiveConfig
 from descent_pyg.live.predict import TickPrediction
 from descent_pyg.live.zones import RunwayZones, apart_on_runway, axis_coords, crossing_stretch, runway_use, uses
+from descent_pyg.maps.runway_zones import VIA_NONE
+from descent_pyg.maps.runway_holds import RunwayHolds
 
 STOPPED_MPS = 0.5
+# Above this altitude (ft above the field) an aircraft is airborne: the simulator's departures release the runways they
+# overfly at 15 m (49 ft) after lift-off.
+AIRBORNE_FT = 50.0
 STAGE_PROB = {CAUTION: 0.5, WARNING: 1.0}
 
 
@@ -52,6 +66,11 @@ class StateLogicConfig:
     hold_zone_m: float = 80.0
     held_memory_s: int = 60
     warning_tau_s: float = 8.0
+    held_at_line_m: float = 6.0
+    held_moved_m: float = 3.0
+    hold_corridor_m: float = 15.0
+    hold_min_gap_m: float = 10.0
+    braking_mps2: float = 0.5
 
 
 class StateLogicEngine:
@@ -62,14 +81,29 @@ class StateLogicEngine:
         tracker: the episode tracker.
         cfg: live settings (zones, ``moving_mps``).
         logic: the state-logic thresholds.
+        holds: the airport's holding positions (:meth:`for_airfield`); without them only the strip-edge rules apply.
+        ground_ft: the altitude (ft) the feed reports on the ground (the data's lowest altitude: the feed's
+            altitudes need not be above the field), from which ``AIRBORNE_FT`` counts.
     """
 
     def __init__(self, zones: RunwayZones, tracker: AlertTracker, cfg: LiveConfig,
-                 logic: StateLogicConfig = StateLogicConfig()) -> None:
-        self.zones, self.tracker, self.cfg, self.logic = zones, tracker, cfg, logic
+                 logic: StateLogicConfig = StateLogicConfig(), holds: Optional[RunwayHolds] = None,
+                 ground_ft: float = 0.0) -> None:
+        self.zones, self.tracker, self.cfg, self.logic, self.holds = zones, tracker, cfg, logic, holds
+        self.ground_ft = ground_ft
         self.last_t = None
-        self._held: Dict[tuple, int] = {}  # (agent id, runway) -> last second it stood in the hold zone
+        # (agent id, runway) -> (last second it stood in the hold zone of the runway in use, its gap to the strip
+        # edge then, whether at a holding position)
+        self._held: Dict[tuple, Tuple[int, float, bool]] = {}
         self._before: Dict[int, Tuple[int, np.ndarray]] = {}  # agent id -> (tick, its position one second before it)
+
+    @classmethod
+    def for_airfield(cls, airfield: object, zones: RunwayZones, tracker: AlertTracker, cfg: LiveConfig,
+                     ground_ft: float, logic: StateLogicConfig = StateLogicConfig()) -> "StateLogicEngine":
+        """The state logic of an airfield, with the holding positions of its map (within ``approach_zone_m`` of a
+        strip) and the feed's ground altitude ``ground_ft``."""
+        holds = RunwayHolds.from_points(airfield.hold_line_xy, zones, cfg.runway_half_width_m, logic.approach_zone_m)
+        return cls(zones, tracker, cfg, logic, holds, ground_ft)
 
     def _recent(self, pred: TickPrediction) -> np.ndarray:
         """``[B, 3, 2]``: each agent's position two seconds before, one second before, and now, so that its speed
@@ -96,6 +130,9 @@ class StateLogicEngine:
         along, cross, v_along, cross_prev = along_t[..., 2], cross_t[..., 2], v_t[..., 2], cross_t[..., 1]  # [B, R]
         gap = cross - self.cfg.runway_half_width_m  # [B, R] m to the strip edge (<= 0 on the strip)
         closing = cross_prev - cross  # [B, R] m/s towards the centreline
+        closing_before = cross_t[..., 0] - cross_prev  # [B, R] the second before
+        airborne = pred.alt_ft - self.ground_ft >= AIRBORNE_FT  # [B]
+        via = np.where(airborne[:, None, None, None], VIA_NONE, via)  # a take-off no longer uses what it overflies
         lo, hi = self.zones.paved[:, 0], self.zones.paved[:, 1]
         beside = (along >= lo - self.cfg.runway_half_width_m) & (along <= hi + self.cfg.runway_half_width_m)
         strip = occ & (gap <= 0) & beside
@@ -105,7 +142,10 @@ class StateLogicEngine:
             if len(users) == 0:
                 continue
             for e in range(pred.num_agents):
-                stage = self._stage(pred, e, r, gap[e, r], closing[e, r], beside[e, r], occ[e, r], strip[e, r])
+                if airborne[e] and not occ[e, r]:
+                    continue  # a departure after lift-off overflies the runway
+                stage = self._stage(pred, e, r, gap[e, r], closing[e, r], closing_before[e, r], beside[e, r], occ[e, r],
+                                    strip[e, r])
                 if stage is None:
                     continue
                 for u in users:
@@ -118,9 +158,10 @@ class StateLogicEngine:
                                          self._lead(gap[e, r], closing[e, r]), pred.pos[e].copy(), stage))
         return out
 
-    def _stage(self, pred: TickPrediction, e: int, r: int, gap: float, closing: float, beside: bool,
-               occ: bool, strip: bool):
-        """The stage an entrant ``e`` of runway ``r`` warrants now, or ``None``."""
+    def _stage(self, pred: TickPrediction, e: int, r: int, gap: float, closing: float, closing_before: float,
+               beside: bool, occ: bool, strip: bool):
+        """The stage an entrant ``e`` of runway ``r`` warrants now, or ``None``. ``closing`` and ``closing_before``:
+        its speed towards the centreline over the last second and the second before (m/s)."""
         lg, key = self.logic, (int(pred.agent_ids[e]), r)
         if strip:
             return None
@@ -130,16 +171,36 @@ class StateLogicEngine:
             self._held.pop(key, None)
             return None
         if pred.speed_mps[e] < STOPPED_MPS and gap <= lg.hold_zone_m:
-            self._held[key] = int(pred.t)
+            at_line = self.holds is not None and self.holds.nearest(r, pred.pos[e]) <= lg.held_at_line_m
+            self._held[key] = (int(pred.t), gap, at_line)
         if closing < self.cfg.moving_mps:
             return None
+        since, stood_gap, at_line = self._held.get(key, (-10**12, 0.0, False))
+        held = int(pred.t) - since <= lg.held_memory_s
+        if held and at_line and gap <= stood_gap - lg.held_moved_m:
+            return WARNING  # it waited at the holding position of the runway in use, and now goes
         need = closing * closing / (2.0 * gap)  # deceleration that would stop it at the strip edge
+        need_before = closing_before * closing_before / (2.0 * (gap + closing))  # the same, a second ago
         if need >= lg.warning_decel_mps2:
             return WARNING
-        held = int(pred.t) - self._held.get(key, -10**12) <= lg.held_memory_s
+        if need_before >= lg.caution_decel_mps2 and closing_before - closing < lg.braking_mps2:
+            return WARNING  # it needed more than a normal taxi braking a second ago, and has not braked since
         if held:
             return WARNING if gap / closing <= lg.warning_tau_s else CAUTION
-        return CAUTION if need >= lg.caution_decel_mps2 else None
+        if need >= lg.caution_decel_mps2 or self._hold_line_need(pred, e, r) >= lg.caution_decel_mps2:
+            return CAUTION
+        return None
+
+    def _hold_line_need(self, pred: TickPrediction, e: int, r: int) -> float:
+        """The deceleration (m/s²) that would stop agent ``e`` at the holding position on its way onto runway ``r``
+        (0 where the map has none ahead of it, or it is within ``hold_min_gap_m`` of it)."""
+        if self.holds is None:
+            return 0.0
+        vel = pred.pos[e] - pred.prev[e]  # [2] m/s
+        hold = self.holds.on_way(r, pred.pos[e], vel, self.logic.hold_corridor_m)
+        if hold is None or hold[0] < self.logic.hold_min_gap_m:
+            return 0.0
+        return float(vel @ vel) / (2.0 * hold[0])
 
     @staticmethod
     def _lead(gap: float, closing: float) -> int:
