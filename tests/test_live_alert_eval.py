@@ -115,8 +115,12 @@ def test_alerts_eval_cli(tmp_path: Path, live_root: Path, live_ckpt: Path) -> No
     res = subprocess.run(cmd, capture_output=True, text=True, env=ENV, timeout=240)
     assert res.returncode == 0, res.stderr[-2000:]
     rep = json.loads((out / "alerts_eval.json").read_text())
-    assert set(rep["metrics"]) == {"descent", "constant_velocity", "recorded future", "state logic"}
+    assert set(rep["metrics"]) == {"descent", "constant_velocity", "recorded future", "state logic", "state logic + descent"}
     assert set(rep["metrics_warning"]) == set(rep["metrics"])
+    separations = {name: sorted((a["agents"], a["first_t"]) for a in rep["alerts"]
+                                if a["predictor"] == name and a["kind"] == SEPARATION)
+                   for name in ("descent", "state logic + descent")}
+    assert separations["descent"] == separations["state logic + descent"]  # separation stays on DESCENT's modes
     assert set(rep["operating_points"]) == {"p>=0.9, 3 tick(s)"}
     assert set(rep["operating_points"]["p>=0.9, 3 tick(s)"]) == {"descent", "constant_velocity", "recorded future"}
     assert rep["info"]["hours"] == pytest.approx(40 / 3600)
@@ -141,6 +145,7 @@ def test_alerts_eval_cli(tmp_path: Path, live_root: Path, live_ckpt: Path) -> No
     assert (out / "alerts_timeline.png").stat().st_size > 1000
     assert all((out / f"alerts_curve_{kind}.png").stat().st_size > 1000 for kind in (INCURSION, SEPARATION))
     assert len(rep["operating_curves"][INCURSION]["descent"]) > 1 and len(rep["operating_curves"][INCURSION]["state logic"]) == 1
+    assert len(rep["operating_curves"][INCURSION]["state logic + descent"]) > 1  # staged by DESCENT's probability
     assert "Warnings (the stage an operator hears" in md
     assert rep["operating_curves"][INCURSION]["descent"][0]["hours"] == pytest.approx(40 / 3600)
     curves = subprocess.run([sys.executable, "-m", "descent_pyg.cli.main", "alerts-curves", "--compliant", str(out),

@@ -72,5 +72,6 @@ def test_batched_and_parallel_replays_raise_the_same_alerts(live_root: Path, liv
         assert b.seconds == s.seconds == p.seconds and [e.t for e in p.events] == [e.t for e in s.events]
     assert sum(len(v) for v in _alerts(single[0]).values()) > 0  # there were alerts to agree on
     without = replay_file(rt, root, list_track_files(root, "KMDW")[0], SECONDS, (), 16, model=False)
-    assert set(without.alerts) == set(single[0].alerts) - {"descent"}
-    assert _alerts(without) == {k: v for k, v in _alerts(single[0]).items() if k != "descent"}
+    model_only = {"descent", "state logic + descent"}  # the entries that read DESCENT's modes
+    assert set(without.alerts) == set(single[0].alerts) - model_only
+    assert _alerts(without) == {k: v for k, v in _alerts(single[0]).items() if k not in model_only}

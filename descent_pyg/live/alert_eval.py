@@ -6,7 +6,9 @@ per tick for both); each predictor has its own :class:`~descent_pyg.live.alerts.
 go through the same alert logic. True events come from :mod:`descent_pyg.live.events`.
 
 A state-based safety logic (``state logic``, :class:`~descent_pyg.live.state_logic.StateLogicEngine`) is
-scored on the same ticks: it reads only the agents' current states (incursions only).
+scored on the same ticks: it reads only the agents' current states (incursions only). With DESCENT,
+``state logic + descent`` (:class:`~descent_pyg.live.confirmed_logic.ConfirmedStateLogic`) is the state logic whose
+cautions DESCENT's modes confirm into warnings, with DESCENT's separation alerts.
 
 A further entry, ``recorded future`` (:class:`RecordedFuture`), is a reference and not a predictor: each
 tick's agents with their recorded next F seconds as one mode of probability 1, through the same alert
@@ -45,10 +47,11 @@ from descent_pyg.core.errors import DescentInputError
 from descent_pyg.data.amelia_csv import TrackFile, airport_limits, list_track_files, read_track_file
 from descent_pyg.live.alerts import INCURSION, KINDS, WARNING, Alert, AlertEngine, AlertTracker
 from descent_pyg.live.config import LiveConfig
+from descent_pyg.live.confirmed_logic import ConfirmedStateLogic
 from descent_pyg.live.events import TrueEvent, root_events, track_positions
 from descent_pyg.live.loop import LiveLoop
 from descent_pyg.live.predict import TickPrediction
-from descent_pyg.live.runtime import Runtime
+from descent_pyg.live.runtime import MODEL_NAME, Runtime
 from descent_pyg.live.source import LineSource
 from descent_pyg.live.state_logic import StateLogicEngine
 from descent_pyg.live.zones import RunwayZones
@@ -58,6 +61,7 @@ log = logging.getLogger(__name__)
 LEADS_S = (10, 20, 30)
 LATE_S = 5
 RECORDED_FUTURE = "recorded future"
+CONFIRMED = "state logic + descent"
 STATE_LOGIC = "state logic"
 # Where the recorded future has no position (the agent left the file): far off the airfield, apart per agent.
 ABSENT_M = 1.0e7
@@ -164,10 +168,14 @@ class Replay:
 
 
 def make_engine(name: str, rt: Runtime, zones: RunwayZones, cfg: LiveConfig) -> object:
-    """The alert engine of one entry: the state logic for ``STATE_LOGIC``, else the mode-based alert logic."""
+    """The alert engine of one entry: the state logic for ``STATE_LOGIC``, the state logic confirmed by the modes
+    for ``CONFIRMED``, else the mode-based alert logic."""
     tracker = AlertTracker(rt.airport.frame, cfg)
     if name == STATE_LOGIC:
         return StateLogicEngine.for_airfield(rt.airfield, zones, tracker, cfg, rt.z_bounds[0])
+    if name == CONFIRMED:
+        logic = StateLogicEngine.for_airfield(rt.airfield, zones, tracker, cfg, rt.z_bounds[0])
+        return AlertEngine(zones, tracker, cfg, incursions=ConfirmedStateLogic(logic, zones, cfg, tracker))
     return AlertEngine(zones, tracker, cfg)
 
 
@@ -215,7 +223,8 @@ def replay_file(rt: Runtime, root: Path, path: Path, max_seconds: Optional[int] 
     runner = rt.runner(with_baseline=True, model=model)
     track = read_track_file(path, airport_limits(root, rt.icao))
     names = list(runner.predictors) + [RECORDED_FUTURE]
-    recorders = {name: _Recorder(name, rt, zones, rt.live) for name in names + [STATE_LOGIC]}
+    rules = [STATE_LOGIC] + ([CONFIRMED] if MODEL_NAME in runner.predictors else [])
+    recorders = {name: _Recorder(name, rt, zones, rt.live) for name in names + rules}
     extra = {pt.label: {name: AlertEngine(zones, AlertTracker(rt.airport.frame, pt.apply(rt.live)), pt.apply(rt.live))
                         for name in names} for pt in points}
     reference = RecordedFuture(track, rt.cfg.scenes.fut_len)
@@ -223,6 +232,8 @@ def replay_file(rt: Runtime, root: Path, path: Path, max_seconds: Optional[int] 
     def on_tick(win: object, preds: Dict[str, TickPrediction]) -> None:
         now = next(iter(preds.values()))
         preds = {**preds, RECORDED_FUTURE: reference(now), STATE_LOGIC: now}
+        if MODEL_NAME in preds:
+            preds[CONFIRMED] = preds[MODEL_NAME]
         for name, pred in preds.items():
             recorders[name](pred)
             for engines in extra.values():

@@ -11,6 +11,7 @@ from descent_pyg.core.errors import DescentInputError
 from descent_pyg.data.amelia_csv import altitude_bounds
 from descent_pyg.live.alerts import AlertEngine, AlertTracker
 from descent_pyg.live.config import LiveConfig
+from descent_pyg.live.confirmed_logic import ConfirmedStateLogic
 from descent_pyg.live.loop import LiveLoop
 from descent_pyg.live.output import JsonLinesWriter, prediction_records
 from descent_pyg.live.runtime import CV_NAME, MODEL_NAME, load_runtime
@@ -22,8 +23,8 @@ from descent_pyg.live.zones import RunwayZones
 
 log = logging.getLogger(__name__)
 
-STATE_LOGIC_SOURCE, PREDICTOR_SOURCE = "state-logic", "predictor"
-INCURSION_SOURCES = (STATE_LOGIC_SOURCE, PREDICTOR_SOURCE)
+STATE_LOGIC_SOURCE, CONFIRMED_SOURCE, PREDICTOR_SOURCE = "state-logic", "confirmed", "predictor"
+INCURSION_SOURCES = (STATE_LOGIC_SOURCE, CONFIRMED_SOURCE, PREDICTOR_SOURCE)
 
 
 def _require_reports(loop: LiveLoop, feed: str, follow: bool) -> None:
@@ -43,8 +44,10 @@ def run_session(checkpoint: Path, airport: str, feed: str, out: Optional[str], a
     scenes). Stale agents are predicted (flagged) but take no part in the alerts. ``serve``: ``HOST:PORT`` of the
     live display (:mod:`descent_pyg.live.web`), called once per tick with the tick's window, prediction records and
     alert records; alerts are then computed even without ``alerts``. ``incursion_alerts``: runway-incursion alerts
-    from the state logic (``state-logic``, the default: the fewer false warnings, docs/alerts.md) or from the
-    predictor's modes (``predictor``); separation alerts come from the predictor's modes either way.
+    from the state logic (``state-logic``, the default: the fewer false warnings, docs/alerts.md), from the state
+    logic with its cautions confirmed into warnings by the predictor's modes (``confirmed``,
+    :class:`~descent_pyg.live.confirmed_logic.ConfirmedStateLogic`) or from the predictor's modes (``predictor``);
+    separation alerts come from the predictor's modes either way.
     """
     if incursion_alerts not in INCURSION_SOURCES:
         raise DescentInputError(f"unknown incursion alert source {incursion_alerts!r}; one of {INCURSION_SOURCES}",
@@ -63,8 +66,10 @@ def run_session(checkpoint: Path, airport: str, feed: str, out: Optional[str], a
     if alerts or display:
         zones, tracker = RunwayZones.from_airfield(rt.airfield), AlertTracker(rt.airport.frame, rt.live, emit)
         logic = None
-        if incursion_alerts == STATE_LOGIC_SOURCE:
-            logic = StateLogicEngine.for_airfield(rt.airfield, zones, tracker, rt.live, rt.z_bounds[0]).candidates
+        if incursion_alerts != PREDICTOR_SOURCE:
+            state = StateLogicEngine.for_airfield(rt.airfield, zones, tracker, rt.live, rt.z_bounds[0])
+            logic = (state.candidates if incursion_alerts == STATE_LOGIC_SOURCE
+                     else ConfirmedStateLogic(state, zones, rt.live, tracker))
         engine = AlertEngine(zones, tracker, rt.live, incursions=logic)
     store = rt.store()
 

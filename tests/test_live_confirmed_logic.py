@@ -1,0 +1,46 @@
+"""The state logic's cautions confirmed into warnings by the predicted modes (``--incursion-alerts confirmed``)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from descent_pyg.live.alerts import CAUTION, INCURSION, WARNING, AlertEngine, AlertTracker
+from descent_pyg.live.confirmed_logic import CONFIRMED_CAP, ConfirmedStateLogic
+from descent_pyg.live.config import LiveConfig
+from descent_pyg.live.predict import TickPrediction
+from descent_pyg.live.state_logic import StateLogicEngine
+from test_live_alert_stages import FRAME, ZONES, F, _approach
+
+
+def _with_modes(tick: TickPrediction, entrant_enters: bool) -> TickPrediction:
+    """``tick`` (a roll along the runway, an aircraft approaching its strip) with one mode each: the roll goes on at
+    50 m/s; the aircraft keeps 10 m/s onto the runway, or stops where it is."""
+    steps = np.arange(1, F + 1, dtype=float)[:, None]
+    roll = tick.pos[0] + np.array([50.0, 0.0]) * steps
+    entrant = tick.pos[1] + (np.array([0.0, 10.0]) * steps if entrant_enters else 0.0 * steps)
+    return dataclasses.replace(tick, modes=np.stack([roll, entrant])[:, None])
+
+
+def _engine() -> tuple:
+    cfg = dataclasses.replace(LiveConfig(), confirm_ticks=1)
+    tracker = AlertTracker(FRAME, cfg)
+    logic = ConfirmedStateLogic(StateLogicEngine(ZONES, tracker, cfg), ZONES, cfg, tracker)
+    return AlertEngine(ZONES, tracker, cfg, incursions=logic), tracker, logic
+
+
+def test_a_caution_the_modes_confirm_is_a_warning_and_one_they_deny_stays_a_caution() -> None:
+    tick = _approach(0, 30.0, 10.0, 10.0)  # the state logic alone: a caution (1.7 m/s² to stop at the edge)
+    assert [c.stage for c in StateLogicEngine(ZONES, None, LiveConfig()).candidates(tick)] == [CAUTION]
+    for enters, stage, prob in ((True, WARNING, CONFIRMED_CAP), (False, CAUTION, 0.0)):
+        engine, tracker, _ = _engine()
+        engine(_with_modes(tick, enters))
+        (alert,) = [a for a in tracker.open.values() if a.kind == INCURSION]
+        assert (alert.stage, alert.prob) == (stage, prob)
+
+
+def test_the_state_logic_warnings_stand_whatever_the_modes_say() -> None:
+    _, _, logic = _engine()
+    (cand,) = logic(_with_modes(_approach(0, 15.0, 10.0, 10.0), entrant_enters=False))  # 3.3 m/s² to stop: warning
+    assert (cand.stage, cand.prob) == (WARNING, 1.0)
