@@ -44,3 +44,19 @@ def test_the_state_logic_warnings_stand_whatever_the_modes_say() -> None:
     _, _, logic = _engine()
     (cand,) = logic(_with_modes(_approach(0, 15.0, 10.0, 10.0), entrant_enters=False))  # 3.3 m/s² to stop: warning
     assert (cand.stage, cand.prob) == (WARNING, 1.0)
+
+
+def test_the_warning_threshold_applies_to_the_predicted_probability() -> None:
+    tick = _approach(0, 30.0, 10.0, 10.0)
+    enters, stops = _with_modes(tick, True), _with_modes(tick, False)
+    # the entrant: onto the runway with probability 0.6, stopping with 0.4
+    two = dataclasses.replace(enters, modes=np.concatenate([enters.modes, stops.modes], 1),
+                              probs=np.array([[0.5, 0.5], [0.6, 0.4]]))
+    stages = {}
+    for threshold in (0.5, 0.95):
+        cfg = dataclasses.replace(LiveConfig(), confirm_ticks=1)
+        tracker = AlertTracker(FRAME, cfg)
+        logic = ConfirmedStateLogic(StateLogicEngine(ZONES, tracker, cfg), ZONES, cfg, tracker, warning_probability=threshold)
+        (cand,) = logic(two)
+        stages[threshold] = (cand.stage, round(cand.prob, 3))
+    assert stages == {0.5: (WARNING, 0.6), 0.95: (CAUTION, 0.6)}

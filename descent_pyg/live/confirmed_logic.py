@@ -6,8 +6,8 @@ it leaves a hold towards the runway), and waits for a warning until the state le
 stop at the strip edge with a normal taxi braking, or it has moved off a holding position). Between the two, the
 entrant is either a compliant agent braking late or the errant one; a predictor that has learned how traffic moves
 there tells them apart. Each caution of the state logic here carries the predictor's probability of the same
-conflict (:func:`~descent_pyg.live.alerts.incursion_candidates` on its modes: pair and runway), so that the tracker
-stages it by its ``warning_probability`` like any mode-based alert; the state logic's own warnings stay warnings.
+conflict (:func:`~descent_pyg.live.alerts.incursion_candidates` on its modes: pair and runway) and is a warning where
+that probability reaches :data:`CONFIRMED_WARNING_PROBABILITY`; the state logic's own warnings stay warnings.
 
 The probability of a confirmed caution is at most :data:`CONFIRMED_CAP`, so a warning threshold of 1.0 gives the
 state logic alone, and a threshold of 0 warns every caution: the operating curve of this entry runs between them.
@@ -18,13 +18,15 @@ from __future__ import annotations
 import dataclasses
 from typing import List
 
-from descent_pyg.live.alerts import CAUTION, AlertTracker, Candidate, incursion_candidates
+from descent_pyg.live.alerts import CAUTION, WARNING, AlertTracker, Candidate, incursion_candidates
 from descent_pyg.live.config import LiveConfig
 from descent_pyg.live.predict import TickPrediction
 from descent_pyg.live.state_logic import StateLogicEngine
 from descent_pyg.live.zones import RunwayZones
 
 CONFIRMED_CAP = 0.99
+# The default operating point, chosen from the operating curves of docs/alerts.md ("Measured").
+CONFIRMED_WARNING_PROBABILITY = 0.95
 # The smallest predicted probability looked up: below every warning threshold of the operating curves (0.3 and up), so
 # that each of them sees the probability it stages (the alert logic's own ``min_probability`` would cut at 0.5).
 LOOKUP_MIN_PROBABILITY = 0.1
@@ -38,10 +40,12 @@ class ConfirmedStateLogic:
         zones: the airport's runway zones.
         cfg: alert settings (``min_probability`` is replaced by :data:`LOOKUP_MIN_PROBABILITY` for the lookup).
         tracker: the episode tracker the candidates go to (its open episodes continue a predicted conflict).
+        warning_probability: the predicted probability from which a caution is a warning.
     """
 
-    def __init__(self, logic: StateLogicEngine, zones: RunwayZones, cfg: LiveConfig, tracker: AlertTracker) -> None:
-        self.logic, self.zones, self.tracker = logic, zones, tracker
+    def __init__(self, logic: StateLogicEngine, zones: RunwayZones, cfg: LiveConfig, tracker: AlertTracker,
+                 warning_probability: float = CONFIRMED_WARNING_PROBABILITY) -> None:
+        self.logic, self.zones, self.tracker, self.warning_probability = logic, zones, tracker, warning_probability
         self.cfg = dataclasses.replace(cfg, min_probability=LOOKUP_MIN_PROBABILITY)
 
     def __call__(self, pred: TickPrediction) -> List[Candidate]:
@@ -51,5 +55,10 @@ class ConfirmedStateLogic:
         if not any(c.stage == CAUTION for c in cands):
             return cands
         predicted = {c.key: c.prob for c in incursion_candidates(pred, self.zones, self.cfg, set(self.tracker.open))}
-        return [dataclasses.replace(c, prob=min(predicted.get(c.key, 0.0), CONFIRMED_CAP), stage=None)
-                if c.stage == CAUTION else c for c in cands]
+        out = []
+        for c in cands:
+            if c.stage == CAUTION:
+                prob = min(predicted.get(c.key, 0.0), CONFIRMED_CAP)
+                c = dataclasses.replace(c, prob=prob, stage=WARNING if prob >= self.warning_probability else CAUTION)
+            out.append(c)
+        return out
