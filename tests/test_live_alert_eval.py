@@ -154,10 +154,22 @@ def test_alerts_eval_cli(tmp_path: Path, live_root: Path, live_ckpt: Path) -> No
     assert curves.returncode == 0, curves.stderr[-2000:]
     pooled = json.loads((tmp_path / "curves" / "operating_curves.json").read_text())
     assert pooled["airport"] == "KMDW" and set(pooled["chosen"]) == {INCURSION, SEPARATION}
-    assert set(pooled["curves"][SEPARATION]) == set(rep["metrics"])
+    assert set(pooled["curves"][SEPARATION]) == set(rep["metrics"]) - {"state logic"}  # it raises no separations
+    assert set(rep["metrics"]["state logic"]) == {INCURSION} and "| separation | state logic |" not in md
+    assert rep["info"]["model_ticks"] == rep["info"]["ticks"] > 0
     assert [p["false_warnings"] for p in pooled["curves"][SEPARATION]["descent"]] == \
         [p["false_warnings"] for p in rep["operating_curves"][SEPARATION]["descent"]]
     assert (tmp_path / "curves" / f"curve_{SEPARATION}.png").stat().st_size > 1000
+    lazy = tmp_path / "lazy"
+    res = subprocess.run(cmd[:cmd.index("--out-dir")] + ["--out-dir", str(lazy), "--max-seconds", "40",
+                                                         "--model-on-cautions", "--no-figures"],
+                         capture_output=True, text=True, env=ENV, timeout=240)
+    assert res.returncode == 0, res.stderr[-2000:]
+    cautious = json.loads((lazy / "alerts_eval.json").read_text())
+    assert set(cautious["metrics"]) == set(rep["metrics"]) - {"descent"}
+    assert set(cautious["metrics"]["state logic + descent"]) == {INCURSION}  # DESCENT's separations: not replayed
+    assert cautious["metrics"]["state logic + descent"] == {INCURSION: rep["metrics"]["state logic + descent"][INCURSION]}
+    assert cautious["info"]["model_ticks"] < cautious["info"]["ticks"] == rep["info"]["ticks"]
 
 
 @pytest.mark.parametrize("jobs", ["1", "2"])

@@ -9,7 +9,9 @@ from typing import Dict, List
 import numpy as np
 
 from descent_pyg.data.amelia_csv import list_track_files
-from descent_pyg.live.alert_eval import Replay, RuntimeSpec, replay_file, replay_root, replay_root_parallel
+from descent_pyg.live.alert_eval import (NO_MODEL, ON_CAUTIONS, Replay, RuntimeSpec, replay_file, replay_root,
+                                         replay_root_parallel)
+from descent_pyg.live.alerts import CAUTION, INCURSION, KINDS
 from descent_pyg.live.config import LiveConfig
 from descent_pyg.live.loop import LiveLoop
 from descent_pyg.live.predict import TickPrediction
@@ -71,7 +73,15 @@ def test_batched_and_parallel_replays_raise_the_same_alerts(live_root: Path, liv
         assert _alerts(b) == _alerts(s) == _alerts(p)
         assert b.seconds == s.seconds == p.seconds and [e.t for e in p.events] == [e.t for e in s.events]
     assert sum(len(v) for v in _alerts(single[0]).values()) > 0  # there were alerts to agree on
-    without = replay_file(rt, root, list_track_files(root, "KMDW")[0], SECONDS, (), 16, model=False)
+    first = list_track_files(root, "KMDW")[0]
+    without = replay_file(rt, root, first, SECONDS, (), 16, model=NO_MODEL)
     model_only = {"descent", "state logic + descent"}  # the entries that read DESCENT's modes
-    assert set(without.alerts) == set(single[0].alerts) - model_only
+    assert set(without.alerts) == set(single[0].alerts) - model_only and without.model_ticks == 0
     assert _alerts(without) == {k: v for k, v in _alerts(single[0]).items() if k not in model_only}
+    on_cautions = replay_file(rt, root, first, SECONDS, (), 16, model=ON_CAUTIONS)
+    assert set(on_cautions.alerts) == set(single[0].alerts) - {"descent"}
+    assert on_cautions.kinds("state logic + descent") == (INCURSION,) and single[0].kinds("descent") == KINDS
+    assert _alerts(on_cautions)["state logic + descent"] == [
+        a for a in _alerts(single[0])["state logic + descent"] if a[0] == INCURSION]
+    cautioned = {t for a in on_cautions.alerts["state logic"] for t, _, _, stage in a.history if stage == CAUTION}
+    assert len(cautioned) <= on_cautions.model_ticks < single[0].model_ticks == single[0].seconds

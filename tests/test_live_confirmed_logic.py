@@ -6,7 +6,7 @@ import dataclasses
 
 import numpy as np
 
-from descent_pyg.live.alerts import CAUTION, INCURSION, WARNING, AlertEngine, AlertTracker
+from descent_pyg.live.alerts import CAUTION, INCURSION, SEPARATION, WARNING, AlertEngine, AlertTracker
 from descent_pyg.live.confirmed_logic import CONFIRMED_CAP, ConfirmedStateLogic
 from descent_pyg.live.config import LiveConfig
 from descent_pyg.live.predict import TickPrediction
@@ -60,3 +60,34 @@ def test_the_warning_threshold_applies_to_the_predicted_probability() -> None:
         (cand,) = logic(two)
         stages[threshold] = (cand.stage, round(cand.prob, 3))
     assert stages == {0.5: (WARNING, 0.6), 0.95: (CAUTION, 0.6)}
+
+
+def test_modes_given_on_demand_are_asked_for_at_caution_ticks_only_and_stage_as_carried_ones() -> None:
+    asked = []
+
+    def modes(state: TickPrediction) -> TickPrediction:
+        asked.append(state.pos[1, 1])
+        return _with_modes(state, entrant_enters=True)
+
+    def lazy() -> ConfirmedStateLogic:
+        cfg = dataclasses.replace(LiveConfig(), confirm_ticks=1)
+        tracker = AlertTracker(FRAME, cfg)
+        return ConfirmedStateLogic(StateLogicEngine(ZONES, tracker, cfg), ZONES, cfg, tracker, modes=modes)
+
+    assert lazy()(_approach(0, 400.0, 10.0, 10.0)) == [] and asked == []  # 400 m off the strip: no caution
+    caution = _approach(0, 30.0, 10.0, 10.0)
+    (cand,) = lazy()(caution)  # the tick's own modes (standing still) are not read
+    assert asked == [caution.pos[1, 1]] and (cand.stage, cand.prob) == (WARNING, CONFIRMED_CAP)
+    _, _, carried = _engine()
+    (same,) = carried(_with_modes(caution, entrant_enters=True))
+    assert (same.key, same.stage, same.prob) == (cand.key, cand.stage, cand.prob)
+
+
+def test_an_engine_without_separations_raises_incursions_only() -> None:
+    tick = _with_modes(_approach(0, 30.0, 10.0, 10.0), entrant_enters=True)
+    for separations in (True, False):
+        cfg = dataclasses.replace(LiveConfig(), confirm_ticks=1, sep_aircraft_m=150.0)  # 800 m apart now, 100 m in 16 s
+        tracker = AlertTracker(FRAME, cfg)
+        AlertEngine(ZONES, tracker, cfg, separations=separations)(tick)
+        kinds = {a.kind for a in tracker.open.values()}
+        assert kinds == ({INCURSION, SEPARATION} if separations else {INCURSION})

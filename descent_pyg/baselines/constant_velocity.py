@@ -33,6 +33,10 @@ class ConstantVelocity:
         fut_len: number of future steps ``F`` (1 s each).
     """
 
+    # Reads only the focal agents' own nodes (``hist``, ``hist_mask``, ``pos``, ``yaw``, ``focal``): a batch of those
+    # alone will do (:meth:`~descent_pyg.live.scenes.LiveScenes.focal_agents`).
+    focal_only = True
+
     def __init__(self, fut_len: int = K.FUT_LEN) -> None:
         self.fut_len = fut_len
 

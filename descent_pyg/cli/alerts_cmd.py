@@ -39,9 +39,14 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "not depend on it, only the speed)")
     p.add_argument("--jobs", type=int, default=1,
                    help="replay the files in this many processes (default 1; the results do not depend on it)")
-    p.add_argument("--no-model", action="store_true",
-                   help="replay constant velocity, the state logic and the recorded future only (no DESCENT: most "
-                        "of a tick's time), e.g. for their false-warning rates over many hours")
+    use = p.add_mutually_exclusive_group()
+    use.add_argument("--no-model", action="store_true",
+                     help="replay constant velocity, the state logic and the recorded future only (no DESCENT: most "
+                          "of a tick's time), e.g. for their false-warning rates over many hours")
+    use.add_argument("--model-on-cautions", action="store_true",
+                     help="as --no-model, plus the incursion alerts of 'state logic + descent', with DESCENT predicting "
+                          "only the ticks where the state logic holds a caution (the same alerts as a replay "
+                          "predicting every tick; its separation alerts, DESCENT's, are not scored)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNGs")
     p.set_defaults(func=run_alerts_eval)
 
@@ -60,7 +65,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run_alerts_eval(args: argparse.Namespace) -> int:
-    from descent_pyg.live.alert_eval import OperatingPoint, ReplayStopped, RuntimeSpec, replay_root, replay_root_parallel
+    from descent_pyg.live.alert_eval import (EVERY_TICK, NO_MODEL, ON_CAUTIONS, OperatingPoint, ReplayStopped, RuntimeSpec,
+                                             replay_root, replay_root_parallel)
     from descent_pyg.live.alert_report import write_report
     from descent_pyg.live.runtime import load_runtime
 
@@ -78,7 +84,7 @@ def run_alerts_eval(args: argparse.Namespace) -> int:
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, stop)
     spec = RuntimeSpec(Path(args.checkpoint), args.airport, root, live_config(args), args.threads)
-    model = not args.no_model
+    model = NO_MODEL if args.no_model else ON_CAUTIONS if args.model_on_cautions else EVERY_TICK
 
     try:
         rt = load_runtime(spec.checkpoint, spec.airport, root, spec.live, spec.threads)

@@ -38,7 +38,7 @@ import logging
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Dict, List, Optional, Sequence
+from typing import Callable, Dict, List, Optional, Sequence, Set, Tuple
 
 import numpy as np
 
@@ -50,10 +50,10 @@ from descent_pyg.live.config import LiveConfig
 from descent_pyg.live.confirmed_logic import ConfirmedStateLogic
 from descent_pyg.live.events import TrueEvent, root_events, track_positions
 from descent_pyg.live.loop import LiveLoop
-from descent_pyg.live.predict import TickPrediction
+from descent_pyg.live.predict import TickPrediction, TickRunner
 from descent_pyg.live.runtime import MODEL_NAME, Runtime
 from descent_pyg.live.source import LineSource
-from descent_pyg.live.state_logic import StateLogicEngine
+from descent_pyg.live.tracks import Window
 from descent_pyg.live.zones import RunwayZones
 
 log = logging.getLogger(__name__)
@@ -63,6 +63,9 @@ LATE_S = 5
 RECORDED_FUTURE = "recorded future"
 CONFIRMED = "state logic + descent"
 STATE_LOGIC = "state logic"
+# How a replay uses DESCENT (``replay_file``'s ``model``): on every tick, only at the state logic's cautions, never.
+EVERY_TICK, ON_CAUTIONS, NO_MODEL = "every-tick", "on-cautions", "none"
+MODEL_USES = (EVERY_TICK, ON_CAUTIONS, NO_MODEL)
 # Where the recorded future has no position (the agent left the file): far off the airfield, apart per agent.
 ABSENT_M = 1.0e7
 
@@ -154,7 +157,9 @@ class Snapshot:
 class Replay:
     """One recorded file replayed: its alerts (and their opening snapshots) per predictor, and its truth.
 
-    ``points``: the alerts of each extra operating point (its label -> per predictor).
+    ``points``: the alerts of each extra operating point (its label -> per predictor). ``incursions_only``: the
+    entries that raise no separation alerts (their separation is not scored). ``model_ticks``: ticks DESCENT
+    predicted.
     """
 
     file: Path
@@ -165,35 +170,71 @@ class Replay:
     seconds: int
     tick_s: List[float] = field(default_factory=list)
     points: Dict[str, Dict[str, List[Alert]]] = field(default_factory=dict)
+    incursions_only: Set[str] = field(default_factory=set)
+    model_ticks: int = 0
+
+    def kinds(self, name: str) -> Tuple[str, ...]:
+        """The alert kinds entry ``name`` is scored on."""
+        return (INCURSION,) if name in self.incursions_only else KINDS
 
 
-def make_engine(name: str, rt: Runtime, zones: RunwayZones, cfg: LiveConfig) -> object:
+def make_engine(name: str, rt: Runtime, zones: RunwayZones, cfg: LiveConfig,
+                modes: Optional[Callable[[TickPrediction], TickPrediction]] = None) -> object:
     """The alert engine of one entry: the state logic for ``STATE_LOGIC``, the state logic confirmed by the modes
-    for ``CONFIRMED``, else the mode-based alert logic."""
+    for ``CONFIRMED`` (with ``modes``: by the modes it returns, incursions only), else the mode-based alert logic."""
     tracker = AlertTracker(rt.airport.frame, cfg)
     if name == STATE_LOGIC:
-        return StateLogicEngine.for_airfield(rt.airfield, zones, tracker, cfg, rt.z_bounds[0])
+        return rt.state_logic(zones, tracker, cfg)
     if name == CONFIRMED:
-        logic = StateLogicEngine.for_airfield(rt.airfield, zones, tracker, cfg, rt.z_bounds[0])
-        return AlertEngine(zones, tracker, cfg, incursions=ConfirmedStateLogic(logic, zones, cfg, tracker))
+        confirmed = ConfirmedStateLogic(rt.state_logic(zones, tracker, cfg), zones, cfg, tracker, modes=modes)
+        return AlertEngine(zones, tracker, cfg, incursions=confirmed, separations=modes is None)
     return AlertEngine(zones, tracker, cfg)
 
 
 class _Recorder:
-    """One predictor's alert engine plus a snapshot of every alert when it opens."""
+    """One predictor's alert engine plus a snapshot of every alert when it opens (``snapshots=False``: none, where
+    the ticks it is fed do not carry its modes)."""
 
-    def __init__(self, name: str, rt: Runtime, zones: RunwayZones, cfg: LiveConfig) -> None:
-        self.engine = make_engine(name, rt, zones, cfg)
+    def __init__(self, engine: object, snapshots: bool = True) -> None:
+        self.engine, self.snapshots = engine, snapshots
         self.snaps: Dict[int, Snapshot] = {}
 
     def __call__(self, pred: TickPrediction) -> None:
         self.engine(pred)
+        if not self.snapshots:
+            return
         for a in self.engine.tracker.open.values():
             if a.id in self.snaps or a.first_t != pred.t:
                 continue
             rows = [int(np.flatnonzero(pred.agent_ids == g)[0]) for g in a.agents]
             self.snaps[a.id] = Snapshot(pred.t, pred.pos[rows], pred.modes[rows], pred.probs[rows], a.xy.copy(),
                                         a.t_conflict)
+
+
+class TickModes:
+    """DESCENT's prediction of the current tick, made only when asked for (at most once per tick).
+
+    :meth:`at` gives it each tick's window; calling it with that tick's state (any predictor's prediction of the
+    same window) returns DESCENT's prediction of the window, the same as a replay predicting every tick gives up
+    to the float summation order of its batches (``tests/test_live_batched_ticks.py``).
+    """
+
+    def __init__(self, runner: TickRunner) -> None:
+        self.runner = runner
+        self.win: Optional[Window] = None
+        self.pred: Optional[TickPrediction] = None
+        self.ticks = 0  # ticks predicted
+
+    def at(self, win: Window) -> None:
+        self.win, self.pred = win, None
+
+    def __call__(self, state: TickPrediction) -> TickPrediction:
+        if self.pred is None:
+            self.pred = self.runner.run(self.win)[MODEL_NAME]
+            self.ticks += 1
+        if self.pred.t != state.t or not np.array_equal(self.pred.agent_ids, state.agent_ids):
+            raise RuntimeError(f"tick {state.t}: DESCENT's prediction is of tick {self.pred.t} or of other agents")
+        return self.pred
 
 
 def head_csv(path: Path, seconds: int, folder: Path) -> Path:
@@ -211,28 +252,37 @@ class ReplayStopped(BaseException):
 
 
 def replay_file(rt: Runtime, root: Path, path: Path, max_seconds: Optional[int] = None,
-                points: Sequence[OperatingPoint] = (), batch_ticks: int = 1, model: bool = True) -> Replay:
+                points: Sequence[OperatingPoint] = (), batch_ticks: int = 1, model: str = EVERY_TICK) -> Replay:
     """Replay one Amelia CSV (its first ``max_seconds`` seconds, or all) through the live path.
 
     Each predictor (and the recorded future) goes through the runtime's alert settings and through each of
     ``points``. ``batch_ticks`` successive seconds are predicted in one batch (:class:`~descent_pyg.live.loop.LiveLoop`);
-    the tick callback reads only its window and predictions, so the alerts do not depend on it. Without ``model``
-    only constant velocity, the recorded future and the state logic are replayed (DESCENT is most of a tick's time).
+    the tick callback reads only its window and predictions, so the alerts do not depend on it. ``model``
+    (:data:`MODEL_USES`): DESCENT on every tick; on ``ON_CAUTIONS`` only at the ticks where the state logic holds a
+    caution, for the incursions of ``state logic + descent`` (the rest is as ``NO_MODEL``); ``NO_MODEL``: constant
+    velocity, the recorded future and the state logic only (DESCENT is most of a tick's time).
     """
+    if model not in MODEL_USES:
+        raise ValueError(f"model must be one of {MODEL_USES}, got {model!r}")
     zones = RunwayZones.from_airfield(rt.airfield)
-    runner = rt.runner(with_baseline=True, model=model)
+    runner = rt.runner(with_baseline=True, model=model == EVERY_TICK)
     track = read_track_file(path, airport_limits(root, rt.icao))
     names = list(runner.predictors) + [RECORDED_FUTURE]
-    rules = [STATE_LOGIC] + ([CONFIRMED] if MODEL_NAME in runner.predictors else [])
-    recorders = {name: _Recorder(name, rt, zones, rt.live) for name in names + rules}
+    lazy = TickModes(rt.runner(model=True)) if model == ON_CAUTIONS else None
+    recorders = {name: _Recorder(make_engine(name, rt, zones, rt.live)) for name in names + [STATE_LOGIC]}
+    if model != NO_MODEL:
+        recorders[CONFIRMED] = _Recorder(make_engine(CONFIRMED, rt, zones, rt.live, lazy), snapshots=lazy is None)
     extra = {pt.label: {name: AlertEngine(zones, AlertTracker(rt.airport.frame, pt.apply(rt.live)), pt.apply(rt.live))
                         for name in names} for pt in points}
     reference = RecordedFuture(track, rt.cfg.scenes.fut_len)
 
-    def on_tick(win: object, preds: Dict[str, TickPrediction]) -> None:
+    def on_tick(win: Window, preds: Dict[str, TickPrediction]) -> None:
         now = next(iter(preds.values()))
         preds = {**preds, RECORDED_FUTURE: reference(now), STATE_LOGIC: now}
-        if MODEL_NAME in preds:
+        if lazy is not None:
+            lazy.at(win)
+            preds[CONFIRMED] = now  # its state; DESCENT's modes come from ``lazy`` where it holds a caution
+        elif CONFIRMED in recorders:
             preds[CONFIRMED] = preds[MODEL_NAME]
         for name, pred in preds.items():
             recorders[name](pred)
@@ -252,15 +302,18 @@ def replay_file(rt: Runtime, root: Path, path: Path, max_seconds: Optional[int] 
     if max_seconds is not None:
         end = track.unix_start + max_seconds
         events = [e for e in events if e.t < end]
-    log.info("alerts-eval %s: %d ticks, %d true events, alerts %s", path.name, seconds, len(events),
+    log.info("alerts-eval %s: %d ticks (DESCENT on %s), %d true events, alerts %s", path.name, seconds,
+             lazy.ticks if lazy is not None else ("none" if model == NO_MODEL else "all"), len(events),
              {n: len(r.engine.tracker.all()) for n, r in recorders.items()})
+    incursions_only = {STATE_LOGIC} | ({CONFIRMED} if lazy is not None else set())
     return Replay(path, track, events, {n: r.engine.tracker.all() for n, r in recorders.items()},
                   {n: r.snaps for n, r in recorders.items()}, seconds, list(loop.latencies),
-                  {label: {n: e.tracker.all() for n, e in engines.items()} for label, engines in extra.items()})
+                  {label: {n: e.tracker.all() for n, e in engines.items()} for label, engines in extra.items()},
+                  incursions_only, lazy.ticks if lazy is not None else (seconds if model == EVERY_TICK else 0))
 
 
 def replay_root(rt: Runtime, root: Path, max_files: Optional[int] = None, max_seconds: Optional[int] = None,
-                points: Sequence[OperatingPoint] = (), batch_ticks: int = 1, model: bool = True) -> List[Replay]:
+                points: Sequence[OperatingPoint] = (), batch_ticks: int = 1, model: str = EVERY_TICK) -> List[Replay]:
     """Replay the root's files at the runtime's airport (the first ``max_files``, or all)."""
     paths = list_track_files(root, rt.icao)[: max_files or None]
     return [replay_file(rt, root, p, max_seconds, points, batch_ticks, model) for p in paths]
@@ -291,13 +344,13 @@ def _init_worker(spec: RuntimeSpec, log_level: int = logging.INFO) -> None:
 
 
 def _replay_in_worker(path: Path, root: Path, max_seconds: Optional[int], points: Sequence[OperatingPoint],
-                      batch_ticks: int, model: bool) -> Replay:
+                      batch_ticks: int, model: str) -> Replay:
     return replay_file(_WORKER["rt"], root, path, max_seconds, points, batch_ticks, model)
 
 
 def replay_root_parallel(spec: RuntimeSpec, root: Path, jobs: int, max_files: Optional[int] = None,
                          max_seconds: Optional[int] = None, points: Sequence[OperatingPoint] = (),
-                         batch_ticks: int = 1, model: bool = True) -> List[Replay]:
+                         batch_ticks: int = 1, model: str = EVERY_TICK) -> List[Replay]:
     """:func:`replay_root` with the files spread over ``jobs`` worker processes, in the root's file order.
 
     Files are independent (each replay starts from an empty track store), so the replays equal the
@@ -388,7 +441,7 @@ def metrics(replays: Sequence[Replay], horizon: int, leads: Sequence[int] = LEAD
     out: Dict[str, Dict[str, Dict]] = {}
     for name in (replays[0].alerts if replays else {}):
         out[name] = {}
-        for kind in KINDS:
+        for kind in replays[0].kinds(name):
             ms = _warnable(scored, kind)
             alerts = [(i, a) for i, r in enumerate(replays) for a in r.alerts[name]
                       if a.kind == kind and (stage != WARNING or a.stage == WARNING)]

@@ -69,6 +69,8 @@ def _points_lines(points: Mapping[str, Mapping[str, Mapping[str, Mapping]]]) -> 
     for kind in KINDS:
         for label, table in points.items():
             for name, per_kind in table.items():
+                if kind not in per_kind:
+                    continue
                 r = per_kind[kind]
                 lines.append(f"| {kind} | {label} | {_name(name)} | {r['alerts']} | {_recall_cells(r)} | "
                              f"{_cell(r['false_alerts_per_hour'], '.1f')} |")
@@ -85,6 +87,8 @@ def _warning_lines(table: Mapping[str, Mapping[str, Mapping]], timing: Mapping[s
              "|---|---|---|---|---|---|---|"]
     for kind in KINDS:
         for name, per_kind in table.items():
+            if kind not in per_kind:  # an entry not scored on this kind (incursions only)
+                continue
             r, fr = per_kind[kind], per_kind[kind]["false_rate"]
             lines.append(f"| {kind} | {_name(name)} | {r['events']} | {r['alerts']} | {_cell(r['recall_at_10s'], '.2f')} "
                          f"[{_cell(r['recall_at_10s_lo'], '.2f')}, {_cell(r['recall_at_10s_hi'], '.2f')}] | {fr['count']} | "
@@ -119,6 +123,8 @@ def markdown(table: Mapping[str, Mapping[str, Mapping]], info: Mapping[str, obje
              "|---|---|---|---|" + "---|" * len(LEADS_S) + "---|---|---|"]
     for kind in KINDS:
         for name, per_kind in table.items():
+            if kind not in per_kind:
+                continue
             r = per_kind[kind]
             lines.append(f"| {kind} | {_name(name)} | {r['events']} | {r['alerts']} | {_recall_cells(r)} | {_cell(r['precision'], '.2f')} | "
                          f"{_cell(r['median_warning_s'], '.0f')} s | {_cell(r['false_alerts_per_hour'], '.1f')} |")
@@ -129,7 +135,8 @@ def markdown(table: Mapping[str, Mapping[str, Mapping]], info: Mapping[str, obje
     lines += ["", f"Recorded future: each tick's agents with their recorded next {info['horizon_s']} s as one certain mode, "
               "through the same alert logic; what it misses or raises falsely is the alert logic's and the event "
               "definitions' share, not prediction error.",
-              "", f"Tick latency (both predictors, one scene build): median {info['tick_median_s']:.3f} s, "
+              "", f"DESCENT predicted {info.get('model_ticks', 0)} of {info.get('ticks', 0)} ticks. "
+              f"Tick latency (every predictor replayed, one scene build): median {info['tick_median_s']:.3f} s, "
               f"p95 {info['tick_p95_s']:.3f} s. Events without {info['min_history_s']} s of both tracks before "
               f"them (not scored): {info['unwarnable_events']}."]
     return "\n".join(lines) + "\n"
@@ -173,13 +180,15 @@ def write_report(rt: Runtime, replays: Sequence[Replay], out_dir: Path, figures:
     warning = with_intervals(metrics(replays, horizon, stage=WARNING))
     timing = incursion_timing(replays, horizon)
     names = list(replays[0].alerts) if replays else []
-    curves = {kind: {name: operating_curve(replays, horizon, name, kind, _thresholds(name)) for name in names}
-              for kind in KINDS}
+    curves = {kind: {name: operating_curve(replays, horizon, name, kind, _thresholds(name)) for name in names
+                     if kind in replays[0].kinds(name)} for kind in KINDS}
     ticks = np.array([s for r in replays for s in r.tick_s]) if replays else np.zeros(1)
     info = {"airport": rt.icao, "files": len(replays), "hours": sum(r.seconds for r in replays) / 3600.0,
             "horizon_s": horizon, "min_history_s": rt.cfg.scenes.min_valid_points,
             "unwarnable_events": sum(not e.warnable for r in replays for e in r.events),
             "tick_median_s": float(np.median(ticks)), "tick_p95_s": float(np.quantile(ticks, 0.95)),
+            "model_ticks": sum(r.model_ticks for r in replays),
+            "ticks": sum(r.seconds for r in replays),
             "event_sources": {s: sum(e.source == s for r in replays for e in r.events)
                               for s in ("tracks", "both", "side_file")}}
     report = {"info": info, "metrics": table, "metrics_warning": warning, "incursion_timing": timing,

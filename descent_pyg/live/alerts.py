@@ -301,18 +301,22 @@ class AlertEngine:
         incursions: where the incursion candidates of a tick come from instead of the predicted modes
             (:func:`incursion_candidates`), e.g. the state logic's
             :meth:`~descent_pyg.live.state_logic.StateLogicEngine.candidates`; separation stays on the modes.
+        separations: whether separation alerts are raised (False: incursions only, e.g. where the modes a tick
+            carries are not the predictor's whose separation alerts they would be).
     """
 
     def __init__(self, zones: RunwayZones, tracker: AlertTracker, cfg: LiveConfig,
-                 incursions: Optional[Callable[[TickPrediction], List[Candidate]]] = None) -> None:
+                 incursions: Optional[Callable[[TickPrediction], List[Candidate]]] = None,
+                 separations: bool = True) -> None:
         self.zones, self.tracker, self.cfg, self.incursions = zones, tracker, cfg, incursions
+        self.separations = separations
         self.last_t: Optional[int] = None
 
     def __call__(self, pred: TickPrediction) -> None:
         keys = set(self.tracker.open)
         runway = (self.incursions(pred) if self.incursions is not None
                   else incursion_candidates(pred, self.zones, self.cfg, keys))
-        cands = separation_candidates(pred, self.cfg, keys) + runway
+        cands = (separation_candidates(pred, self.cfg, keys) if self.separations else []) + runway
         self.tracker.update(int(pred.t), cands)
         self.last_t = int(pred.t)
 

@@ -16,7 +16,7 @@ state logic alone, and a threshold of 0 warns every caution: the operating curve
 from __future__ import annotations
 
 import dataclasses
-from typing import List
+from typing import Callable, List, Optional
 
 from descent_pyg.live.alerts import CAUTION, WARNING, AlertTracker, Candidate, incursion_candidates
 from descent_pyg.live.config import LiveConfig
@@ -41,20 +41,26 @@ class ConfirmedStateLogic:
         cfg: alert settings (``min_probability`` is replaced by :data:`LOOKUP_MIN_PROBABILITY` for the lookup).
         tracker: the episode tracker the candidates go to (its open episodes continue a predicted conflict).
         warning_probability: the predicted probability from which a caution is a warning.
+        modes: the predictor's prediction of a tick, given the tick's prediction that the state logic reads (same
+            agents); called only at ticks holding a caution. ``None``: that prediction carries the modes itself.
     """
 
     def __init__(self, logic: StateLogicEngine, zones: RunwayZones, cfg: LiveConfig, tracker: AlertTracker,
-                 warning_probability: float = CONFIRMED_WARNING_PROBABILITY) -> None:
+                 warning_probability: float = CONFIRMED_WARNING_PROBABILITY,
+                 modes: Optional[Callable[[TickPrediction], TickPrediction]] = None) -> None:
         self.logic, self.zones, self.tracker, self.warning_probability = logic, zones, tracker, warning_probability
         self.cfg = dataclasses.replace(cfg, min_probability=LOOKUP_MIN_PROBABILITY)
+        self.modes = modes
 
     def __call__(self, pred: TickPrediction) -> List[Candidate]:
-        """The candidates of ``pred``'s tick (the predictor's modes of every agent; shapes as
-        :class:`~descent_pyg.live.predict.TickPrediction`)."""
+        """The candidates of ``pred``'s tick (shapes as :class:`~descent_pyg.live.predict.TickPrediction`; its
+        modes are the predictor's unless ``modes`` gives them)."""
         cands = self.logic.candidates(pred)
         if not any(c.stage == CAUTION for c in cands):
             return cands
-        predicted = {c.key: c.prob for c in incursion_candidates(pred, self.zones, self.cfg, set(self.tracker.open))}
+        predicted_pred = pred if self.modes is None else self.modes(pred)
+        predicted = {c.key: c.prob for c in incursion_candidates(predicted_pred, self.zones, self.cfg,
+                                                                 set(self.tracker.open))}
         out = []
         for c in cands:
             if c.stage == CAUTION:

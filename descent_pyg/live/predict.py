@@ -112,7 +112,8 @@ class StaticMapModel(torch.nn.Module):
 
 
 class TickRunner:
-    """Builds a tick's heterographs once and runs one or more predictors on them.
+    """Builds a tick's heterographs once and runs one or more predictors on them (where every predictor is
+    ``focal_only``, the focal agents' nodes alone: :meth:`~descent_pyg.live.scenes.LiveScenes.focal_agents`).
 
     Args:
         scenes: the live scene builder.
@@ -122,6 +123,8 @@ class TickRunner:
 
     def __init__(self, scenes: LiveScenes, predictors: Mapping[str, Predictor], z_bounds: tuple) -> None:
         self.scenes, self.predictors, self.z_bounds = scenes, dict(predictors), z_bounds
+        # Every predictor reads only the focal agents' own histories: no scene heterographs are built.
+        self.focal_only = bool(self.predictors) and all(getattr(p, "focal_only", False) for p in self.predictors.values())
 
     def run(self, win: Window) -> Dict[str, TickPrediction]:
         """Every predictor's prediction of one tick."""
@@ -137,10 +140,10 @@ class TickRunner:
         """
         fut = self.scenes.cfg.scenes.fut_len
         rows = [self.scenes.focal_rows(w) for w in wins]
-        items = [it for w, r in zip(wins, rows) if len(r) for it in self.scenes.items(w, r)]
         outs = {}
-        if items:
-            batch = Batch.from_data_list(items)
+        if any(len(r) for r in rows):
+            batch = (self.scenes.focal_agents(wins, rows) if self.focal_only else
+                     Batch.from_data_list([it for w, r in zip(wins, rows) if len(r) for it in self.scenes.items(w, r)]))
             outs = {name: p(batch) for name, p in self.predictors.items()}
         preds: List[Dict[str, TickPrediction]] = []
         start = 0

@@ -16,6 +16,7 @@ from descent_pyg.data.amelia_csv import airport_limits, altitude_bounds
 from descent_pyg.live.config import LiveConfig
 from descent_pyg.live.predict import Predictor, StaticMapModel, TickRunner
 from descent_pyg.live.scenes import LiveScenes
+from descent_pyg.live.state_logic import StateLogicEngine
 from descent_pyg.live.tracks import TrackStore
 from descent_pyg.maps.airfield import Airfield, load_airfield
 from descent_pyg.training.evaluate import model_from_checkpoint
@@ -49,6 +50,12 @@ class Runtime:
 
     def runner(self, with_baseline: bool = False, model: bool = True) -> TickRunner:
         return TickRunner(self.scenes, self.predictors(with_baseline, model), self.z_bounds)
+
+    def state_logic(self, zones: object, tracker: object, cfg: Optional[LiveConfig] = None) -> StateLogicEngine:
+        """The airfield's state logic (:meth:`~descent_pyg.live.state_logic.StateLogicEngine.for_airfield`) on
+        ``zones`` (its :class:`~descent_pyg.live.zones.RunwayZones`), feeding ``tracker`` (an
+        :class:`~descent_pyg.live.alerts.AlertTracker`), with the alert settings ``cfg`` (default: the session's)."""
+        return StateLogicEngine.for_airfield(self.airfield, zones, tracker, cfg or self.live, self.z_bounds[0])
 
     def store(self, smooth: bool = True) -> TrackStore:
         return TrackStore(self.airport, self.z_bounds, self.cfg.scenes.hist_len, self.live.silence_s, smooth,

@@ -15,11 +15,13 @@ from types import SimpleNamespace
 from typing import List, Sequence
 
 import numpy as np
+import torch
 from torch_geometric.data import HeteroData
 
 from descent_pyg.core import keys as K
 from descent_pyg.core.config import Config
 from descent_pyg.data.dataset import AirportScenes, build_items
+from descent_pyg.data.scene_arrays import agent_tensors
 from descent_pyg.data.scene_index import Scene
 from descent_pyg.live.tracks import Window
 from descent_pyg.maps.airfield import Airfield
@@ -128,6 +130,25 @@ class LiveScenes:
         frames = np.arange(win.t - h + 1, win.t + f + 1)
         part = dataclasses.replace(self.part, index=LiveIndex(scenes, frames))
         return build_items(part, sids, focal_rows, self.cfg)
+
+    def focal_agents(self, wins: Sequence[Window], focals: Sequence[Sequence[int]]) -> HeteroData:
+        """The focal agents of several ticks as one graph of agent nodes alone, every one focal: what a predictor
+        reading only each focal agent's own history needs (``focal_only``, e.g. constant velocity), without the
+        scenes' context, map sampling and routes.
+
+        :func:`~descent_pyg.data.scene_arrays.agent_tensors` works row by row, so each node's attributes equal the
+        focal agent's in its heterograph of :meth:`items`. Nodes in tick order, then ``focals`` order.
+        """
+        f = self.cfg.scenes.fut_len
+        scenes = [window_scene(w.rows(np.asarray(r, dtype=np.int64)), self.part.icao, f) for w, r in zip(wins, focals)]
+        agents = agent_tensors(np.concatenate([sc.seq for sc in scenes]), np.concatenate([sc.mask for sc in scenes]),
+                               np.concatenate([sc.agent_types for sc in scenes]), self.cfg.scenes)
+        data = HeteroData()
+        for name, value in agents.items():
+            data[K.AGENT][name] = torch.from_numpy(np.ascontiguousarray(value))
+        data[K.AGENT].focal = torch.ones(len(agents["pos"]), dtype=torch.bool)
+        data[K.AGENT].num_nodes = len(agents["pos"])
+        return data
 
     @staticmethod
     def _subwindow(win: Window, rows: np.ndarray) -> Window:

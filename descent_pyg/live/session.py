@@ -16,7 +16,6 @@ from descent_pyg.live.loop import LiveLoop
 from descent_pyg.live.output import JsonLinesWriter, prediction_records
 from descent_pyg.live.runtime import CV_NAME, MODEL_NAME, load_runtime
 from descent_pyg.live.source import LineSource
-from descent_pyg.live.state_logic import StateLogicEngine
 from descent_pyg.live.tracks import DEFAULT_SILENCE_S, TrackStore
 from descent_pyg.live.web.display import open_display
 from descent_pyg.live.zones import RunwayZones
@@ -67,7 +66,7 @@ def run_session(checkpoint: Path, airport: str, feed: str, out: Optional[str], a
         zones, tracker = RunwayZones.from_airfield(rt.airfield), AlertTracker(rt.airport.frame, rt.live, emit)
         logic = None
         if incursion_alerts != PREDICTOR_SOURCE:
-            state = StateLogicEngine.for_airfield(rt.airfield, zones, tracker, rt.live, rt.z_bounds[0])
+            state = rt.state_logic(zones, tracker)
             logic = (state.candidates if incursion_alerts == STATE_LOGIC_SOURCE
                      else ConfirmedStateLogic(state, zones, rt.live, tracker))
         engine = AlertEngine(zones, tracker, rt.live, incursions=logic)
