@@ -15,6 +15,7 @@ from descent_pyg.live.events import TrueEvent
 from descent_pyg.live.predict import TickPrediction
 from descent_pyg.live.state_logic import StateLogicConfig, StateLogicEngine
 from descent_pyg.live.zones import RunwayZones, apart_on_runway
+from descent_pyg.maps.runway_holds import RunwayHolds
 
 F = 50
 ZONES = RunwayZones(["09/27"], np.array([[0.0, 0.0]]), np.array([[1.0, 0.0]]), np.array([[500.0, 2500.0]]))
@@ -211,3 +212,26 @@ def test_an_arrival_beyond_the_final_zone_puts_the_runway_in_use_for_cautions_on
     assert stages(3500.0, 15.0, 40.0) == []  # 50 s out
     assert stages(2000.0, 80.0, 40.0) == []  # 0.6 m/s²: braking for its hold line
     assert stages(600.0, 15.0, 0.0) == [WARNING]  # on short final (900 m): in use, as before
+
+
+def test_leaving_a_holding_position_while_the_runway_was_free_is_a_caution_once_it_is_in_use() -> None:
+    hold = np.array([[1800.0, -75.0]])  # a holding position 45 m outside the strip at 1800 m
+    cfg = dataclasses.replace(LiveConfig(), confirm_ticks=1)
+
+    def run(left_hold_caution: bool) -> list:
+        logic = StateLogicEngine(ZONES, AlertTracker(FRAME, cfg), cfg, StateLogicConfig(left_hold_caution=left_hold_caution),
+                                 RunwayHolds.from_points(hold, ZONES, cfg.runway_half_width_m, 150.0))
+        stages = []
+        for t, (y, v) in enumerate([(-75.0, 0.0), (-75.0, 0.0), (-74.0, 1.0), (-72.0, 2.0), (-69.0, 3.0)]):
+            # an aircraft waits at the holding position, then taxis on at 1-3 m/s: 1 m, 3 m, 6 m moved; the
+            # runway is free until an arrival is on short final from the third second
+            users = [[3000.0 - 60.0 * t, 0.0]] if t >= 2 else [[9000.0, 9000.0]]
+            tick = TickPrediction(t, np.array([1, 2]), np.array([0, 0]), np.array(users + [[1800.0, y]]),
+                                  np.zeros((2, 1, F, 2)), np.ones((2, 1)), np.zeros(2), np.array([60.0, v]),
+                                  np.array([[users[0][0] + 60.0, users[0][1]], [1800.0, y - v]]))
+            stages.append([c.stage for c in logic.candidates(tick)])
+        return stages
+
+    # it stood while the runway was free, so the held-agent warning does not apply; 1.6 m/s² is never needed
+    assert run(False) == [[], [], [], [], []]
+    assert run(True) == [[], [], [], [CAUTION], [CAUTION]]  # from 3 m off the holding position

@@ -22,6 +22,10 @@ and another, not on the strip, is about to enter it:
   moved ``held_moved_m`` towards the runway if it stood at a holding position of the map (within
   ``held_at_line_m``). Compliant traffic leaves a hold line only when the runway is free, i.e. not while the
   runway is in use;
+- *leaving a holding position* (where ``left_hold_caution``): it stood at a holding position of the map in the last
+  ``held_memory_s`` seconds, whether the runway was in use then or not, and has moved ``held_moved_m`` towards the
+  runway now in use: caution (a runway is often seen in use only once an arrival appears on short final, seconds
+  after an entrant that should have waited for it has gone);
 - *arrival on final*: the entrant is on short final (it occupies the runway's final zone) while another agent
   is on the strip: warning at once (the final zone is about 13 s from the threshold);
 - *arrival coming* (where ``approach_caution_s`` > 0): an arrival on the extended centreline beyond the final zone
@@ -77,6 +81,7 @@ class StateLogicConfig:
     hold_min_gap_m: float = 10.0
     braking_mps2: float = 0.5
     approach_caution_s: float = 0.0
+    left_hold_caution: bool = True
 
 
 class StateLogicEngine:
@@ -102,6 +107,8 @@ class StateLogicEngine:
         # edge then, whether at a holding position)
         self._held: Dict[tuple, Tuple[int, float, bool]] = {}
         self._before: Dict[int, Tuple[int, np.ndarray]] = {}  # agent id -> (tick, its position one second before it)
+        # (agent id, runway) -> (last second it stood at a holding position of the runway, in use or not, its gap then)
+        self._stood: Dict[tuple, Tuple[int, float]] = {}
 
     @classmethod
     def for_airfield(cls, airfield: object, zones: RunwayZones, tracker: AlertTracker, cfg: LiveConfig,
@@ -127,7 +134,7 @@ class StateLogicEngine:
     def candidates(self, pred: TickPrediction) -> List[Candidate]:
         """The tick's incursion candidates (entrant and user per runway, with their stage)."""
         recent = self._recent(pred)  # [B, 3, 2]
-        if pred.num_agents < 2 or len(self.zones) == 0:
+        if pred.num_agents == 0 or len(self.zones) == 0:
             return []
         occ_t, via = (a[..., 2:] for a in runway_use(recent, self.zones, self.cfg))  # [B, R, 1], [B, R, R, 1]: now
         along_t, cross_t, v_t = axis_coords(recent, self.zones)  # [B, R, 3]
@@ -142,6 +149,9 @@ class StateLogicEngine:
         lo, hi = self.zones.paved[:, 0], self.zones.paved[:, 1]
         beside = (along >= lo - self.cfg.runway_half_width_m) & (along <= hi + self.cfg.runway_half_width_m)
         strip = occ & (gap <= 0) & beside
+        self._remember_standing(pred, gap, beside)
+        if pred.num_agents < 2:
+            return []
         coming = (approaching(along, cross, v_along, self.zones, zone_geometry(self.cfg), self.logic.approach_caution_s)
                   if self.logic.approach_caution_s > 0 else np.zeros_like(occ))  # [B, R] arrivals beyond the final zone
         out: List[Candidate] = []
@@ -205,7 +215,24 @@ class StateLogicEngine:
             return WARNING if gap / closing <= lg.warning_tau_s else CAUTION
         if need >= lg.caution_decel_mps2 or self._hold_line_need(pred, e, r) >= lg.caution_decel_mps2:
             return CAUTION
+        stood = self._stood.get(key)
+        if stood is not None and int(pred.t) - stood[0] <= lg.held_memory_s and gap <= stood[1] - lg.held_moved_m:
+            return CAUTION  # it left a holding position, and the runway it goes to is in use
         return None
+
+    def _remember_standing(self, pred: TickPrediction, gap: np.ndarray, beside: np.ndarray) -> None:
+        """Note the agents standing at a holding position of the map (within ``held_at_line_m``, ``hold_zone_m`` of
+        the strip), whether the runway is in use or not, and forget what is older than ``held_memory_s``.
+        ``gap``, ``beside``: ``[B, R]`` as in :meth:`candidates`."""
+        lg, t = self.logic, int(pred.t)
+        if not lg.left_hold_caution or self.holds is None:
+            return
+        standing = (pred.speed_mps < STOPPED_MPS)[:, None] & beside & (gap > 0.0) & (gap <= lg.hold_zone_m)  # [B, R]
+        for e, r in zip(*np.nonzero(standing)):
+            if self.holds.nearest(int(r), pred.pos[e]) <= lg.held_at_line_m:
+                self._stood[(int(pred.agent_ids[e]), int(r))] = (t, float(gap[e, r]))
+        for key in [k for k, (since, _) in self._stood.items() if t - since > lg.held_memory_s]:
+            del self._stood[key]
 
     def _hold_line_need(self, pred: TickPrediction, e: int, r: int) -> float:
         """The deceleration (m/s²) that would stop agent ``e`` at the holding position on its way onto runway ``r``
