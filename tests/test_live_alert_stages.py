@@ -190,30 +190,6 @@ def test_live_refuses_an_unknown_incursion_alert_source(tmp_path: Path) -> None:
         run_session(tmp_path / "none.pt", "KMDW", "-", None, None, incursion_alerts="rules")
 
 
-def _arrival_and_entrant(out_m: float, gap_m: float) -> TickPrediction:
-    """An arrival ``out_m`` before the paved end (500 m) on the extended centreline at 70 m/s, and an aircraft
-    ``gap_m`` outside the strip at 1800 m closing on it at 10 m/s."""
-    y = -(30.0 + gap_m)
-    x = 500.0 - out_m
-    return TickPrediction(0, np.array([1, 2]), np.array([0, 0]), np.array([[x, 0.0], [1800.0, y]]),
-                          np.zeros((2, 1, F, 2)), np.ones((2, 1)), np.array([1000.0, 0.0]), np.array([70.0, 10.0]),
-                          np.array([[x - 70.0, 0.0], [1800.0, y - 10.0]]))
-
-
-def test_an_arrival_beyond_the_final_zone_puts_the_runway_in_use_for_cautions_only() -> None:
-    def stages(out_m: float, gap_m: float, within_s: float) -> list:
-        cfg = dataclasses.replace(LiveConfig(), confirm_ticks=1)
-        logic = StateLogicEngine(ZONES, AlertTracker(FRAME, cfg), cfg, StateLogicConfig(approach_caution_s=within_s))
-        return [c.stage for c in logic.candidates(_arrival_and_entrant(out_m, gap_m))]
-
-    assert stages(2000.0, 30.0, 0.0) == []  # the default: an arrival 29 s out does not use the runway yet
-    assert stages(2000.0, 30.0, 40.0) == [CAUTION]  # 1.7 m/s² to stop at the edge: a caution
-    assert stages(2000.0, 15.0, 40.0) == [CAUTION]  # 3.3 m/s² would warn against a user; the arrival is 29 s out
-    assert stages(3500.0, 15.0, 40.0) == []  # 50 s out
-    assert stages(2000.0, 80.0, 40.0) == []  # 0.6 m/s²: braking for its hold line
-    assert stages(600.0, 15.0, 0.0) == [WARNING]  # on short final (900 m): in use, as before
-
-
 def test_leaving_a_holding_position_while_the_runway_was_free_is_a_caution_once_it_is_in_use() -> None:
     hold = np.array([[1800.0, -75.0]])  # a holding position 45 m outside the strip at 1800 m
     cfg = dataclasses.replace(LiveConfig(), confirm_ticks=1)

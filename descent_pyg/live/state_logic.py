@@ -27,11 +27,7 @@ and another, not on the strip, is about to enter it:
   runway now in use: caution (a runway is often seen in use only once an arrival appears on short final, seconds
   after an entrant that should have waited for it has gone);
 - *arrival on final*: the entrant is on short final (it occupies the runway's final zone) while another agent
-  is on the strip: warning at once (the final zone is about 13 s from the threshold);
-- *arrival coming* (where ``approach_caution_s`` > 0): an arrival on the extended centreline beyond the final zone
-  that reaches the runway within ``approach_caution_s`` puts the runway in use for cautions only: an entrant the
-  rules above flag is a caution against it (:func:`~descent_pyg.maps.runway_zones.approaching`), never a warning
-  until the arrival is on short final.
+  is on the strip: warning at once (the final zone is about 13 s from the threshold).
 
 An aircraft ``AIRBORNE_FT`` or more above the ground altitude of the feed is not an entrant of a runway it does not
 occupy, and uses no runway crossing its own (a departure after lift-off overflies them; the simulator's departures
@@ -53,9 +49,8 @@ import numpy as np
 from descent_pyg.live.alerts import CAUTION, INCURSION, WARNING, AlertTracker, Candidate
 from descent_pyg.live.config import LiveConfig
 from descent_pyg.live.predict import TickPrediction
-from descent_pyg.live.zones import (RunwayZones, apart_on_runway, axis_coords, crossing_stretch, runway_use, uses,
-                                    zone_geometry)
-from descent_pyg.maps.runway_zones import VIA_NONE, approaching
+from descent_pyg.live.zones import RunwayZones, apart_on_runway, axis_coords, crossing_stretch, runway_use, uses
+from descent_pyg.maps.runway_zones import VIA_NONE
 from descent_pyg.maps.runway_holds import RunwayHolds
 
 STOPPED_MPS = 0.5
@@ -80,7 +75,6 @@ class StateLogicConfig:
     hold_corridor_m: float = 15.0
     hold_min_gap_m: float = 10.0
     braking_mps2: float = 0.5
-    approach_caution_s: float = 0.0
     left_hold_caution: bool = True
 
 
@@ -152,11 +146,9 @@ class StateLogicEngine:
         self._remember_standing(pred, gap, beside)
         if pred.num_agents < 2:
             return []
-        coming = (approaching(along, cross, v_along, self.zones, zone_geometry(self.cfg), self.logic.approach_caution_s)
-                  if self.logic.approach_caution_s > 0 else np.zeros_like(occ))  # [B, R] arrivals beyond the final zone
         out: List[Candidate] = []
         for r in range(len(self.zones)):
-            users = np.flatnonzero(occ[:, r] | via[:, r, :, 0].any(1) | coming[:, r])
+            users = np.flatnonzero(occ[:, r] | via[:, r, :, 0].any(1))
             if len(users) == 0:
                 continue
             for e in range(pred.num_agents):
@@ -167,21 +159,13 @@ class StateLogicEngine:
                 if stage is None:
                     continue
                 for u in users:
-                    if u == e:
-                        continue
-                    if coming[u, r]:  # an arrival still beyond the final zone: a caution at most
-                        if occ[e, r]:
-                            continue
-                        u_stage = CAUTION
-                    elif (occ[e, r] and not strip[u, r]) or not uses(occ_t[u], via[u], near[e])[r, 0]:
+                    if u == e or (occ[e, r] and not strip[u, r]) or not uses(occ_t[u], via[u], near[e])[r, 0]:
                         continue  # u not on the strip (e on final), or u's crossing runway meets r away from e
-                    else:
-                        u_stage = stage
                     if apart_on_runway(along[e, r], v_along[e, r], along[u, r], v_along[u, r], self.cfg):
                         continue
                     pair = tuple(sorted((int(pred.agent_ids[e]), int(pred.agent_ids[u]))))
-                    out.append(Candidate(INCURSION, pair, self.zones.names[r], STAGE_PROB[u_stage],
-                                         self._lead(gap[e, r], closing[e, r]), pred.pos[e].copy(), u_stage))
+                    out.append(Candidate(INCURSION, pair, self.zones.names[r], STAGE_PROB[stage],
+                                         self._lead(gap[e, r], closing[e, r]), pred.pos[e].copy(), stage))
         return out
 
     def _stage(self, pred: TickPrediction, e: int, r: int, gap: float, closing: float, closing_before: float,

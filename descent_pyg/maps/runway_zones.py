@@ -165,25 +165,6 @@ def occupancy(points: np.ndarray, zones: RunwayZones, geometry: ZoneGeometry) ->
     return _occupancy(*axis_coords(points, zones), zones, geometry)
 
 
-def approaching(along: np.ndarray, cross: np.ndarray, v_along: np.ndarray, zones: RunwayZones, cfg: ZoneGeometry,
-                within_s: float) -> np.ndarray:
-    """Which runway each point approaches from beyond its final zone: on the extended centreline (within
-    ``final_half_width_m``), farther out than ``final_zone_m``, moving towards the paved end faster than
-    ``final_min_speed_mps`` and reaching it within ``within_s`` seconds at that speed.
-
-    Shapes:
-        along, cross, v_along ``[..., R]`` (:func:`axis_coords`' arrays at one second) -> ``[..., R]`` bool.
-    """
-    lo, hi = zones.paved[:, 0], zones.paved[:, 1]
-    near = cross <= cfg.final_half_width_m
-    with np.errstate(divide="ignore", invalid="ignore"):
-        from_a = near & (along < lo - cfg.final_zone_m) & (v_along > cfg.final_min_speed_mps) & \
-            ((lo - along) / v_along <= within_s)
-        from_b = near & (along > hi + cfg.final_zone_m) & (v_along < -cfg.final_min_speed_mps) & \
-            ((along - hi) / -v_along <= within_s)
-    return from_a | from_b
-
-
 def _occupancy(along: np.ndarray, cross: np.ndarray, v_along: np.ndarray, zones: RunwayZones,
                cfg: ZoneGeometry) -> np.ndarray:
     lo, hi = zones.paved[:, 0, None], zones.paved[:, 1, None]
