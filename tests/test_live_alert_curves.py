@@ -38,6 +38,9 @@ def test_compliant_false_warnings_and_injected_recall_pool_per_threshold() -> No
     assert choose(curves, 1.0)["descent"]["threshold"] == 0.5  # the higher recall within the budget
     assert choose(curves, 0.5)["descent"]["threshold"] == 0.9
     assert choose(curves, 0.05)["descent"] is None
+    same_recall = {"descent": [{**_point(q, 0, 1.0, 10, 0.5), "false_warnings_per_hour": rate, "median_reaction_delay_s": d}
+                               for q, rate, d in ((0.5, 0.9, 3.0), (0.8, 0.5, 3.0), (0.95, 0.2, 5.0), (1.0, 0.1, 8.0))]}
+    assert choose(same_recall, 1.0)["descent"]["threshold"] == 0.8  # the shortest delay, then fewer false warnings
 
 
 def test_reports_of_two_airports_or_no_report_are_refused(tmp_path: Path) -> None:

@@ -5,7 +5,7 @@ roots give recall and reaction delay. :func:`combine` pools the per-threshold po
 ``alerts_eval.json`` (:func:`~descent_pyg.live.alert_scores.operating_curve`): false warnings and hours are
 summed over the compliant reports, caught events and events over the injected ones, and the reaction delays of
 the timed incursions are pooled before their median is taken. :func:`choose` picks, per predictor, the threshold
-with the highest recall before onset among those within the false-warning budget.
+with the highest recall before onset among those within the false-warning budget (then the shortest reaction delay).
 """
 
 from __future__ import annotations
@@ -113,14 +113,21 @@ def combine(compliant: Sequence[Mapping[str, object]], injected: Sequence[Mappin
 
 def choose(curves: Mapping[str, Sequence[Mapping[str, object]]], max_false_per_hour: float) -> Dict[str, Optional[Mapping]]:
     """Per predictor, the point with the highest recall before onset whose false warnings per hour are within
-    ``max_false_per_hour`` (ties: fewer false warnings, then the higher threshold); ``None`` when none is."""
+    ``max_false_per_hour`` (ties: the shorter median reaction delay, then fewer false warnings, then the higher
+    threshold); ``None`` when none is."""
     out: Dict[str, Optional[Mapping]] = {}
     for name, points in curves.items():
         ok = [p for p in points if p["false_warnings_per_hour"] is not None
               and p["false_warnings_per_hour"] <= max_false_per_hour]
-        out[name] = max(ok, key=lambda p: (p["recall_before_onset"] or 0.0, -p["false_warnings_per_hour"],
+        out[name] = max(ok, key=lambda p: (p["recall_before_onset"] or 0.0, -_delay(p), -p["false_warnings_per_hour"],
                                            -1.0 if p["threshold"] is None else p["threshold"])) if ok else None
     return out
+
+
+def _delay(point: Mapping[str, object]) -> float:
+    """The point's median reaction delay (s; the longest where it has none, e.g. separation points)."""
+    delay = point.get("median_reaction_delay_s")
+    return float("inf") if delay is None else float(delay)
 
 
 def _fmt(v: object, spec: str) -> str:
@@ -149,7 +156,8 @@ def markdown(airport: str, curves: Mapping[str, Mapping[str, Sequence[Mapping]]]
                     f"{_fmt(p['recall_hi'], '.3f')}] ({p['caught_before_onset']} / {p['events']}) | "
                     f"{_fmt(p['recall_at_5s'], '.3f')} | {_fmt(p['recall_at_10s'], '.3f')} | "
                     f"{_fmt(p['median_reaction_delay_s'], '.1f')} ({p['timed_events']}) |")
-        lines += ["", f"Chosen (highest recall before onset with at most {max_false_per_hour:g} false warning(s) per hour):",
+        lines += ["", f"Chosen (highest recall before onset, then shortest median reaction delay, with at most "
+                  f"{max_false_per_hour:g} false warning(s) per hour):",
                   ""]
         for name, p in chosen[kind].items():
             lines.append(f"- {name}: " + ("no threshold within the budget" if p is None else
