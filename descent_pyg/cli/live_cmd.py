@@ -60,10 +60,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="what predicts: the checkpoint's network, or the constant-velocity baseline on the same scenes")
     p.add_argument("--out", default="-", help="predictions, JSON lines (default stdout)")
     p.add_argument("--alerts", default=None, help="alerts, JSON lines")
-    p.add_argument("--incursion-alerts", default="state-logic", choices=("state-logic", "confirmed", "predictor"),
-                   help="runway-incursion alerts from the state-based safety logic (default: the fewer false warnings, "
-                        "docs/alerts.md), from the state logic with its cautions made warnings where the predicted "
-                        "modes confirm them (confirmed), or from the predicted modes; separation alerts come from the modes")
+    p.add_argument("--incursion-alerts", default="confirmed", choices=("confirmed", "state-logic", "predictor"),
+                   help="runway-incursion alerts from the state-based safety logic with its cautions made warnings "
+                        "where the predicted modes confirm them (default: within 1 false warning per hour and earlier "
+                        "than the state logic alone, docs/alerts.md), from the state logic alone, or from the "
+                        "predicted modes; separation alerts come from the modes")
     p.add_argument("--realtime", action="store_true", help="the same as --pace realtime")
     p.add_argument("--serve", default=None, metavar="HOST:PORT",
                    help="serve the live display page on this address (PORT alone: 127.0.0.1; off by default)")

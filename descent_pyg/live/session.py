@@ -23,7 +23,7 @@ from descent_pyg.live.zones import RunwayZones
 log = logging.getLogger(__name__)
 
 STATE_LOGIC_SOURCE, CONFIRMED_SOURCE, PREDICTOR_SOURCE = "state-logic", "confirmed", "predictor"
-INCURSION_SOURCES = (STATE_LOGIC_SOURCE, CONFIRMED_SOURCE, PREDICTOR_SOURCE)
+INCURSION_SOURCES = (CONFIRMED_SOURCE, STATE_LOGIC_SOURCE, PREDICTOR_SOURCE)
 
 
 def _require_reports(loop: LiveLoop, feed: str, follow: bool) -> None:
@@ -36,17 +36,18 @@ def run_session(checkpoint: Path, airport: str, feed: str, out: Optional[str], a
                 follow: bool = False, realtime: bool = False, data_root: Optional[Path] = None,
                 live: Optional[LiveConfig] = None, threads: Optional[int] = None, csv_start: Optional[float] = None,
                 predictor: str = MODEL_NAME, serve: Optional[str] = None,
-                incursion_alerts: str = STATE_LOGIC_SOURCE) -> Dict[str, object]:
+                incursion_alerts: str = CONFIRMED_SOURCE) -> Dict[str, object]:
     """Run ``descent live`` until the feed ends or SIGINT / SIGTERM; returns the loop's summary.
 
     ``predictor``: ``descent`` (the checkpoint's network) or ``constant_velocity`` (the baseline on the same
     scenes). Stale agents are predicted (flagged) but take no part in the alerts. ``serve``: ``HOST:PORT`` of the
     live display (:mod:`descent_pyg.live.web`), called once per tick with the tick's window, prediction records and
     alert records; alerts are then computed even without ``alerts``. ``incursion_alerts``: runway-incursion alerts
-    from the state logic (``state-logic``, the default: the fewer false warnings, docs/alerts.md), from the state
-    logic with its cautions confirmed into warnings by the predictor's modes (``confirmed``,
-    :class:`~descent_pyg.live.confirmed_logic.ConfirmedStateLogic`) or from the predictor's modes (``predictor``);
-    separation alerts come from the predictor's modes either way.
+    from the state logic with its cautions confirmed into warnings by the predictor's modes (``confirmed``, the
+    default: :class:`~descent_pyg.live.confirmed_logic.ConfirmedStateLogic`, within 1 false warning per hour and
+    earlier than the state logic alone on simulated traffic, docs/alerts.md), from the state logic alone
+    (``state-logic``) or from the predictor's modes (``predictor``); separation alerts come from the predictor's
+    modes either way.
     """
     if incursion_alerts not in INCURSION_SOURCES:
         raise DescentInputError(f"unknown incursion alert source {incursion_alerts!r}; one of {INCURSION_SOURCES}",
