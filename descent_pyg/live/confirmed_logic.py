@@ -26,7 +26,7 @@ from descent_pyg.live.zones import RunwayZones
 
 CONFIRMED_CAP = 0.99
 # The default operating point, chosen from the operating curves of docs/alerts.md ("Measured").
-CONFIRMED_WARNING_PROBABILITY = 0.8
+CONFIRMED_WARNING_PROBABILITY = 0.9
 # The smallest predicted probability looked up: below every warning threshold of the operating curves (0.3 and up), so
 # that each of them sees the probability it stages (the alert logic's own ``min_probability`` would cut at 0.5).
 LOOKUP_MIN_PROBABILITY = 0.1
