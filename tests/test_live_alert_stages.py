@@ -195,7 +195,8 @@ def test_leaving_a_holding_position_while_the_runway_was_free_is_a_caution_once_
     cfg = dataclasses.replace(LiveConfig(), confirm_ticks=1)
 
     def run(left_hold_caution: bool) -> list:
-        logic = StateLogicEngine(ZONES, AlertTracker(FRAME, cfg), cfg, StateLogicConfig(left_hold_caution=left_hold_caution),
+        logic = StateLogicEngine(ZONES, AlertTracker(FRAME, cfg), cfg,
+                                 StateLogicConfig(left_hold_caution=left_hold_caution, passed_hold_m=0.0),
                                  RunwayHolds.from_points(hold, ZONES, cfg.runway_half_width_m, 150.0))
         stages = []
         for t, (y, v) in enumerate([(-75.0, 0.0), (-75.0, 0.0), (-74.0, 1.0), (-72.0, 2.0), (-69.0, 3.0)]):
@@ -211,3 +212,25 @@ def test_leaving_a_holding_position_while_the_runway_was_free_is_a_caution_once_
     # it stood while the runway was free, so the held-agent warning does not apply; 1.6 m/s² is never needed
     assert run(False) == [[], [], [], [], []]
     assert run(True) == [[], [], [], [CAUTION], [CAUTION]]  # from 3 m off the holding position
+
+
+def test_taxiing_past_a_holding_position_towards_the_runway_in_use_is_a_caution() -> None:
+    hold = np.array([[1800.0, -75.0]])  # 45 m outside the strip at 1800 m
+    holds = RunwayHolds.from_points(hold, ZONES, 30.0, 150.0)
+    assert holds.passed(0, np.array([1800.0, -72.0]), np.array([0.0, 5.0]), 15.0, 20.0)  # 3 m past it
+    assert not holds.passed(0, np.array([1800.0, -80.0]), np.array([0.0, 5.0]), 15.0, 20.0)  # 5 m before it
+    assert not holds.passed(0, np.array([1800.0, -50.0]), np.array([0.0, 5.0]), 15.0, 20.0)  # 25 m past it
+    assert not holds.passed(0, np.array([1800.0, -72.0]), np.array([0.0, -5.0]), 15.0, 20.0)  # leaving the runway
+    cfg = dataclasses.replace(LiveConfig(), confirm_ticks=1)
+
+    def stages(y: float, passed_hold_m: float) -> list:
+        logic = StateLogicEngine(ZONES, AlertTracker(FRAME, cfg), cfg, StateLogicConfig(passed_hold_m=passed_hold_m),
+                                 holds)
+        # a roll on the runway, and an aircraft creeping towards it at 2 m/s (0.05 m/s² stops it at the edge)
+        tick = TickPrediction(0, np.array([1, 2]), np.array([0, 0]), np.array([[1000.0, 0.0], [1800.0, y]]),
+                              np.zeros((2, 1, F, 2)), np.ones((2, 1)), np.zeros(2), np.array([50.0, 2.0]),
+                              np.array([[950.0, 0.0], [1800.0, y - 2.0]]))
+        return [c.stage for c in logic.candidates(tick)]
+
+    assert stages(-80.0, 20.0) == [] and stages(-72.0, 0.0) == []
+    assert stages(-72.0, 20.0) == [CAUTION]

@@ -26,6 +26,10 @@ and another, not on the strip, is about to enter it:
   ``held_memory_s`` seconds, whether the runway was in use then or not, and has moved ``held_moved_m`` towards the
   runway now in use: caution (a runway is often seen in use only once an arrival appears on short final, seconds
   after an entrant that should have waited for it has gone);
+- *past a holding position* (where ``passed_hold_m`` > 0; off by default, docs/decisions.md): it closes on the strip of the runway in use within
+  ``passed_hold_m`` past a holding position of the map on its way (:meth:`~descent_pyg.maps.runway_holds.RunwayHolds.passed`):
+  caution (an aircraft that creeps on at a few m/s never needs firm braking to stop, so the rules above see it only
+  at the strip edge; compliant traffic also stops past a map holding position at times, so no warning);
 - *arrival on final*: the entrant is on short final (it occupies the runway's final zone) while another agent
   is on the strip: warning at once (the final zone is about 13 s from the threshold).
 
@@ -76,6 +80,7 @@ class StateLogicConfig:
     hold_min_gap_m: float = 10.0
     braking_mps2: float = 0.5
     left_hold_caution: bool = True
+    passed_hold_m: float = 0.0
 
 
 class StateLogicEngine:
@@ -202,6 +207,9 @@ class StateLogicEngine:
         stood = self._stood.get(key)
         if stood is not None and int(pred.t) - stood[0] <= lg.held_memory_s and gap <= stood[1] - lg.held_moved_m:
             return CAUTION  # it left a holding position, and the runway it goes to is in use
+        if lg.passed_hold_m > 0 and self.holds is not None and self.holds.passed(
+                r, pred.pos[e], pred.pos[e] - pred.prev[e], lg.hold_corridor_m, lg.passed_hold_m):
+            return CAUTION  # it has taxied past the holding position of the runway in use
         return None
 
     def _remember_standing(self, pred: TickPrediction, gap: np.ndarray, beside: np.ndarray) -> None:

@@ -87,6 +87,24 @@ class RunwayHolds:
         best = np.flatnonzero(ok)[np.argmin(self.cross[sel][ok])]
         return float(ahead[best]), float(self.cross[sel][best])
 
+    def passed(self, r: int, pos: np.ndarray, vel: np.ndarray, corridor_m: float, within_m: float) -> bool:
+        """Has an agent at ``pos [2]`` moving with ``vel [2]`` (m/s) passed a holding position of runway ``r`` in the
+        last ``within_m`` metres: one on its side of the centreline and farther from it than the agent, behind it
+        along its velocity by at most ``within_m``, within ``corridor_m`` of the line along its velocity?"""
+        pos, vel = np.asarray(pos, dtype=np.float64), np.asarray(vel, dtype=np.float64)
+        speed = float(np.hypot(vel[0], vel[1]))
+        sel = np.flatnonzero(self.runway == r)
+        if speed <= 0.0 or len(sel) == 0:
+            return False
+        _, cross, side = runway_frame(pos[None], self.origin[r : r + 1], self.axis[r : r + 1])
+        u = vel / speed
+        rel = self.xy[sel] - pos  # [h, 2]
+        ahead = rel @ u
+        lateral = np.abs(rel[:, 0] * u[1] - rel[:, 1] * u[0])
+        ok = (self.side[sel] == side[0, 0]) & (self.cross[sel] > cross[0, 0]) & (lateral <= corridor_m) & \
+            (ahead < 0.0) & (ahead >= -within_m)
+        return bool(ok.any())
+
     def nearest(self, r: int, pos: np.ndarray) -> float:
         """Distance (m) from ``pos [2]`` to runway ``r``'s nearest holding position on its side (inf where none)."""
         pos = np.asarray(pos, dtype=np.float64)
