@@ -26,7 +26,8 @@ and another, not on the strip, is about to enter it:
   ``held_memory_s`` seconds, whether the runway was in use then or not, and has moved ``held_moved_m`` towards the
   runway now in use: caution (a runway is often seen in use only once an arrival appears on short final, seconds
   after an entrant that should have waited for it has gone);
-- *past a holding position* (where ``passed_hold_m`` > 0; off by default, docs/decisions.md): it closes on the strip of the runway in use within
+- *past a holding position* (where ``passed_hold_m`` > 0; off by default: too many false cautions on compliant
+  simulated traffic, docs/decisions.md): it closes on the strip of the runway in use within
   ``passed_hold_m`` past a holding position of the map on its way (:meth:`~descent_pyg.maps.runway_holds.RunwayHolds.passed`):
   caution (an aircraft that creeps on at a few m/s never needs firm braking to stop, so the rules above see it only
   at the strip edge; compliant traffic also stops past a map holding position at times, so no warning);
