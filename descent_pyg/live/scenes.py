@@ -15,13 +15,13 @@ from types import SimpleNamespace
 from typing import List, Sequence
 
 import numpy as np
-import torch
 from torch_geometric.data import HeteroData
 
 from descent_pyg.core import keys as K
 from descent_pyg.core.config import Config
 from descent_pyg.data.dataset import AirportScenes, build_items
-from descent_pyg.data.scene_arrays import agent_tensors
+from descent_pyg.data.heterograph import to_heterodata
+from descent_pyg.data.scene_arrays import SceneArrays, agent_tensors
 from descent_pyg.data.scene_index import Scene
 from descent_pyg.live.tracks import Window
 from descent_pyg.maps.airfield import Airfield
@@ -143,12 +143,8 @@ class LiveScenes:
         scenes = [window_scene(w.rows(np.asarray(r, dtype=np.int64)), self.part.icao, f) for w, r in zip(wins, focals)]
         agents = agent_tensors(np.concatenate([sc.seq for sc in scenes]), np.concatenate([sc.mask for sc in scenes]),
                                np.concatenate([sc.agent_types for sc in scenes]), self.cfg.scenes)
-        data = HeteroData()
-        for name, value in agents.items():
-            data[K.AGENT][name] = torch.from_numpy(np.ascontiguousarray(value))
-        data[K.AGENT].focal = torch.ones(len(agents["pos"]), dtype=torch.bool)
-        data[K.AGENT].num_nodes = len(agents["pos"])
-        return data
+        n = len(agents["pos"])
+        return to_heterodata(SceneArrays({K.AGENT: {**agents, "focal": np.ones(n, dtype=bool), "num_nodes": n}}, {}))
 
     @staticmethod
     def _subwindow(win: Window, rows: np.ndarray) -> Window:

@@ -62,6 +62,23 @@ class RunwayHolds:
     def __len__(self) -> int:
         return len(self.runway)
 
+    def _along_way(self, r: int, pos: np.ndarray, vel: np.ndarray, corridor_m: float) -> Optional[tuple]:
+        """Runway ``r``'s holding positions on the side of the centreline of an agent at ``pos [2]`` moving with
+        ``vel [2]`` (m/s), within ``corridor_m`` of the line along its velocity: ``(rows, ahead_m, cross_m)``, their
+        indices, distances ahead of the agent along the velocity (negative behind it) and its own distance from the
+        centreline; ``None`` where the agent does not move or the runway has none."""
+        pos, vel = np.asarray(pos, dtype=np.float64), np.asarray(vel, dtype=np.float64)
+        speed = float(np.hypot(vel[0], vel[1]))
+        sel = np.flatnonzero(self.runway == r)
+        if speed <= 0.0 or len(sel) == 0:
+            return None
+        _, cross, side = runway_frame(pos[None], self.origin[r : r + 1], self.axis[r : r + 1])
+        u = vel / speed
+        rel = self.xy[sel] - pos  # [h, 2]
+        lateral = np.abs(rel[:, 0] * u[1] - rel[:, 1] * u[0])
+        keep = (self.side[sel] == side[0, 0]) & (lateral <= corridor_m)
+        return sel[keep], (rel @ u)[keep], float(cross[0, 0])
+
     def on_way(self, r: int, pos: np.ndarray, vel: np.ndarray, corridor_m: float) -> Optional[Tuple[float, float]]:
         """The holding position of runway ``r`` on the way of an agent at ``pos [2]`` moving with ``vel [2]`` (m/s).
 
@@ -71,39 +88,22 @@ class RunwayHolds:
         of the agent along the velocity and its distance from the centreline; ``None`` where there is none or the
         agent does not move.
         """
-        pos, vel = np.asarray(pos, dtype=np.float64), np.asarray(vel, dtype=np.float64)
-        speed = float(np.hypot(vel[0], vel[1]))
-        sel = np.flatnonzero(self.runway == r)
-        if speed <= 0.0 or len(sel) == 0:
+        way = self._along_way(r, pos, vel, corridor_m)
+        if way is None or not (way[1] >= 0.0).any():
             return None
-        side = runway_frame(pos[None], self.origin[r : r + 1], self.axis[r : r + 1])[2][0, 0]
-        u = vel / speed
-        rel = self.xy[sel] - pos  # [h, 2]
-        ahead = rel @ u
-        lateral = np.abs(rel[:, 0] * u[1] - rel[:, 1] * u[0])
-        ok = (self.side[sel] == side) & (lateral <= corridor_m) & (ahead >= 0.0)
-        if not ok.any():
-            return None
-        best = np.flatnonzero(ok)[np.argmin(self.cross[sel][ok])]
-        return float(ahead[best]), float(self.cross[sel][best])
+        rows, ahead = way[0][way[1] >= 0.0], way[1][way[1] >= 0.0]
+        best = int(np.argmin(self.cross[rows]))
+        return float(ahead[best]), float(self.cross[rows[best]])
 
     def passed(self, r: int, pos: np.ndarray, vel: np.ndarray, corridor_m: float, within_m: float) -> bool:
         """Has an agent at ``pos [2]`` moving with ``vel [2]`` (m/s) passed a holding position of runway ``r`` in the
         last ``within_m`` metres: one on its side of the centreline and farther from it than the agent, behind it
         along its velocity by at most ``within_m``, within ``corridor_m`` of the line along its velocity?"""
-        pos, vel = np.asarray(pos, dtype=np.float64), np.asarray(vel, dtype=np.float64)
-        speed = float(np.hypot(vel[0], vel[1]))
-        sel = np.flatnonzero(self.runway == r)
-        if speed <= 0.0 or len(sel) == 0:
+        way = self._along_way(r, pos, vel, corridor_m)
+        if way is None:
             return False
-        _, cross, side = runway_frame(pos[None], self.origin[r : r + 1], self.axis[r : r + 1])
-        u = vel / speed
-        rel = self.xy[sel] - pos  # [h, 2]
-        ahead = rel @ u
-        lateral = np.abs(rel[:, 0] * u[1] - rel[:, 1] * u[0])
-        ok = (self.side[sel] == side[0, 0]) & (self.cross[sel] > cross[0, 0]) & (lateral <= corridor_m) & \
-            (ahead < 0.0) & (ahead >= -within_m)
-        return bool(ok.any())
+        rows, ahead, cross = way
+        return bool(((self.cross[rows] > cross) & (ahead < 0.0) & (ahead >= -within_m)).any())
 
     def nearest(self, r: int, pos: np.ndarray) -> float:
         """Distance (m) from ``pos [2]`` to runway ``r``'s nearest holding position on its side (inf where none)."""
