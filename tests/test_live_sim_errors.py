@@ -12,11 +12,16 @@ from pathlib import Path
 from collections import Counter
 from typing import Dict, Sequence
 
+import numpy as np
 import pytest
+from scipy.spatial import cKDTree
 
+from descent_pyg.core import keys as K
 from descent_pyg.core.errors import DescentInputError
 from descent_pyg.data.amelia_csv import read_track_file
+from descent_pyg.maps.airfield import load_airfield
 from descent_pyg.sim.errors import HELD_THEN_ENTERED, INCURSION_CAUSES, MISSED_HOLD, ErrorParams, read_events
+from descent_pyg.sim.kinematics import densify
 from descent_pyg.sim.simulate import simulate
 
 DAY_UNIX = 1672574400  # 2023-01-01 12:00 UTC, the default start hour
@@ -48,9 +53,11 @@ def test_zero_error_rates_write_the_default_output(tmp_path: Path) -> None:
 
 
 def test_injected_errors_cli_writes_events(tmp_path: Path) -> None:
+    """``--inject-errors`` writes the side file, also with ``--keep-separation`` (whose aircraft park off the lanes)."""
     root = tmp_path / "inj"
     res = subprocess.run([sys.executable, "-m", "descent_pyg.cli.main", "simulate", "--airport", "KMDW", "--hours", "1",
-                          "--seed", "7", "--out", str(root), "--inject-errors", "0.3"], capture_output=True, text=True, timeout=240)
+                          "--seed", "7", "--out", str(root), "--inject-errors", "0.3", "--keep-separation"],
+                         capture_output=True, text=True, timeout=240)
     assert res.returncode == 0, res.stderr[-1500:]
     counts = json.loads(res.stdout)["counts"]["KMDW"]
     events = read_events(root, "KMDW")
@@ -63,6 +70,11 @@ def test_injected_errors_cli_writes_events(tmp_path: Path) -> None:
     start = tf.unix_start
     for ev in events:  # every event lies in the written hour and names agents of the file
         assert start <= ev["t"] < start + 3600 and ev["agents"][0] in set(tf.agent_ids.tolist())
+    af = load_airfield("KMDW")
+    lanes = cKDTree(np.concatenate([densify(af.node_xy[[u, v]], 1.0) for u, v in af.graph.edges()]))
+    standing = tf.present & (tf.values[..., K.SEQ_SPEED] == 0.0)
+    off_lane = lanes.query(tf.values[standing][:, [K.SEQ_X, K.SEQ_Y]] * 1000.0)[0]
+    assert (off_lane > 40.0).sum() > 100  # aircraft parked beside their stands' nodes
     bad = subprocess.run([sys.executable, "-m", "descent_pyg.cli.main", "simulate", "--airport", "KMDW", "--out",
                           str(tmp_path / "x"), "--inject-errors", "2"], capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "--inject-errors" in bad.stderr

@@ -41,6 +41,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         "one held at its line proceeds onto the occupied runway (cause held_then_entered); each "
                         "departure / arrival closes on the one ahead. True events go to "
                         "ROOT/injected_events/<icao>.jsonl (see descent_pyg.sim.errors)")
+    p.add_argument("--keep-separation", action="store_true",
+                   help="traffic that keeps its separation: stands beside their taxiway nodes (through traffic "
+                        "passes parked aircraft farther than 45 m) and queues that wait behind their head instead of "
+                        "breaking out after 30 s (car-following is broken only in a deadlock). Off by default, so the "
+                        "roots behind the published figures are written again unchanged (descent_pyg.sim.params)")
     p.set_defaults(func=run)
 
 
@@ -65,12 +70,14 @@ def run(args: argparse.Namespace) -> int:
     from descent_pyg.sim.simulate import simulate
 
     from descent_pyg.sim.errors import ErrorParams
+    from descent_pyg.sim.params import KEEP_SEPARATION, SimParams
 
     airports = parse_airports(args.airport)
     rate = args.inject_errors
     errors = None if rate is None else ErrorParams(rate, rate, missed_hold_p=rate)  # all kinds at the one rate
     report = simulate(airports, args.hours, args.days, args.start, args.seed, Path(args.out), start_hour=args.start_hour,
-                      keep_truth=args.calibrate, write_graph=not args.no_graph, errors=errors)
+                      keep_truth=args.calibrate, write_graph=not args.no_graph, errors=errors,
+                      params=KEEP_SEPARATION if args.keep_separation else SimParams())
     out = {
         "files": {k: [str(p) for p in v] for k, v in report.files.items()},
         "counts": report.counts,

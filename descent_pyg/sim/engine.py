@@ -3,8 +3,10 @@
 Time ``t`` is integer seconds relative to the start of the first written hour (the warm-up is
 negative). Car-following is vectorised over agents each step: an agent on a taxiway keeps
 ``follow_gap_m`` behind the nearest ground agent within ``follow_range_m`` inside a ±``follow_cone_deg``
-cone along its direction of travel; when two agents see each other the lower id goes first, and an
-agent blocked longer than ``follow_timeout_s`` ignores following briefly (this breaks deadlocks).
+cone along its direction of travel; when two agents see each other the lower id goes first. An agent
+blocked longer than ``follow_timeout_s`` ignores following briefly to break deadlocks: behind anything
+(``SimParams.breakout == "timeout"``, the default), or only where the chain of agents it follows leads
+back to it, else after ``jam_timeout_s`` (``"deadlock"``: a queue waits behind its head).
 """
 
 from __future__ import annotations
@@ -36,6 +38,18 @@ IGNORE_FOLLOW_S = 30
 VEHICLE_START_TRIES = 5  # start nodes drawn until one has a destination reachable without crossing a runway
 
 
+def follows_itself(leader: Dict[int, int], agent_id: int) -> bool:
+    """Whether the chain of agents that ``agent_id`` follows (``leader``: agent id -> id of the agent it follows)
+    leads back to it: a deadlock that car-following alone never resolves."""
+    seen, k = set(), leader.get(agent_id)
+    while k is not None and k not in seen:
+        if k == agent_id:
+            return True
+        seen.add(k)
+        k = leader.get(k)
+    return False
+
+
 class Engine:
     """Simulates one airport over a span of seconds.
 
@@ -58,6 +72,7 @@ class Engine:
         self.static: List[Agent] = []
         self.finished: List[Agent] = []
         self.stand_busy: Dict[int, int] = {}
+        self.leader: Dict[int, int] = {}  # this step's car-following: agent id -> id of the agent it follows
         self.next_id = 1
         self.counts: Counter = Counter()
         self.ceiling_m = (max_alt_ft + CLIMB_OUT_MARGIN_FT) * FT
@@ -86,7 +101,7 @@ class Engine:
                 self.counts["skipped_no_stand"] += 1
                 return
             if ev.kind == "parked":
-                pose = (*self.world.xy[stand], self.world.stand_heading(stand))
+                pose = (*self.world.stand_place(stand), self.world.stand_heading(stand))
                 self.static.append(Agent(self._new_id(), ev.type_code, None, t, t, int(t + ev.dwell), pose))
                 self.stand_busy[stand] = int(t + ev.dwell)
             elif ev.kind == "departure":
@@ -99,7 +114,7 @@ class Engine:
     def _spawn_departure(self, ev: Event, t: int, stand: int) -> None:
         rw_i, fwd = self.config(t).departure
         plan = routes.departure_plan(self.world, self.rng, stand, self.world.runways[rw_i], fwd)
-        pose = (*self.world.xy[stand], self.world.stand_heading(stand))
+        pose = (*self.world.stand_place(stand), self.world.stand_heading(stand))
         self.active.append(Agent(self._new_id(), ev.type_code, plan, t, int(t + ev.lead), -1, pose))
         self.stand_busy[stand] = int(t + ev.lead + 300)
 
@@ -155,6 +170,7 @@ class Engine:
     def _follow_limits(self, t: int, movers: List[Agent]) -> List[float]:
         p = self.p
         out = [math.inf] * len(movers)
+        self.leader = {}
         obstacles = [a for a in movers if not a.airborne()]
         idx = [i for i, a in enumerate(movers) if a.following_applies() and a.ignore_follow_until < t]
         if not idx or len(obstacles) < 2:
@@ -162,13 +178,7 @@ class Engine:
         pos = np.array([a.plan.path.pose(a.s)[:2] for a in obstacles])
         ids = np.array([a.id for a in obstacles])
         me = [movers[i] for i in idx]
-        mp = np.array([a.plan.path.pose(a.s) for a in me])
-        u = np.stack([np.cos(mp[:, 2]), np.sin(mp[:, 2])], -1)
-        rel = pos[None] - mp[:, None, :2]
-        fwd = (rel * u[:, None]).sum(-1)
-        lat = np.abs(rel[..., 0] * u[:, None, 1] - rel[..., 1] * u[:, None, 0])
-        dist = np.hypot(rel[..., 0], rel[..., 1])
-        ahead = (fwd > 1.0) & (lat < fwd * math.tan(math.radians(p.follow_cone_deg))) & (dist < p.follow_range_m)
+        ahead, dist = self._in_cone(me, pos)
         ahead &= ids[None] != np.array([a.id for a in me])[:, None]
         me_ids = {a.id: k for k, a in enumerate(me)}
         for k, a in enumerate(me):
@@ -178,8 +188,21 @@ class Engine:
                     ahead[k, j] = False
             if ahead[k].any():
                 gap = getattr(a, "follow_gap_m", p.follow_gap_m)  # an injected close follower keeps less
-                out[idx[k]] = stop_speed_step(float(dist[k][ahead[k]].min()) - gap, a.v, FOLLOW_BRAKE, p.dt)
+                near = np.flatnonzero(ahead[k])[np.argmin(dist[k][ahead[k]])]
+                self.leader[a.id] = int(ids[near])
+                out[idx[k]] = stop_speed_step(float(dist[k, near]) - gap, a.v, FOLLOW_BRAKE, p.dt)
         return out
+
+    def _in_cone(self, me: List[Agent], pos: np.ndarray) -> tuple:
+        """Agents at ``pos [M, 2]`` inside each follower's cone (``[F, M]`` bool) and their distances ``[F, M]`` m."""
+        p = self.p
+        mp = np.array([a.plan.path.pose(a.s) for a in me])
+        u = np.stack([np.cos(mp[:, 2]), np.sin(mp[:, 2])], -1)
+        rel = pos[None] - mp[:, None, :2]
+        fwd = (rel * u[:, None]).sum(-1)
+        lat = np.abs(rel[..., 0] * u[:, None, 1] - rel[..., 1] * u[:, None, 0])
+        dist = np.hypot(rel[..., 0], rel[..., 1])
+        return (fwd > 1.0) & (lat < fwd * math.tan(math.radians(p.follow_cone_deg))) & (dist < p.follow_range_m), dist
 
     def step(self, t: int) -> None:
         """Advance every active agent by one second."""
@@ -210,8 +233,14 @@ class Engine:
     def _blocked(self, a: Agent, t: int, lim: float) -> None:
         if a.v < 0.1 and lim < 0.5:
             a.blocked_since = t if a.blocked_since is None else a.blocked_since
-            if t - a.blocked_since > self.p.follow_timeout_s:
+            waited = t - a.blocked_since
+            if waited > self.p.follow_timeout_s and (self.p.breakout == "timeout" or waited > self.p.jam_timeout_s
+                                                      or follows_itself(self.leader, a.id)):
                 a.ignore_follow_until, a.blocked_since = t + IGNORE_FOLLOW_S, None
+                if t >= 0:
+                    self.counts["follow_breakouts"] += 1
+                    if self.p.breakout != "timeout" and waited > self.p.jam_timeout_s:
+                        self.counts["jam_breakouts"] += 1
         else:
             a.blocked_since = None
 

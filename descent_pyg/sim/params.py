@@ -24,6 +24,13 @@ departure demand) and the mean 50 s path of a full-window agent lands near the 3
 - ground vehicles (Type 1): 13.5-36 trips per hour of 0.6-3 km, kept off the runways where the
   start allows (``World.free_component``), most at the small fields so a typical frame holds >= 5 agents;
 - movements: 28-44 per hour (the small fields were 20-24, below their real peak-hour rates);
+- separation kept (``descent simulate --keep-separation``; off by default, so the roots behind the published
+  figures stay reproducible): ``stand_offset_m`` 55 m puts a stand beside its taxiway node, off the centreline,
+  instead of on it, so through traffic passes parked aircraft farther than the 45 m aircraft minimum; and
+  ``breakout`` ``"deadlock"`` lets a blocked agent ignore car-following only when the chain of agents it
+  follows leads back to it (a real deadlock), or after ``jam_timeout_s`` (a jam through the runway locks),
+  where ``"timeout"`` breaks out after ``follow_timeout_s`` behind anything, so a queue behind an aircraft
+  holding at its hold line drives into it;
 - ``warmup_s`` 30 min: departures take 8-15 min from transponder-on to take-off, so a 15 min warm-up
   left the first hour's departure pipeline part-empty and its take-offs under the hour's demand.
 """
@@ -64,6 +71,8 @@ class SimParams:
     follow_range_m: float = 150.0
     follow_cone_deg: float = 30.0
     follow_timeout_s: float = 30.0
+    breakout: str = "timeout"
+    jam_timeout_s: float = 600.0
     stop_prob: float = 0.1
     stop_wait: Range = (5.0, 30.0)
     # runway use
@@ -98,6 +107,7 @@ class SimParams:
     vehicle_trip_m: Range = (600.0, 3000.0)
     # stands
     stand_min_runway_dist_m: float = 300.0
+    stand_offset_m: float = 0.0
     parked_dwell: Range = (600.0, 5400.0)
     departure_lead: Range = (10.0, 120.0)
     arrival_dwell: Range = (10.0, 90.0)
@@ -109,6 +119,10 @@ class SimParams:
         """Uniform draw from the range called ``name``."""
         lo, hi = getattr(self, name)
         return float(rng.uniform(lo, hi))
+
+
+# ``descent simulate --keep-separation``: stands beside their nodes, queues that wait (see the module docstring).
+KEEP_SEPARATION = SimParams(stand_offset_m=55.0, breakout="deadlock")
 
 
 @dataclass(frozen=True)

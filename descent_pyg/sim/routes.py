@@ -194,14 +194,16 @@ def departure_plan(world: World, rng: np.random.Generator, stand: int, rw: Runwa
     entry, t_entry = world.entry_node(rw, forward)
     nodes = world.route(stand, entry)
     far = rw.point(rw.length + BEYOND_M if forward else -BEYOND_M)
-    pts = np.concatenate([world.xy[nodes], far[None]])
-    node_s = _node_arc(world.xy[nodes])
+    lead_in = world.stand_lead_in(stand)  # a stand beside its node: pushed back onto the node first
+    pts = np.concatenate([lead_in, world.xy[nodes], far[None]])
+    node_s = _node_arc(np.concatenate([lead_in, world.xy[nodes]]))[len(lead_in):]
     s_entry = float(node_s[-1])
     path = make_path(pts, p.climb_speed_max, p.draw(rng, "taxi_accel"), p.draw(rng, "taxi_brake"))
     taxi = path.s <= s_entry
     path.v_cap[taxi] = np.minimum(path.v_cap[taxi], p.draw(rng, "taxi_speed"))
     path.v_cap = np.minimum(path.v_cap, curvature_cap(path, p.lat_accel, p.turn_window_m, p.min_turn_speed))
-    plan = Plan("departure", path, s_push=min(p.draw(rng, "pushback_len"), 0.5 * s_entry))
+    s_push = min(p.draw(rng, "pushback_len"), 0.5 * s_entry)
+    plan = Plan("departure", path, s_push=max(s_push, float(node_s[0])) if len(lead_in) else s_push)
     path.v_cap[path.s <= plan.s_push] = p.pushback_speed
     plan.s_lineup = min(s_entry + p.lineup_len_m, path.length)
     v_rot, a_to = p.draw(rng, "rotate_speed"), p.draw(rng, "takeoff_accel")
@@ -255,7 +257,7 @@ def arrival_plan(world: World, rng: np.random.Generator, rw: RunwayUse, forward:
     exit_node, t_exit = exits[0]
     nodes = world.route(exit_node, stand)
     head = np.stack([rw.point(t_td - sign * dist)])
-    pts = np.concatenate([head, world.xy[nodes]])
+    pts = np.concatenate([head, world.xy[nodes], world.stand_lead_in(stand)])
     path = make_path(pts, v_app, p.draw(rng, "taxi_accel"), b_land)
     s_td, s_exit = dist, dist + abs(t_exit - t_td)
     node_s = s_exit + _node_arc(world.xy[nodes])

@@ -13,10 +13,11 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
-from typing import List
+from typing import Dict, List, Optional, Tuple
 
 import networkx as nx
 import numpy as np
+from scipy.spatial import cKDTree
 
 from descent_pyg.core import keys
 from descent_pyg.core.geometry import point_segment_distance
@@ -37,6 +38,10 @@ STAND_TARGET = 120
 STAND_SPACING_M = 60.0
 MIN_STANDS = 20
 STAND_RELAX = (1.0, 0.67, 0.5, 0.33)  # shares of stand_min_runway_dist_m tried in turn
+# A stand beside its node (``stand_offset_m`` > 0) keeps this far from every lane of the map but its own lead-in:
+# over the 45 m aircraft separation minimum, so traffic passing it keeps its separation from the parked aircraft.
+STAND_CLEARANCE_M = 50.0
+LANE_SAMPLE_M = 5.0
 
 
 @dataclass
@@ -96,6 +101,8 @@ class World:
         self.route_graph = self._routing_graph()
         ap = airfield.airport
         self.in_fence = np.asarray(ap.inside_fence(*ap.frame.metric_to_latlon(self.xy)), dtype=bool)  # [N] node visible
+        self._lanes = self._lane_samples() if params.stand_offset_m > 0 else None
+        self.stand_xy: Dict[int, np.ndarray] = {}  # stand node -> where its aircraft parks
         self.stands = self._find_stands()
         taxi = [n for n in self.graph.nodes if self.node_type[n] == TAXIWAY_CODE and self.in_fence[n]]
         self.taxi_nodes = np.array(sorted(n for n in taxi if self.runway_distance(self.xy[n:n + 1])[0] > 2 * params.runway_half_width_m))
@@ -210,21 +217,89 @@ class World:
         return chosen
 
     def _stands_at(self, taxi: np.ndarray, rdist: np.ndarray, deg: np.ndarray, ok: np.ndarray) -> np.ndarray:
-        chosen = taxi[ok & (deg == 1)].tolist()
+        places: Dict[int, np.ndarray] = {}
+        for n in taxi[ok & (deg == 1)].tolist():
+            place = self._place(n)
+            if place is not None and self._lead_ins_clear(places, n, place):
+                places[n] = place
         for k in np.argsort(-rdist, kind="stable").tolist():
-            if len(chosen) >= STAND_TARGET:
+            if len(places) >= STAND_TARGET:
                 break
             if not (ok[k] and deg[k] == 2):
                 continue
-            if chosen and np.min(np.linalg.norm(self.xy[chosen] - self.xy[taxi[k]], axis=1)) < STAND_SPACING_M:
+            place = self._place(int(taxi[k]))
+            if place is None or (places and np.min(np.linalg.norm(np.stack(list(places.values())) - place, axis=1)) < STAND_SPACING_M):
                 continue
-            chosen.append(int(taxi[k]))
-        return np.array(sorted(chosen), dtype=np.int64)
+            if not self._lead_ins_clear(places, int(taxi[k]), place):
+                continue
+            places[int(taxi[k])] = place
+        self.stand_xy = places
+        return np.array(sorted(places), dtype=np.int64)
+
+    def _lane_samples(self) -> Tuple[cKDTree, np.ndarray]:
+        """Points every ``LANE_SAMPLE_M`` along every edge of the map, in a k-d tree, and their edges' end nodes ``[P, 2]``."""
+        pts, ends = [], []
+        for u, v in self.graph.edges():
+            n = max(int(np.ceil(np.linalg.norm(self.xy[v] - self.xy[u]) / LANE_SAMPLE_M)), 1)
+            f = np.linspace(0.0, 1.0, n + 1)[:, None]
+            pts.append(self.xy[u] * (1.0 - f) + self.xy[v] * f)
+            ends.append(np.tile([u, v], (n + 1, 1)))
+        return cKDTree(np.concatenate(pts)), np.concatenate(ends)
+
+    def _place(self, node: int) -> Optional[np.ndarray]:
+        """Where a stand at ``node`` parks its aircraft, or ``None`` where it cannot keep clear of the lanes.
+
+        ``stand_offset_m`` 0: on the node. Otherwise a dead end parks on its node when every lane but the node's
+        own edges is ``STAND_CLEARANCE_M`` away, else (and at a through node) ``stand_offset_m`` to one side of
+        the taxiway, the side farther from the runways first, when every lane is that far away.
+        """
+        xy = self.xy[node]
+        if self._lanes is None:
+            return xy
+        tree, ends = self._lanes
+        if self.graph.degree(node) == 1:
+            near = tree.query_ball_point(xy, STAND_CLEARANCE_M)
+            if all(node in ends[i] for i in near):
+                return xy
+        nbs = sorted(self.graph.neighbors(node))
+        way = self.xy[nbs[-1]] - self.xy[nbs[0]] if len(nbs) > 1 else xy - self.xy[nbs[0]]
+        normal = np.array([-way[1], way[0]]) / max(float(np.linalg.norm(way)), 1e-9)
+        sides = [xy + self.params.stand_offset_m * normal, xy - self.params.stand_offset_m * normal]
+        sides.sort(key=lambda q: -float(self.runway_distance(q[None])[0]))
+        ap = self.af.airport
+        for q in sides:
+            if not tree.query_ball_point(q, STAND_CLEARANCE_M) and bool(ap.inside_fence(*ap.frame.metric_to_latlon(q[None]))[0]):
+                return q
+        return None
+
+    def _lead_ins_clear(self, places: Dict[int, np.ndarray], node: int, place: np.ndarray) -> bool:
+        """Whether a new stand's lead-in (its node to ``place``) keeps ``STAND_CLEARANCE_M`` from the stands in
+        ``places`` and theirs from it (a lead-in is no lane of the map; only its own stand's traffic uses it)."""
+        if self._lanes is None or not places:
+            return True
+        nodes = np.array(list(places), dtype=np.int64)
+        others = np.stack(list(places.values()))
+        mine = point_segment_distance(others, self.xy[node], place)
+        theirs = np.array([point_segment_distance(place[None], self.xy[n], q)[0] for n, q in zip(nodes.tolist(), others)])
+        return bool(min(mine.min(), theirs.min()) >= STAND_CLEARANCE_M)
+
+    def stand_place(self, stand: int) -> np.ndarray:
+        """``[2]`` m: where the aircraft of ``stand`` parks (its node, or beside it)."""
+        return self.stand_xy[stand]
+
+    def stand_lead_in(self, stand: int) -> np.ndarray:
+        """``[0, 2]`` or ``[1, 2]``: the point off the map between a stand's node and its aircraft (empty when it parks on the node)."""
+        place = self.stand_xy[stand]
+        return place[None] if np.linalg.norm(place - self.xy[stand]) > 1e-6 else np.zeros((0, 2))
 
     def stand_heading(self, stand: int) -> float:
-        """Nose-in heading at a stand: along its (first) edge, towards the stand node."""
-        nb = min(self.graph.neighbors(stand))
-        d = self.xy[stand] - self.xy[nb]
+        """Nose-in heading at a stand: along its (first) edge towards the stand node, or from the node to a stand beside it."""
+        place = self.stand_xy[stand]
+        if len(self.stand_lead_in(stand)):
+            d = place - self.xy[stand]
+        else:
+            nb = min(self.graph.neighbors(stand))
+            d = self.xy[stand] - self.xy[nb]
         return float(np.arctan2(d[1], d[0]))
 
     def route(self, a: int, b: int) -> List[int]:
