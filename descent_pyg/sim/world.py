@@ -22,6 +22,7 @@ from scipy.spatial import cKDTree
 from descent_pyg.core import keys
 from descent_pyg.core.geometry import point_segment_distance
 from descent_pyg.maps.runway_zones import paved_extent
+from descent_pyg.sim.kinematics import densify
 from descent_pyg.sim.params import SimParams
 
 log = logging.getLogger(__name__)
@@ -102,7 +103,7 @@ class World:
         ap = airfield.airport
         self.in_fence = np.asarray(ap.inside_fence(*ap.frame.metric_to_latlon(self.xy)), dtype=bool)  # [N] node visible
         self._lanes = self._lane_samples() if params.stand_offset_m > 0 else None
-        self.stand_xy: Dict[int, np.ndarray] = {}  # stand node -> where its aircraft parks
+        self._stand_xy: Dict[int, np.ndarray] = {}  # stand node -> where its aircraft parks
         self.stands = self._find_stands()
         taxi = [n for n in self.graph.nodes if self.node_type[n] == TAXIWAY_CODE and self.in_fence[n]]
         self.taxi_nodes = np.array(sorted(n for n in taxi if self.runway_distance(self.xy[n:n + 1])[0] > 2 * params.runway_half_width_m))
@@ -233,17 +234,13 @@ class World:
             if not self._lead_ins_clear(places, int(taxi[k]), place):
                 continue
             places[int(taxi[k])] = place
-        self.stand_xy = places
+        self._stand_xy = places
         return np.array(sorted(places), dtype=np.int64)
 
     def _lane_samples(self) -> Tuple[cKDTree, np.ndarray]:
         """Points every ``LANE_SAMPLE_M`` along every edge of the map, in a k-d tree, and their edges' end nodes ``[P, 2]``."""
-        pts, ends = [], []
-        for u, v in self.graph.edges():
-            n = max(int(np.ceil(np.linalg.norm(self.xy[v] - self.xy[u]) / LANE_SAMPLE_M)), 1)
-            f = np.linspace(0.0, 1.0, n + 1)[:, None]
-            pts.append(self.xy[u] * (1.0 - f) + self.xy[v] * f)
-            ends.append(np.tile([u, v], (n + 1, 1)))
+        pts = [densify(self.xy[[u, v]], LANE_SAMPLE_M) for u, v in self.graph.edges()]
+        ends = [np.tile([u, v], (len(q), 1)) for (u, v), q in zip(self.graph.edges(), pts)]
         return cKDTree(np.concatenate(pts)), np.concatenate(ends)
 
     def _place(self, node: int) -> Optional[np.ndarray]:
@@ -285,16 +282,16 @@ class World:
 
     def stand_place(self, stand: int) -> np.ndarray:
         """``[2]`` m: where the aircraft of ``stand`` parks (its node, or beside it)."""
-        return self.stand_xy[stand]
+        return self._stand_xy[stand]
 
     def stand_lead_in(self, stand: int) -> np.ndarray:
         """``[0, 2]`` or ``[1, 2]``: the point off the map between a stand's node and its aircraft (empty when it parks on the node)."""
-        place = self.stand_xy[stand]
+        place = self._stand_xy[stand]
         return place[None] if np.linalg.norm(place - self.xy[stand]) > 1e-6 else np.zeros((0, 2))
 
     def stand_heading(self, stand: int) -> float:
         """Nose-in heading at a stand: along its (first) edge towards the stand node, or from the node to a stand beside it."""
-        place = self.stand_xy[stand]
+        place = self._stand_xy[stand]
         if len(self.stand_lead_in(stand)):
             d = place - self.xy[stand]
         else:
