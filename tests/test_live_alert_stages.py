@@ -223,14 +223,21 @@ def test_taxiing_past_a_holding_position_towards_the_runway_in_use_is_a_caution(
     assert not holds.passed(0, np.array([1800.0, -72.0]), np.array([0.0, -5.0]), 15.0, 20.0)  # leaving the runway
     cfg = dataclasses.replace(LiveConfig(), confirm_ticks=1)
 
-    def stages(y: float, passed_hold_m: float) -> list:
+    def stages(y: float, passed_hold_m: float, v: float = 2.0, v_before: float = 2.0) -> list:
         logic = StateLogicEngine(ZONES, AlertTracker(FRAME, cfg), cfg, StateLogicConfig(passed_hold_m=passed_hold_m),
                                  holds)
-        # a roll on the runway, and an aircraft creeping towards it at 2 m/s (0.05 m/s² stops it at the edge)
-        tick = TickPrediction(0, np.array([1, 2]), np.array([0, 0]), np.array([[1000.0, 0.0], [1800.0, y]]),
-                              np.zeros((2, 1, F, 2)), np.ones((2, 1)), np.zeros(2), np.array([50.0, 2.0]),
-                              np.array([[950.0, 0.0], [1800.0, y - 2.0]]))
-        return [c.stage for c in logic.candidates(tick)]
+        # a roll on the runway, and an aircraft taxiing towards it at v_before m/s, then at v (2 m/s creeping:
+        # 0.05 m/s² stops it at the edge)
+        out = []
+        for t, (y_t, v_t) in enumerate([(y - v, v_before), (y, v)]):
+            tick = TickPrediction(t, np.array([1, 2]), np.array([0, 0]), np.array([[1000.0, 0.0], [1800.0, y_t]]),
+                                  np.zeros((2, 1, F, 2)), np.ones((2, 1)), np.zeros(2), np.array([50.0, v_t]),
+                                  np.array([[950.0, 0.0], [1800.0, y_t - v_t]]))
+            out = [c.stage for c in logic.candidates(tick)]
+        return out
 
     assert stages(-80.0, 20.0) == [] and stages(-72.0, 0.0) == []
     assert stages(-72.0, 20.0) == [CAUTION]
+    assert stages(-72.0, 20.0, v=2.0, v_before=3.0) == []  # braking (by 1 m/s²) past the line: it may stop there
+    assert stages(-72.0, 20.0, v=6.0, v_before=6.0) == []  # faster than a creeper (and stopping needs 0.4 m/s²)
+    assert stages(-72.0, 20.0, v=3.0, v_before=2.0) == [CAUTION]  # gaining speed past it

@@ -26,11 +26,13 @@ and another, not on the strip, is about to enter it:
   ``held_memory_s`` seconds, whether the runway was in use then or not, and has moved ``held_moved_m`` towards the
   runway now in use: caution (a runway is often seen in use only once an arrival appears on short final, seconds
   after an entrant that should have waited for it has gone);
-- *past a holding position* (where ``passed_hold_m`` > 0; off by default: too many false cautions on compliant
-  simulated traffic, docs/decisions.md): it closes on the strip of the runway in use within
-  ``passed_hold_m`` past a holding position of the map on its way (:meth:`~descent_pyg.maps.runway_holds.RunwayHolds.passed`):
-  caution (an aircraft that creeps on at a few m/s never needs firm braking to stop, so the rules above see it only
-  at the strip edge; compliant traffic also stops past a map holding position at times, so no warning);
+- *past a holding position* (where ``passed_hold_m`` > 0): it closes on the strip of the runway in use within
+  ``passed_hold_m`` past a holding position of the map on its way (:meth:`~descent_pyg.maps.runway_holds.RunwayHolds.passed`),
+  at ``passed_hold_max_mps`` or less and not braking (its speed fell by less than ``braking_mps2`` over the last
+  second): caution. An aircraft that creeps on at a few m/s never needs firm braking to stop, so the rules above see
+  it only at the strip edge; compliant traffic also stops past a map holding position at times, but it brakes to do
+  so, or taxis on faster than a creeper (docs/alerts.md), so the rule is limited to slow agents that keep or gain
+  speed, and it raises no warning;
 - *arrival on final*: the entrant is on short final (it occupies the runway's final zone) while another agent
   is on the strip: warning at once (the final zone is about 13 s from the threshold).
 
@@ -81,7 +83,8 @@ class StateLogicConfig:
     hold_min_gap_m: float = 10.0
     braking_mps2: float = 0.5
     left_hold_caution: bool = True
-    passed_hold_m: float = 0.0
+    passed_hold_m: float = 20.0
+    passed_hold_max_mps: float = 5.0
 
 
 class StateLogicEngine:
@@ -149,6 +152,7 @@ class StateLogicEngine:
         lo, hi = self.zones.paved[:, 0], self.zones.paved[:, 1]
         beside = (along >= lo - self.cfg.runway_half_width_m) & (along <= hi + self.cfg.runway_half_width_m)
         strip = occ & (gap <= 0) & beside
+        creeping = self._creeping(recent)  # [B]
         self._remember_standing(pred, gap, beside)
         if pred.num_agents < 2:
             return []
@@ -161,7 +165,7 @@ class StateLogicEngine:
                 if airborne[e] and not occ[e, r]:
                     continue  # a departure after lift-off overflies the runway
                 stage = self._stage(pred, e, r, gap[e, r], closing[e, r], closing_before[e, r], beside[e, r], occ[e, r],
-                                    strip[e, r])
+                                    strip[e, r], creeping[e])
                 if stage is None:
                     continue
                 for u in users:
@@ -175,9 +179,10 @@ class StateLogicEngine:
         return out
 
     def _stage(self, pred: TickPrediction, e: int, r: int, gap: float, closing: float, closing_before: float,
-               beside: bool, occ: bool, strip: bool):
+               beside: bool, occ: bool, strip: bool, creeping: bool):
         """The stage an entrant ``e`` of runway ``r`` warrants now, or ``None``. ``closing`` and ``closing_before``:
-        its speed towards the centreline over the last second and the second before (m/s)."""
+        its speed towards the centreline over the last second and the second before (m/s); ``creeping``: it moves at
+        ``passed_hold_max_mps`` or less and has not braked over the last second (:meth:`_creeping`)."""
         lg, key = self.logic, (int(pred.agent_ids[e]), r)
         if strip:
             return None
@@ -208,10 +213,17 @@ class StateLogicEngine:
         stood = self._stood.get(key)
         if stood is not None and int(pred.t) - stood[0] <= lg.held_memory_s and gap <= stood[1] - lg.held_moved_m:
             return CAUTION  # it left a holding position, and the runway it goes to is in use
-        if lg.passed_hold_m > 0 and self.holds is not None and self.holds.passed(
+        if lg.passed_hold_m > 0 and creeping and self.holds is not None and self.holds.passed(
                 r, pred.pos[e], pred.pos[e] - pred.prev[e], lg.hold_corridor_m, lg.passed_hold_m):
-            return CAUTION  # it has taxied past the holding position of the runway in use
+            return CAUTION  # it creeps on past the holding position of the runway in use
         return None
+
+    def _creeping(self, recent: np.ndarray) -> np.ndarray:
+        """``[B]`` bool: moving at ``passed_hold_max_mps`` or less over the last second, and slower by less than
+        ``braking_mps2`` than over the second before. ``recent``: ``[B, 3, 2]`` as from :meth:`_recent`."""
+        step = np.diff(recent, axis=1)  # [B, 2, 2] the last two seconds' displacements
+        speed = np.hypot(step[..., 0], step[..., 1])  # [B, 2] m/s
+        return (speed[:, 1] <= self.logic.passed_hold_max_mps) & (speed[:, 0] - speed[:, 1] < self.logic.braking_mps2)
 
     def _remember_standing(self, pred: TickPrediction, gap: np.ndarray, beside: np.ndarray) -> None:
         """Note the agents standing at a holding position of the map (within ``held_at_line_m``, ``hold_zone_m`` of
