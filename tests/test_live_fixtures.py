@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+import torch
 
 from descent_pyg.core.config import Config
 from descent_pyg.training.checkpoints import save_checkpoint
@@ -29,7 +30,14 @@ def live_root(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def live_ckpt(tmp_path_factory: pytest.TempPathFactory, live_root: Path) -> Path:
     cfg = Config.from_dict({**TINY, "data": {**TINY["data"], "data_root": str(live_root)}})
     path = tmp_path_factory.mktemp("live_ckpt") / "untrained.pt"
-    save_checkpoint(path, {"model": build_model(cfg).state_dict(), "config": cfg.to_dict(), "epoch": 0, "metrics": {}})
+    # Seeded, so that the weights do not depend on which tests ran before in this worker: an untrained model's
+    # near-uniform scores leave near-ties in the discrete mode selection, which the float rounding of another
+    # batch composition can flip (1 agent-tick of 758 in 150 s of KMDW for 2 of 7 initial seeds tried; a trained
+    # checkpoint: none, every mode within 0.3 mm), and batched ticks are compared with single ones.
+    with torch.random.fork_rng():
+        torch.manual_seed(1)
+        model = build_model(cfg)
+    save_checkpoint(path, {"model": model.state_dict(), "config": cfg.to_dict(), "epoch": 0, "metrics": {}})
     return path
 
 
