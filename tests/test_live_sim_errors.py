@@ -10,6 +10,7 @@ import subprocess
 import sys
 from pathlib import Path
 from collections import Counter
+from types import SimpleNamespace
 from typing import Dict, Sequence
 
 import numpy as np
@@ -20,8 +21,9 @@ from descent_pyg.core import keys as K
 from descent_pyg.core.errors import DescentInputError
 from descent_pyg.data.amelia_csv import read_track_file
 from descent_pyg.maps.airfield import load_airfield
-from descent_pyg.sim.errors import HELD_THEN_ENTERED, INCURSION_CAUSES, MISSED_HOLD, ErrorParams, read_events
-from descent_pyg.sim.kinematics import densify
+from descent_pyg.sim.errors import (HELD_THEN_ENTERED, INCURSION_CAUSES, IN_THE_WAY_M, MISSED_HOLD, ErrorParams, in_the_way,
+                                    read_events)
+from descent_pyg.sim.kinematics import densify, make_path
 from descent_pyg.sim.simulate import simulate
 
 DAY_UNIX = 1672574400  # 2023-01-01 12:00 UTC, the default start hour
@@ -64,7 +66,7 @@ def test_injected_errors_cli_writes_events(tmp_path: Path) -> None:
     kinds = {e["kind"] for e in events}
     assert kinds == {"runway_incursion", "separation"} and counts["injected_incursions"] > 0
     assert {e["cause"] for e in events if e["kind"] == "runway_incursion"} <= set(INCURSION_CAUSES)
-    assert counts["injected_missed_holds"] >= sum(e.get("cause") == MISSED_HOLD for e in events) > 0  # counts: warm-up too
+    assert counts["injected_missed_holds"] >= sum(e.get("cause") == MISSED_HOLD for e in events)  # counts: warm-up too
     csv = sorted((root / "raw_trajectories" / "kmdw").glob("*.csv"))[0]
     tf = read_track_file(csv)
     start = tf.unix_start
@@ -84,7 +86,8 @@ def test_zero_missed_hold_rate_draws_no_missed_holds(tmp_path: Path) -> None:
     """``missed_hold_p=0``: the same traffic demand as without errors, only held-then-entered incursions, and one
     event in the side file per counted injection, each at a second where both its agents are in the CSV."""
     off = simulate(["KMDW"], 1, 1, "2023-01-01", 3, tmp_path / "off")
-    res = simulate(["KMDW"], 1, 1, "2023-01-01", 3, tmp_path / "r", errors=ErrorParams(0.3, 0.3, missed_hold_p=0.0))
+    res = simulate(["KMDW"], 1, 1, "2023-01-01", 3, tmp_path / "r", keep_truth=True,
+                   errors=ErrorParams(0.3, 0.3, missed_hold_p=0.0))
     counts = res.counts["KMDW"]
     assert {k: counts[k] for k in DEMAND} == {k: off.counts["KMDW"][k] for k in DEMAND}
     events = read_events(tmp_path / "r", "KMDW")
@@ -93,8 +96,15 @@ def test_zero_missed_hold_rate_draws_no_missed_holds(tmp_path: Path) -> None:
     assert len(incursions) == counts["injected_incursions"]
     assert sum(e["kind"] == "separation" for e in events) == counts["injected_separations"] > 0
     assert counts["injected_missed_holds"] == counts["injected_missed_hold_opportunities"] == 0
-    # each held entry was decided while the agent stood at its hold line, shortly before it entered
+    # each held entry was decided while the agent stood at its hold line, shortly before it entered, and while a
+    # take-off or landing that owned the runway was in its way
     assert all(0 <= e["t"] - e["decided_t"] <= 60 for e in incursions)
+    truths = {tr.track_id: tr for tr in res.truth["KMDW"][0]}
+    lock = {rw.name: rw.index for rw in res.worlds["KMDW"].runways}
+    for e in incursions:
+        groups = {lock[name] for name in e["runway"].split(",")}
+        roles = _owning_roles(truths[e["agents"][1]].events, groups, e["decided_t"] - DAY_UNIX)
+        assert roles & {"takeoff", "landing", "landing_cross"}, e
     assert counts["injected_held_opportunities"] >= counts["injected_incursions"]
     csv_path = res.files["KMDW"][0]
     for ev in events:
@@ -102,14 +112,20 @@ def test_zero_missed_hold_rate_draws_no_missed_holds(tmp_path: Path) -> None:
         assert all(rows.get(a) == 1 for a in ev["agents"]), (ev, dict(rows))
 
 
-def _owns(lock_events: Sequence[tuple], groups: set, t: int) -> bool:
-    """Whether a track's lock events (``(t, "acquire" | "release", role, groups)``) hold one of ``groups`` at ``t``."""
+def _owning_roles(lock_events: Sequence[tuple], groups: set, t: int) -> set:
+    """Roles of a track's lock events (``(t, "acquire" | "release", role, groups)``) holding one of ``groups`` at ``t``."""
+    roles = set()
     for g in groups:
-        acq = [e[0] for e in lock_events if e[1] == "acquire" and g in e[3] and e[0] <= t]
+        acq = [e for e in lock_events if e[1] == "acquire" and g in e[3] and e[0] <= t]
         rel = [e[0] for e in lock_events if e[1] == "release" and g in e[3] and e[0] < t]
-        if acq and (not rel or max(acq) > max(rel)):
-            return True
-    return False
+        if acq and (not rel or acq[-1][0] > max(rel)):
+            roles.add(acq[-1][2])
+    return roles
+
+
+def _owns(lock_events: Sequence[tuple], groups: set, t: int) -> bool:
+    """Whether a track's lock events hold one of ``groups`` at ``t``."""
+    return bool(_owning_roles(lock_events, groups, t))
 
 
 def test_missed_hold_drives_on_onto_an_owned_runway(tmp_path: Path) -> None:
@@ -129,6 +145,8 @@ def test_missed_hold_drives_on_onto_an_owned_runway(tmp_path: Path) -> None:
         groups = {lock[name] for name in ev["runway"].split(",")}
         assert _owns(other.events, groups, t) and other.t[0] <= t <= other.t[-1], ev  # (c) the other owns the runway
         assert not _owns(me.events, groups, t), ev  # ... and the errant agent never took it
+        # (e) decided in the way of a take-off or landing, named at entry where one is still in the way
+        assert _owning_roles(other.events, groups, t) & {"takeoff", "landing", "landing_cross"}, ev
 
 
 @pytest.mark.parametrize("name", ["incursion_p", "close_follow_p", "missed_hold_p"])
@@ -147,3 +165,45 @@ def test_a_bad_side_file_line_is_named(tmp_path: Path, line: str, field: str) ->
     with pytest.raises(DescentInputError) as err:
         read_events(tmp_path, "KMDW")
     assert err.value.row == 3 and err.value.field == field and "kmdw.jsonl" in str(err.value)
+
+
+def _straight(a: Sequence[float], b: Sequence[float], v: float) -> object:
+    """A finalised straight path from ``a`` to ``b`` capped at ``v`` m/s."""
+    return make_path(np.array([a, b], dtype=float), v, 2.0, 2.0).finalize()
+
+
+def _on(path: object, s: float, v: float, gates: Sequence[object] = ()) -> SimpleNamespace:
+    return SimpleNamespace(plan=SimpleNamespace(path=path, gates=list(gates)), s=s, v=v)
+
+
+def _user_gate(role: str, span: tuple) -> SimpleNamespace:
+    return SimpleNamespace(role=role, held={0}, freed=set(), spans={0: span}, s_in=span[0], s_out=span[1])
+
+
+@pytest.mark.parametrize("user_x, crossing_x, role, expected", [
+    (-900.0, 1000.0, "landing", True),  # on final, the crossing ahead on its runway
+    (1200.0, 1000.0, "landing", False),  # rolled past the crossing
+    (960.0, 1000.0, "landing", False),  # passes it at 60 m/s before the crossing aircraft gets there
+    (-900.0, 1000.0, "crossing", False),  # another taxiing crossing is never in the way
+])
+def test_an_injected_entry_needs_a_take_off_or_landing_in_its_way(user_x: float, crossing_x: float, role: str,
+                                                                   expected: bool) -> None:
+    """``in_the_way`` on runway 0 along x (its strip 30 m either side): a user on ``[0, 2000]`` m of it, an entrant
+    taxiing at 8 m/s across it at ``crossing_x``, 70 m before the strip."""
+    user_path = _straight((-1000.0, 0.0), (2000.0, 0.0), 60.0)
+    user = _on(user_path, user_x + 1000.0, 60.0, [_user_gate(role, (1000.0, 3000.0))])
+    entrant = _on(_straight((crossing_x, -200.0), (crossing_x, 200.0), 8.0), 100.0, 8.0)
+    gate = SimpleNamespace(spans={0: (170.0, 230.0)}, s_in=170.0, s_out=230.0)
+    assert in_the_way(entrant, gate, user, 0) is expected
+
+
+@pytest.mark.parametrize("crossing_x, expected", [(40.0, True), (1000.0, False)])
+def test_a_crossed_runway_is_in_the_way_only_near_the_intersection(crossing_x: float, expected: bool) -> None:
+    """A landing on a runway along y crosses runway 0 (along x) at x = 0: an entrant crossing runway 0 within
+    ``IN_THE_WAY_M`` of the intersection is in its way, one 1 km from it is not."""
+    user_path = _straight((0.0, -2000.0), (0.0, 1000.0), 60.0)
+    user = _on(user_path, 1000.0, 60.0, [_user_gate("landing", (1970.0, 2030.0))])  # its 60 m on runway 0's strip
+    entrant = _on(_straight((crossing_x, -200.0), (crossing_x, 200.0), 8.0), 100.0, 8.0)
+    gate = SimpleNamespace(spans={0: (170.0, 230.0)}, s_in=170.0, s_out=230.0)
+    assert IN_THE_WAY_M < 1000.0 - 30.0
+    assert in_the_way(entrant, gate, user, 0) is expected

@@ -66,6 +66,8 @@ class Engine:
                  injector: Optional[ErrorInjector] = None) -> None:
         self.world, self.p, self.rng, self.configs = world, params, rng, configs
         self.injector = injector
+        if injector is not None:
+            injector.attach(self.find_agent)
         self.locks = RunwayLocks(world.n_groups)
         self.active: List[Agent] = []
         self.scheduled: List[Agent] = []
@@ -76,6 +78,10 @@ class Engine:
         self.next_id = 1
         self.counts: Counter = Counter()
         self.ceiling_m = (max_alt_ft + CLIMB_OUT_MARGIN_FT) * FT
+
+    def find_agent(self, agent_id: int) -> Optional[Agent]:
+        """The active agent of that id, or ``None``."""
+        return next((a for a in self.active if a.id == agent_id), None)
 
     def config(self, t: int) -> RunwayConfig:
         return self.configs[max(min(t // 3600, max(self.configs)), min(self.configs))]
