@@ -19,7 +19,7 @@ from descent_pyg.data.amelia_csv import airport_limits, list_track_files, read_t
 from descent_pyg.live.alert_eval import Replay, decision_leads, incursion_causes, metrics, warning_time
 from descent_pyg.live.alerts import INCURSION, SEPARATION, Alert
 from descent_pyg.live.config import LiveConfig
-from descent_pyg.live.events import TrueEvent, merge_side_file, track_events
+from descent_pyg.live.events import TrueEvent, merge_side_file, track_events, tracked_together_from
 from descent_pyg.live.zones import RunwayZones
 from descent_pyg.maps.airfield import load_airfield
 from test_live_fixtures import TINY, live_ckpt, live_root  # noqa: F401
@@ -45,6 +45,18 @@ def test_track_events_find_a_planted_separation(live_root: Path) -> None:  # noq
     found = [e for e in track_events(tf, zones, LiveConfig(), 10) if e.kind == SEPARATION and (e.agents, e.t) not in base]
     pair = tuple(sorted((int(tf.agent_ids[i]), int(tf.agent_ids[j]))))
     assert [(e.agents, e.t - tf.unix_start) for e in found] == [(pair, a)] and found[0].warnable
+
+
+def test_a_pair_is_tracked_together_from_its_first_run_of_seconds_in_the_file(live_root: Path) -> None:  # noqa: F811
+    """``tracked_together_from``: the second after both agents' first ``need`` seconds together in a real simulated
+    file; ``None`` for an agent that the file does not hold."""
+    tf = _track(live_root)
+    i, j = 0, int(np.flatnonzero((tf.present[0][None] & tf.present).any(1) & (np.arange(tf.num_agents) != 0))[0])
+    pair = (int(tf.agent_ids[i]), int(tf.agent_ids[j]))
+    both = tf.present[i] & tf.present[j]
+    k = next(k for k in range(len(both)) if both[k:k + 3].all())
+    assert tracked_together_from(tf, pair, 3) == int(tf.unix_start + tf.frames[k + 3])
+    assert tracked_together_from(tf, (pair[0], -1), 3) is None
 
 
 def test_side_file_events_merge_or_are_added() -> None:

@@ -106,6 +106,8 @@ def combine(compliant: Sequence[Mapping[str, object]], injected: Sequence[Mappin
             delays = [d for p in inj for d in p.get("reaction_delays_s", [])]
             row["timed_events"] = sum(int(p.get("timed_events", 0)) for p in inj)
             row["median_reaction_delay_s"] = float(np.median(delays)) if delays else None
+            seen = [d for p in inj for d in p.get("reaction_delays_seen_s", [])]
+            row["median_reaction_delay_seen_s"] = float(np.median(seen)) if seen else None
             points.append(row)
         curves[name] = points
     return curves
@@ -144,8 +146,8 @@ def markdown(airport: str, curves: Mapping[str, Mapping[str, Sequence[Mapping]]]
     for kind, per_name in curves.items():
         lines += [f"## {kind}", "",
                   "| predictor | threshold | false warnings / h [95 %] (count / hours) | recall before onset [95 %] "
-                  "(caught / events) | at 5 s | at 10 s | median reaction delay s (timed) |",
-                  "|---|---|---|---|---|---|---|"]
+                  "(caught / events) | at 5 s | at 10 s | median reaction delay s (timed) | after sight s |",
+                  "|---|---|---|---|---|---|---|---|"]
         for name, points in per_name.items():
             for p in points:
                 fr = p["false_rate"]
@@ -155,7 +157,8 @@ def markdown(airport: str, curves: Mapping[str, Mapping[str, Sequence[Mapping]]]
                     f"{p['hours']:.1f}) | {_fmt(p['recall_before_onset'], '.3f')} [{_fmt(p['recall_lo'], '.3f')}, "
                     f"{_fmt(p['recall_hi'], '.3f')}] ({p['caught_before_onset']} / {p['events']}) | "
                     f"{_fmt(p['recall_at_5s'], '.3f')} | {_fmt(p['recall_at_10s'], '.3f')} | "
-                    f"{_fmt(p['median_reaction_delay_s'], '.1f')} ({p['timed_events']}) |")
+                    f"{_fmt(p['median_reaction_delay_s'], '.1f')} ({p['timed_events']}) | "
+                    f"{_fmt(p.get('median_reaction_delay_seen_s'), '.1f')} |")
         lines += ["", f"Chosen (highest recall before onset, then shortest median reaction delay, with at most "
                   f"{max_false_per_hour:g} false warning(s) per hour):",
                   ""]

@@ -94,15 +94,19 @@ def _warning_lines(table: Mapping[str, Mapping[str, Mapping]], timing: Mapping[s
                          f"[{_cell(r['recall_at_10s_lo'], '.2f')}, {_cell(r['recall_at_10s_hi'], '.2f')}] | {fr['count']} | "
                          f"{_cell(fr['per_hour'], '.1f')} [{_cell(fr['per_hour_lo'], '.1f')}, {_cell(fr['per_hour_hi'], '.1f')}] |")
     if timing:
-        lines += ["", "Injected incursions at the warning stage (reaction delay: first warning - side file `decided_t`):", "",
-                  "| predictor | incursions | events | warned before onset [95 % Wilson] | median warning | median reaction delay |",
-                  "|---|---|---|---|---|---|"]
+        lines += ["", "Injected incursions at the warning stage (reaction delay: first warning - side file `decided_t`; "
+                  "after sight: first warning - the later of `decided_t` and the second both agents had been in the feed "
+                  "for the minimum history):", "",
+                  "| predictor | incursions | events | warned before onset [95 % Wilson] | median warning | median reaction delay "
+                  "| after sight |",
+                  "|---|---|---|---|---|---|---|"]
         for name, row in timing.items():
             parts = [("all", row)] + [(f"{label} ({LOCK_NOTE[label]})", r) for label, r in row["by_source"].items()]
             for label, r in parts:
                 lines.append(f"| {_name(name)} | {label} | {r['events']} | {r['warned_before_onset']} "
                              f"({_cell(r['share_warned'], '.2f')}) [{_cell(r['share_lo'], '.2f')}, {_cell(r['share_hi'], '.2f')}] | "
-                             f"{_cell(r['median_warning_s'], '.0f')} s | {_cell(r['median_reaction_delay_s'], '.0f')} s |")
+                             f"{_cell(r['median_warning_s'], '.0f')} s | {_cell(r['median_reaction_delay_s'], '.0f')} s | "
+                             f"{_cell(r.get('median_reaction_delay_seen_s'), '.0f')} s |")
     return lines
 
 

@@ -3,7 +3,9 @@ and operating curves.
 
 - Per injected incursion (warnable, side file with ``decided_t``) and predictor, at the warning stage:
   *warning time* (onset - first warning tick), *reaction delay* (first warning tick - ``decided_t``: how long
-  after the error became a fact the warning came; the physical limit is 0) and *warned before onset*
+  after the error became a fact the warning came; the physical limit is 0), *reaction delay after sight* (first
+  warning tick - ``seen_t``, the later of the decision and the second both agents had been in the feed for the
+  scenes' minimum history: the limit of any logic reading the feed) and *warned before onset*
   (a warning tick before the onset second), also split by whether the tracks show the two agents on the runway
   together (``SHARED``) or only the side file names the incursion (``LOCK_ONLY``). Shares carry Wilson 95 %
   intervals with their counts.
@@ -59,10 +61,11 @@ SHARED, LOCK_ONLY = "shared", "lock only"
 
 def timing_rows(records: Sequence[Dict[str, object]], names: Sequence[str]) -> Dict[str, Dict[str, object]]:
     """``{predictor: {events, warned_before_onset, share_warned, share_lo, share_hi, median_warning_s,
-    median_reaction_delay_s, reaction_delays_s, by_source}}`` of incursion records ``{t, decided_t, source,
-    warning: {predictor: s or None}}`` (as :func:`incursion_timing` builds them, or as ``alerts_eval.json``'s
-    events hold them under ``warning_s["warning"]``). ``by_source``: the same for the ``SHARED`` and ``LOCK_ONLY``
-    incursions."""
+    median_reaction_delay_s, reaction_delays_s, median_reaction_delay_seen_s, reaction_delays_seen_s, by_source}}``
+    of incursion records ``{t, decided_t, seen_t, source, warning: {predictor: s or None}}`` (as
+    :func:`incursion_timing` builds them, or as ``alerts_eval.json``'s events hold them under
+    ``warning_s["warning"]``; a record without ``seen_t`` counts in no delay after sight). ``by_source``: the same
+    for the ``SHARED`` and ``LOCK_ONLY`` incursions."""
     out: Dict[str, Dict[str, object]] = {}
     for name in names:
         row = _timing_row(records, name)
@@ -76,19 +79,23 @@ def _timing_row(records: Sequence[Dict[str, object]], name: str) -> Dict[str, ob
     warned = [r for r in records if r["warning"][name] is not None]
     before = sum(r["warning"][name] > 0 for r in warned)
     delays = [int(r["t"] - r["warning"][name] - r["decided_t"]) for r in warned]
+    seen = [int(r["t"] - r["warning"][name] - r["seen_t"]) for r in warned if r.get("seen_t") is not None]
     lo, hi = wilson(before, len(records))
     return {"events": len(records), "warned_before_onset": before,
             "share_warned": before / len(records) if records else None, "share_lo": lo, "share_hi": hi,
             "median_warning_s": float(np.median([r["warning"][name] for r in warned])) if warned else None,
             "median_reaction_delay_s": float(np.median(delays)) if delays else None,
-            "reaction_delays_s": sorted(delays)}
+            "reaction_delays_s": sorted(delays),
+            "median_reaction_delay_seen_s": float(np.median(seen)) if seen else None,
+            "reaction_delays_seen_s": sorted(seen)}
 
 
 def incursion_timing(replays: Sequence[Replay], horizon: int) -> Dict[str, Dict[str, object]]:
     """:func:`timing_rows` over the warnable incursions whose side file gives ``decided_t`` (``{}`` when none
     does), at the warning stage."""
     scored = [match(r, horizon, WARNING) for r in replays]
-    records = [{"t": m.event.t, "decided_t": m.event.decided_t, "source": m.event.source, "warning": m.warning}
+    records = [{"t": m.event.t, "decided_t": m.event.decided_t, "seen_t": m.event.seen_t, "source": m.event.source,
+                "warning": m.warning}
                for s in scored for m in s["matches"]
                if m.event.kind == INCURSION and m.event.warnable and m.event.decided_t is not None]
     return timing_rows(records, list(replays[0].alerts)) if records else {}
@@ -134,5 +141,7 @@ def operating_curve(replays: Sequence[Replay], horizon: int, name: str, kind: st
                        "hours": row["hours"], "events": row["events"],
                        "median_reaction_delay_s": timing.get("median_reaction_delay_s"),
                        "reaction_delays_s": timing.get("reaction_delays_s", []),
+                       "median_reaction_delay_seen_s": timing.get("median_reaction_delay_seen_s"),
+                       "reaction_delays_seen_s": timing.get("reaction_delays_seen_s", []),
                        "timed_events": timing.get("events", 0), "warned_before_onset": timing.get("warned_before_onset", 0)})
     return points

@@ -19,6 +19,9 @@ stays open), dated by its first second. An event whose two agents were not both 
 A side-file event of the same kind and pair within ``match_s`` of a track event marks it ``both``;
 otherwise it is added (``side_file``). Either way the event takes the side file's ``cause`` (an injected
 incursion's ``missed_hold`` / ``held_then_entered``, :mod:`descent_pyg.sim.errors`) where it gives one.
+An injected incursion is *seen* (``seen_t``) at the later of its decision and the first second by which both its
+agents had been in the file for ``min_history_s`` seconds running: no logic reading the feed can warn before
+(an arrival that owns the runway is often still outside the airport's fence when the entrant decides to go).
 """
 
 from __future__ import annotations
@@ -44,7 +47,9 @@ class TrueEvent:
     """One true conflict (``t``: unix s of its first second; ``xy``: place, m north / east).
 
     ``cause``: the side file's cause of an injected incursion, or ``""``; ``decided_t``: the side file's unix
-    second at which the injected error was decided (``None`` elsewhere; see :mod:`descent_pyg.sim.errors`).
+    second at which the injected error was decided (``None`` elsewhere; see :mod:`descent_pyg.sim.errors`);
+    ``seen_t``: where ``decided_t`` is known, the later of it and the first second both agents had been tracked
+    for ``min_history_s`` seconds (:func:`root_events`; ``None`` where they never were).
     """
 
     kind: str
@@ -56,11 +61,13 @@ class TrueEvent:
     warnable: bool = True
     cause: str = ""
     decided_t: Optional[int] = None
+    seen_t: Optional[int] = None
 
     def record(self) -> Dict[str, object]:
         return {"kind": self.kind, "agents": list(self.agents), "runway": self.runway or None, "t": int(self.t),
                 "x_m": round(float(self.xy[0]), 1), "y_m": round(float(self.xy[1]), 1), "source": self.source,
-                "warnable": self.warnable, "cause": self.cause or None, "decided_t": self.decided_t}
+                "warnable": self.warnable, "cause": self.cause or None, "decided_t": self.decided_t,
+                "seen_t": self.seen_t}
 
 
 def _onsets(active: np.ndarray, gap: int) -> np.ndarray:
@@ -141,8 +148,28 @@ def merge_side_file(events: List[TrueEvent], side: Optional[Sequence[Dict]], t_r
     return sorted(out, key=lambda e: (e.t, e.kind, e.agents))
 
 
+def tracked_together_from(tf: TrackFile, pair: Tuple[int, int], need: int) -> Optional[int]:
+    """The first unix second by which both agents of ``pair`` had been in ``tf`` for ``need`` seconds running
+    (the seconds ``t - need .. t - 1``), or ``None``."""
+    index = {int(a): k for k, a in enumerate(tf.agent_ids)}
+    if pair[0] not in index or pair[1] not in index:
+        return None
+    both = (tf.present[index[pair[0]]] & tf.present[index[pair[1]]]).astype(np.int64)
+    if need <= 0:
+        return int(tf.unix_start + tf.frames[0])
+    run = np.convolve(both, np.ones(need, dtype=np.int64), "valid") == need  # [T - need + 1]: seconds k .. k+need-1
+    k = np.flatnonzero(run[: len(both) - need])
+    return None if len(k) == 0 else int(tf.unix_start + tf.frames[k[0] + need])
+
+
 def root_events(root: Path, icao: str, tf: TrackFile, zones: RunwayZones, cfg: LiveConfig,
                 min_history_s: int) -> List[TrueEvent]:
-    """The true events of one recorded file: its tracks' events and the side file's inside its window."""
+    """The true events of one recorded file: its tracks' events and the side file's inside its window, each
+    injected incursion with its ``seen_t``."""
     t_range = (int(tf.unix_start + tf.frames[0]), int(tf.unix_start + tf.frames[-1]) + 1)
-    return merge_side_file(track_events(tf, zones, cfg, min_history_s), read_events(root, icao), t_range)
+    events = merge_side_file(track_events(tf, zones, cfg, min_history_s), read_events(root, icao), t_range)
+    for e in events:
+        if e.decided_t is not None:
+            first = tracked_together_from(tf, e.agents, min_history_s)
+            e.seen_t = None if first is None else max(e.decided_t, first)
+    return events
