@@ -13,7 +13,7 @@ from descent_pyg.live.alerts import CAUTION, INCURSION, WARNING, AlertTracker, C
 from descent_pyg.live.config import LiveConfig
 from descent_pyg.live.events import TrueEvent
 from descent_pyg.live.predict import TickPrediction
-from descent_pyg.live.state_logic import StateLogicConfig, StateLogicEngine
+from descent_pyg.live.state_logic import CLIMBING_FTPS, StateLogicConfig, StateLogicEngine
 from descent_pyg.live.zones import RunwayZones, apart_on_runway
 from descent_pyg.maps.runway_holds import RunwayHolds
 
@@ -161,6 +161,23 @@ def test_state_logic_takes_no_departure_after_lift_off_for_an_entrant() -> None:
     # the strip edge, but 300 ft up) is no entrant; the same on the ground is warned
     assert _with_hold_line().candidates(_arrival_and_held(0, 600.0, 20.0, 80.0, alt_ft=300.0)) == []
     assert [c.stage for c in _with_hold_line().candidates(_arrival_and_held(0, 600.0, 20.0, 80.0))] == [WARNING]
+
+
+def test_a_departure_climbing_out_over_its_runway_uses_it_no_more() -> None:
+    """The roll of ``_approach`` 300 ft up: climbing by 25 ft a second it is no user, so an aircraft 15 m from the strip
+    edge at 10 m/s is not warned against it; descending like an arrival, or on its first tick (no climb seen yet), or
+    climbing by less than ``CLIMBING_FTPS``, it still uses the runway."""
+    def at(t: int, alt_ft: float) -> TickPrediction:
+        return dataclasses.replace(_approach(t, 15.0 - 10.0 * t, 10.0, 10.0), alt_ft=np.array([alt_ft, 0.0]))
+
+    def stages(alts: tuple) -> list:
+        eng = _state_logic()
+        return [[c.stage for c in eng.candidates(at(t, a))] for t, a in enumerate(alts)]
+
+    assert stages((275.0, 300.0)) == [[WARNING], []]  # climbing out from the second tick on
+    assert stages((325.0, 300.0)) == [[WARNING], [WARNING]]  # descending
+    assert stages((297.0, 300.0)) == [[WARNING], [WARNING]]  # 3 ft in a second: level
+    assert CLIMBING_FTPS == 5.0
 
 
 def test_alert_engine_takes_incursions_from_the_state_logic_and_separation_from_the_modes() -> None:

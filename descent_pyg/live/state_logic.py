@@ -38,7 +38,9 @@ and another, not on the strip, is about to enter it:
 
 An aircraft ``AIRBORNE_FT`` or more above the ground altitude of the feed is not an entrant of a runway it does not
 occupy, and uses no runway crossing its own (a departure after lift-off overflies them; the simulator's departures
-release them at 15 m).
+release them at 15 m); climbing there (by ``CLIMBING_FTPS`` or more over the last second) it uses no runway at all,
+its own included: a departure climbing out over its runway is no conflict for traffic crossing under or behind it,
+as the simulator's departures release their runway at 15 m, while an arrival on final descends and stays a user.
 Pairs where one agent has passed the other on the runway and runs away from it are not in conflict
 (:func:`~descent_pyg.live.zones.apart_on_runway`). Stages: ``caution`` and ``warning``
 (:data:`~descent_pyg.live.alerts.CAUTION`, :data:`~descent_pyg.live.alerts.WARNING`); a caution has
@@ -64,6 +66,9 @@ STOPPED_MPS = 0.5
 # Above this altitude (ft above the field) an aircraft is airborne: the simulator's departures release the runways they
 # overfly at 15 m (49 ft) after lift-off.
 AIRBORNE_FT = 50.0
+# Gaining this much altitude (ft) over the last second, airborne, an aircraft climbs out: take-offs climb at 25-50 ft/s
+# (1,500-3,000 ft/min), arrivals descend, and the feed's altitude of a level aircraft moves by less.
+CLIMBING_FTPS = 5.0
 STAGE_PROB = {CAUTION: 0.5, WARNING: 1.0}
 
 
@@ -110,6 +115,7 @@ class StateLogicEngine:
         # edge then, whether at a holding position)
         self._held: Dict[tuple, Tuple[int, float, bool]] = {}
         self._before: Dict[int, Tuple[int, np.ndarray]] = {}  # agent id -> (tick, its position one second before it)
+        self._alt_before: Dict[int, Tuple[int, float]] = {}  # agent id -> (tick, its altitude then, ft)
         # (agent id, runway) -> (last second it stood at a holding position of the runway, in use or not, its gap then)
         self._stood: Dict[tuple, Tuple[int, float]] = {}
 
@@ -149,6 +155,7 @@ class StateLogicEngine:
         closing_before = cross_t[..., 0] - cross_prev  # [B, R] the second before
         airborne = pred.alt_ft - self.ground_ft >= AIRBORNE_FT  # [B]
         via = np.where(airborne[:, None, None, None], VIA_NONE, via)  # a take-off no longer uses what it overflies
+        climbing = airborne & (self._climb(pred) >= CLIMBING_FTPS)  # [B] a departure after lift-off uses no runway
         lo, hi = self.zones.paved[:, 0], self.zones.paved[:, 1]
         beside = (along >= lo - self.cfg.runway_half_width_m) & (along <= hi + self.cfg.runway_half_width_m)
         strip = occ & (gap <= 0) & beside
@@ -158,7 +165,7 @@ class StateLogicEngine:
             return []
         out: List[Candidate] = []
         for r in range(len(self.zones)):
-            users = np.flatnonzero(occ[:, r] | via[:, r, :, 0].any(1))
+            users = np.flatnonzero((occ[:, r] | via[:, r, :, 0].any(1)) & ~climbing)
             if len(users) == 0:
                 continue
             for e in range(pred.num_agents):
@@ -177,6 +184,17 @@ class StateLogicEngine:
                     out.append(Candidate(INCURSION, pair, self.zones.names[r], STAGE_PROB[stage],
                                          self._lead(gap[e, r], closing[e, r]), pred.pos[e].copy(), stage))
         return out
+
+    def _climb(self, pred: TickPrediction) -> np.ndarray:
+        """``[B]`` ft each agent gained since the previous second (0 for one not seen then)."""
+        t = int(pred.t)
+        gain = np.zeros(pred.num_agents)
+        for b, g in enumerate(pred.agent_ids.tolist()):
+            seen = self._alt_before.get(int(g))
+            if seen is not None and seen[0] == t - 1:
+                gain[b] = float(pred.alt_ft[b]) - seen[1]
+        self._alt_before = {int(g): (t, float(pred.alt_ft[b])) for b, g in enumerate(pred.agent_ids.tolist())}
+        return gain
 
     def _stage(self, pred: TickPrediction, e: int, r: int, gap: float, closing: float, closing_before: float,
                beside: bool, occ: bool, strip: bool, creeping: bool):
