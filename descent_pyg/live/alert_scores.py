@@ -54,8 +54,8 @@ def poisson_rate(count: int, hours: float) -> Dict[str, Optional[float]]:
 
 # Injected incursions by what the tracks show (TrueEvent.source): "shared", the entrant and the other agent on the
 # runway together (found in the tracks, a conflict on the runway); "lock only", only the side file names it (the
-# runway was the other's by the simulator's locks, but the two never shared it: an entry behind an aircraft taxiing
-# away along the runway, or onto a runway booked by an aircraft still elsewhere).
+# take-off or landing in the entrant's way never shared the runway with it at one second: an entry just behind a
+# landing roll, or a crossing of a departure runway that the departure enters as the entrant leaves).
 SHARED, LOCK_ONLY = "shared", "lock only"
 
 
