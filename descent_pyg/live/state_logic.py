@@ -114,8 +114,8 @@ class StateLogicEngine:
         # (agent id, runway) -> (last second it stood in the hold zone of the runway in use, its gap to the strip
         # edge then, whether at a holding position)
         self._held: Dict[tuple, Tuple[int, float, bool]] = {}
-        self._before: Dict[int, Tuple[int, np.ndarray]] = {}  # agent id -> (tick, its position one second before it)
-        self._alt_before: Dict[int, Tuple[int, float]] = {}  # agent id -> (tick, its altitude then, ft)
+        # agent id -> (tick, its position one second before it, its altitude at the tick, ft)
+        self._before: Dict[int, Tuple[int, np.ndarray, float]] = {}
         # (agent id, runway) -> (last second it stood at a holding position of the runway, in use or not, its gap then)
         self._stood: Dict[tuple, Tuple[int, float]] = {}
 
@@ -127,22 +127,24 @@ class StateLogicEngine:
         holds = RunwayHolds.from_points(airfield.hold_line_xy, zones, cfg.runway_half_width_m, logic.approach_zone_m)
         return cls(zones, tracker, cfg, logic, holds, ground_ft)
 
-    def _recent(self, pred: TickPrediction) -> np.ndarray:
+    def _recent(self, pred: TickPrediction) -> Tuple[np.ndarray, np.ndarray]:
         """``[B, 3, 2]``: each agent's position two seconds before, one second before, and now, so that its speed
         change along a runway tells a take-off from a landing (:func:`~descent_pyg.live.zones.runway_use`); an
-        agent first seen at the previous tick or later is taken at constant velocity."""
+        agent first seen at the previous tick or later is taken at constant velocity. And ``[B]``: the altitude (ft)
+        each gained since the previous tick (0 for one not seen then)."""
         t = int(pred.t)
         two = 2.0 * pred.prev - pred.pos  # [B, 2] constant velocity
+        gain = np.zeros(pred.num_agents)
         for b, g in enumerate(pred.agent_ids.tolist()):
             seen = self._before.get(int(g))
             if seen is not None and seen[0] == t - 1:
-                two[b] = seen[1]
-        self._before = {int(g): (t, pred.prev[b].copy()) for b, g in enumerate(pred.agent_ids.tolist())}
-        return np.stack([two, pred.prev, pred.pos], 1)
+                two[b], gain[b] = seen[1], float(pred.alt_ft[b]) - seen[2]
+        self._before = {int(g): (t, pred.prev[b].copy(), float(pred.alt_ft[b])) for b, g in enumerate(pred.agent_ids.tolist())}
+        return np.stack([two, pred.prev, pred.pos], 1), gain
 
     def candidates(self, pred: TickPrediction) -> List[Candidate]:
         """The tick's incursion candidates (entrant and user per runway, with their stage)."""
-        recent = self._recent(pred)  # [B, 3, 2]
+        recent, climb = self._recent(pred)  # [B, 3, 2], [B] ft
         if pred.num_agents == 0 or len(self.zones) == 0:
             return []
         occ_t, via = (a[..., 2:] for a in runway_use(recent, self.zones, self.cfg))  # [B, R, 1], [B, R, R, 1]: now
@@ -155,7 +157,7 @@ class StateLogicEngine:
         closing_before = cross_t[..., 0] - cross_prev  # [B, R] the second before
         airborne = pred.alt_ft - self.ground_ft >= AIRBORNE_FT  # [B]
         via = np.where(airborne[:, None, None, None], VIA_NONE, via)  # a take-off no longer uses what it overflies
-        climbing = airborne & (self._climb(pred) >= CLIMBING_FTPS)  # [B] a departure after lift-off uses no runway
+        climbing = airborne & (climb >= CLIMBING_FTPS)  # [B] a departure after lift-off uses no runway
         lo, hi = self.zones.paved[:, 0], self.zones.paved[:, 1]
         beside = (along >= lo - self.cfg.runway_half_width_m) & (along <= hi + self.cfg.runway_half_width_m)
         strip = occ & (gap <= 0) & beside
@@ -184,17 +186,6 @@ class StateLogicEngine:
                     out.append(Candidate(INCURSION, pair, self.zones.names[r], STAGE_PROB[stage],
                                          self._lead(gap[e, r], closing[e, r]), pred.pos[e].copy(), stage))
         return out
-
-    def _climb(self, pred: TickPrediction) -> np.ndarray:
-        """``[B]`` ft each agent gained since the previous second (0 for one not seen then)."""
-        t = int(pred.t)
-        gain = np.zeros(pred.num_agents)
-        for b, g in enumerate(pred.agent_ids.tolist()):
-            seen = self._alt_before.get(int(g))
-            if seen is not None and seen[0] == t - 1:
-                gain[b] = float(pred.alt_ft[b]) - seen[1]
-        self._alt_before = {int(g): (t, float(pred.alt_ft[b])) for b, g in enumerate(pred.agent_ids.tolist())}
-        return gain
 
     def _stage(self, pred: TickPrediction, e: int, r: int, gap: float, closing: float, closing_before: float,
                beside: bool, occ: bool, strip: bool, creeping: bool):

@@ -109,11 +109,6 @@ def _other_owners(gate: object, agent: object, locks: object) -> List[int]:
     return sorted({locks.owner[g] for g in gate.groups if locks.owner[g] not in (None, agent.id)})
 
 
-def _span_points(path: object, span: tuple) -> np.ndarray:
-    """Samples of ``path`` on ``[span[0], span[1]]``. ``-> [K, 2]`` m."""
-    return path.xy[(path.s >= span[0]) & (path.s <= span[1])]
-
-
 def in_the_way(agent: object, gate: object, user: object, runway: int) -> bool:
     """Does ``user``'s take-off or landing still run within ``IN_THE_WAY_M`` of ``agent``'s way across ``runway``,
     and not pass that place before the agent could reach the runway?
@@ -128,20 +123,20 @@ def in_the_way(agent: object, gate: object, user: object, runway: int) -> bool:
     if own is None or own.role not in OPERATION_ROLES:
         return False
     span = gate.spans.get(runway, (gate.s_in, gate.s_out))
-    mine = _span_points(agent.plan.path, span)
-    upath = user.plan.path
-    ahead = (upath.s >= max(own.spans.get(runway, (own.s_in, own.s_out))[0], user.s)) & \
-        (upath.s <= own.spans.get(runway, (own.s_in, own.s_out))[1])
-    theirs = upath.xy[ahead]
+    apath, upath = agent.plan.path, user.plan.path
+    mine = apath.xy[(apath.s >= span[0]) & (apath.s <= span[1])]  # [M, 2] the agent's way across the runway
+    lo, hi = own.spans.get(runway, (own.s_in, own.s_out))
+    ahead = (upath.s >= max(lo, user.s)) & (upath.s <= hi)
+    theirs = upath.xy[ahead]  # [K, 2] the rest of the user's run on it
     if len(mine) == 0 or len(theirs) == 0:
         return False
-    gap = np.hypot(*(mine[:, None, :] - theirs[None, :, :]).transpose(2, 0, 1)).min(0)  # [K] per user sample
+    gap = np.linalg.norm(mine[:, None, :] - theirs[None, :, :], axis=-1).min(0)  # [K] per user sample
     near = np.flatnonzero(gap <= IN_THE_WAY_M)
     if len(near) == 0:
         return False
     s_last = float(upath.s[ahead][near[-1]])  # the user's last place in the agent's way
     t_user = estimate_time(upath, user.s, s_last, user.v)
-    t_agent = estimate_time(agent.plan.path, agent.s, span[0], agent.v)
+    t_agent = estimate_time(apath, agent.s, span[0], agent.v)
     return t_user + PASSED_SLACK_S >= t_agent
 
 
