@@ -258,3 +258,32 @@ def test_taxiing_past_a_holding_position_towards_the_runway_in_use_is_a_caution(
     assert stages(-72.0, 20.0, v=2.0, v_before=3.0) == []  # braking (by 1 m/s²) past the line: it may stop there
     assert stages(-72.0, 20.0, v=6.0, v_before=6.0) == []  # faster than a creeper (and stopping needs 0.4 m/s²)
     assert stages(-72.0, 20.0, v=3.0, v_before=2.0) == [CAUTION]  # gaining speed past it
+
+
+def _two_entering(departure: tuple, crosser: tuple, crosser_along_mps: float = 0.0) -> TickPrediction:
+    """Two taxiing aircraft beside the runway and no one on it: a departure that turns onto it near its 500 m end
+    and a crosser at 1800 m, each given as (gap to the strip edge, m; speed towards it, m/s). The crosser also moves
+    ``crosser_along_mps`` along the runway, away from the departure."""
+    (gd, vd), (gc, vc) = departure, crosser
+    pos = np.array([[520.0, -(30.0 + gd)], [1800.0, -(30.0 + gc)]])
+    prev = pos - np.array([[0.0, vd], [crosser_along_mps, vc]])
+    return TickPrediction(0, np.array([1, 2]), np.array([0, 0]), pos, np.zeros((2, 1, F, 2)), np.ones((2, 1)),
+                          np.zeros(2), np.linalg.norm(pos - prev, axis=1), prev)
+
+
+def test_two_agents_entering_one_runway_at_once_are_warned_before_either_is_on_it() -> None:
+    def stages(departure: tuple, crosser: tuple, along: float = 0.0) -> list:
+        return [(c.agents, c.stage) for c in _state_logic().candidates(_two_entering(departure, crosser, along))]
+
+    # a departure 10 m from the strip edge at 8 m/s (3.2 m/s² to stop) and a crosser 20 m out at 12 m/s (3.6):
+    # one warning for the pair, whichever way round, also while the crosser runs along the runway away from it
+    assert stages((10.0, 8.0), (20.0, 12.0)) == [((1, 2), WARNING)]
+    assert stages((10.0, 8.0), (20.0, 12.0), along=6.0) == [((1, 2), WARNING)]
+    # the crosser holds short, or brakes to a stop 60 m out (3 m/s: 0.08 m/s²): it enters nothing, and the
+    # departure alone has no other user of the runway
+    assert stages((10.0, 8.0), (20.0, 0.0)) == [] and stages((10.0, 8.0), (60.0, 3.0)) == []
+    # the departure creeps up to its line-up (2 m/s, 30 m out: 0.07 m/s²): it puts the runway in use for no one
+    assert stages((30.0, 2.0), (20.0, 12.0)) == []
+    cfg = dataclasses.replace(LiveConfig(), confirm_ticks=1)  # switched off (two crossings cleared at once)
+    off = StateLogicEngine(ZONES, AlertTracker(FRAME, cfg), cfg, StateLogicConfig(entering_together=False))
+    assert off.candidates(_two_entering((10.0, 8.0), (20.0, 12.0))) == []

@@ -5,7 +5,13 @@ each tick, every agent's position now and one and two seconds before (its veloci
 speed) is set against the runway zones (:mod:`descent_pyg.live.zones`), and an alert is raised where a runway is
 *in use* by one agent (:func:`~descent_pyg.live.zones.uses` at this second: on its strip, on short final, taking
 off on a crossing runway towards the intersection, or landing on one with the other agent at that intersection)
-and another, not on the strip, is about to enter it:
+and another, not on the strip, is about to enter it. A taxiing agent that is itself about to enter a runway
+(it closes on its strip so fast that stopping at the edge would take ``caution_decel_mps2``:
+:meth:`StateLogicEngine._entering`) puts that runway in use for every other entrant too, so two agents entering one
+runway at once (a departure lining up while another crosses downfield) alert before either is on it, as they would
+a second later with one of them on the strip (where ``entering_together``; the simulator keeps each runway to one
+user at a time, while a tower that clears two crossings of one runway at once would switch it off).
+An entrant's stage:
 
 - *committed*: it closes on the strip edge so fast that stopping short of it would take a deceleration of
   at least ``caution_decel_mps2`` (caution) or ``warning_decel_mps2`` (warning), or it needed
@@ -90,6 +96,7 @@ class StateLogicConfig:
     left_hold_caution: bool = True
     passed_hold_m: float = 20.0
     passed_hold_max_mps: float = 5.0
+    entering_together: bool = True
 
 
 class StateLogicEngine:
@@ -161,13 +168,14 @@ class StateLogicEngine:
         lo, hi = self.zones.paved[:, 0], self.zones.paved[:, 1]
         beside = (along >= lo - self.cfg.runway_half_width_m) & (along <= hi + self.cfg.runway_half_width_m)
         strip = occ & (gap <= 0) & beside
+        entering = self._entering(gap, closing, beside, occ, airborne)  # [B, R]
         creeping = self._creeping(recent)  # [B]
         self._remember_standing(pred, gap, beside)
         if pred.num_agents < 2:
             return []
-        out: List[Candidate] = []
+        out: Dict[tuple, Candidate] = {}
         for r in range(len(self.zones)):
-            users = np.flatnonzero((occ[:, r] | via[:, r, :, 0].any(1)) & ~climbing)
+            users = np.flatnonzero((occ[:, r] | via[:, r, :, 0].any(1) | entering[:, r]) & ~climbing)
             if len(users) == 0:
                 continue
             for e in range(pred.num_agents):
@@ -178,14 +186,20 @@ class StateLogicEngine:
                 if stage is None:
                     continue
                 for u in users:
-                    if u == e or (occ[e, r] and not strip[u, r]) or not uses(occ_t[u], via[u], near[e])[r, 0]:
-                        continue  # u not on the strip (e on final), or u's crossing runway meets r away from e
-                    if apart_on_runway(along[e, r], v_along[e, r], along[u, r], v_along[u, r], self.cfg):
-                        continue
+                    if u == e or (occ[e, r] and not strip[u, r]):
+                        continue  # u not on the strip (e on final)
+                    if not entering[u, r] and not uses(occ_t[u], via[u], near[e])[r, 0]:
+                        continue  # u's crossing runway meets r away from e
+                    if not entering[u, r] and apart_on_runway(along[e, r], v_along[e, r], along[u, r], v_along[u, r],
+                                                              self.cfg):
+                        continue  # one has passed the other on the runway (an entering agent is not yet on it)
                     pair = tuple(sorted((int(pred.agent_ids[e]), int(pred.agent_ids[u]))))
-                    out.append(Candidate(INCURSION, pair, self.zones.names[r], STAGE_PROB[stage],
-                                         self._lead(gap[e, r], closing[e, r]), pred.pos[e].copy(), stage))
-        return out
+                    c = Candidate(INCURSION, pair, self.zones.names[r], STAGE_PROB[stage],
+                                  self._lead(gap[e, r], closing[e, r]), pred.pos[e].copy(), stage)
+                    kept = out.get(c.key)  # two agents entering together are each the other's user
+                    if kept is None or (c.prob, -c.step) > (kept.prob, -kept.step):
+                        out[c.key] = c
+        return list(out.values())
 
     def _stage(self, pred: TickPrediction, e: int, r: int, gap: float, closing: float, closing_before: float,
                beside: bool, occ: bool, strip: bool, creeping: bool):
@@ -226,6 +240,20 @@ class StateLogicEngine:
                 r, pred.pos[e], pred.pos[e] - pred.prev[e], lg.hold_corridor_m, lg.passed_hold_m):
             return CAUTION  # it creeps on past the holding position of the runway in use
         return None
+
+    def _entering(self, gap: np.ndarray, closing: np.ndarray, beside: np.ndarray, occ: np.ndarray,
+                  airborne: np.ndarray) -> np.ndarray:
+        """``[B, R]`` bool: a taxiing agent (on no runway, not airborne) beside runway ``r`` within
+        ``approach_zone_m`` of its strip, closing on it at ``moving_mps`` or more so fast that stopping at the strip
+        edge would take ``caution_decel_mps2`` or more: it will be on the strip in seconds, whatever it does now.
+        ``gap``, ``closing``, ``beside``, ``occ``: ``[B, R]`` as in :meth:`candidates`; ``airborne``: ``[B]``."""
+        if not self.logic.entering_together:
+            return np.zeros(gap.shape, dtype=bool)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            need = np.where(gap > 0.0, closing * closing / (2.0 * gap), 0.0)  # [B, R] m/s²
+        taxiing = ~occ.any(1) & ~airborne  # [B]
+        return (taxiing[:, None] & beside & (gap > 0.0) & (gap <= self.logic.approach_zone_m)
+                & (closing >= self.cfg.moving_mps) & (need >= self.logic.caution_decel_mps2))
 
     def _creeping(self, recent: np.ndarray) -> np.ndarray:
         """``[B]`` bool: moving at ``passed_hold_max_mps`` or less over the last second, and slower by less than
