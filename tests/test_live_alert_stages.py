@@ -287,3 +287,18 @@ def test_two_agents_entering_one_runway_at_once_are_warned_before_either_is_on_i
     cfg = dataclasses.replace(LiveConfig(), confirm_ticks=1)  # switched off (two crossings cleared at once)
     off = StateLogicEngine(ZONES, AlertTracker(FRAME, cfg), cfg, StateLogicConfig(entering_together=False))
     assert off.candidates(_two_entering((10.0, 8.0), (20.0, 12.0))) == []
+
+
+def test_a_state_logic_warning_opens_at_its_first_tick_where_predicted_conflicts_wait_for_a_second() -> None:
+    cfg = LiveConfig()  # confirm_ticks 2
+    tracker = AlertTracker(FRAME, cfg)
+    tick = _approach(0, 15.0, 10.0, 10.0)  # 10 m/s, 15 m from the strip edge: the state logic warns
+    tracker.update(0, StateLogicEngine(ZONES, tracker, cfg).candidates(tick))
+    assert [(a.stage, a.first_t) for a in tracker.open.values()] == [(WARNING, 0)]
+    two = AlertTracker(FRAME, cfg)  # the same conflict from a predictor: open at its second tick
+    for t in range(2):
+        two.update(t, [Candidate(INCURSION, (1, 2), ZONES.names[0], 1.0, 1, np.zeros(2))])
+        assert len(two.open) == t
+    waits = StateLogicEngine(ZONES, AlertTracker(FRAME, cfg), cfg, StateLogicConfig(confirm_ticks=2))
+    waits.tracker.update(0, waits.candidates(tick))
+    assert waits.tracker.open == {}

@@ -91,3 +91,22 @@ def test_an_engine_without_separations_raises_incursions_only() -> None:
         AlertEngine(ZONES, tracker, cfg, separations=separations)(tick)
         kinds = {a.kind for a in tracker.open.values()}
         assert kinds == ({INCURSION, SEPARATION} if separations else {INCURSION})
+
+
+def test_a_caution_waits_for_a_second_tick_and_a_state_logic_warning_does_not() -> None:
+    """With the default two-tick confirmation: the caution that the modes make a warning opens at its second tick,
+    as a predicted conflict does; the state logic's own warning opens at once."""
+    def opened(ticks: list) -> list:
+        cfg = LiveConfig()  # confirm_ticks 2
+        tracker = AlertTracker(FRAME, cfg)
+        engine = AlertEngine(ZONES, tracker, cfg, incursions=ConfirmedStateLogic(StateLogicEngine(ZONES, tracker, cfg),
+                                                                                ZONES, cfg, tracker))
+        out = []
+        for tick in ticks:
+            engine(_with_modes(_approach(*tick), entrant_enters=True))
+            out.append([a.stage for a in tracker.open.values() if a.kind == INCURSION])
+        return out
+
+    # held 20 m from the strip edge, then moving off at 1.5 m/s (11-13 s from the edge): cautions the modes confirm
+    assert opened([(0, 20.0, 0.0, 0.0), (5, 19.0, 1.5, 1.0), (6, 17.5, 1.5, 1.5)]) == [[], [], [WARNING]]
+    assert opened([(0, 15.0, 10.0, 10.0)]) == [[WARNING]]  # 3.3 m/s² to stop: the state logic's warning

@@ -37,7 +37,8 @@ def _common(p: argparse.ArgumentParser) -> None:
                    help="reject a report whose time is farther than this from the feed's clock (default 30)")
     p.add_argument("--min-probability", type=float, default=None, help="alert threshold on the joint probability")
     p.add_argument("--confirm-ticks", type=int, default=None,
-                   help="an alert opens once its conflict is predicted at this many consecutive ticks")
+                   help="an alert opens once its conflict is predicted at this many consecutive ticks "
+                        "(the state logic's open at their first: StateLogicConfig.confirm_ticks)")
     p.add_argument("--context-agents", type=int, default=None,
                    help="most agents in each agent's scene, the nearest (default 16; 0: every agent)")
     p.add_argument("--threads", type=int, default=1, help="torch intra-op threads (default 1: shared 2-core machines)")

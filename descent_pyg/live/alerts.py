@@ -57,7 +57,8 @@ Key = Tuple[str, Tuple[int, int], str]
 
 @dataclass
 class Candidate:
-    """A predicted conflict at one tick (``step``: seconds ahead; ``xy``: place, m)."""
+    """A predicted conflict at one tick (``step``: seconds ahead; ``xy``: place, m; ``confirm_ticks``: consecutive
+    ticks it must be raised at before an episode opens, ``None``: the tracker's ``confirm_ticks``)."""
 
     kind: str
     agents: Tuple[int, int]
@@ -66,6 +67,7 @@ class Candidate:
     step: int
     xy: np.ndarray
     stage: Optional[str] = None
+    confirm_ticks: Optional[int] = None
 
     @property
     def key(self) -> Key:
@@ -250,7 +252,7 @@ class AlertTracker:
             seen.add(c.key)
             a = self.open.get(c.key)
             tc = t + c.step
-            if a is None and streak[c.key] < self.cfg.confirm_ticks:
+            if a is None and streak[c.key] < (c.confirm_ticks or self.cfg.confirm_ticks):
                 continue
             stage = c.stage or (WARNING if c.prob >= self.warning_probability else CAUTION)
             if a is None:

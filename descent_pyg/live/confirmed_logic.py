@@ -7,7 +7,10 @@ stop at the strip edge with a normal taxi braking, or it has moved off a holding
 entrant is either a compliant agent braking late or the errant one; a predictor that has learned how traffic moves
 there tells them apart. Each caution of the state logic here carries the predictor's probability of the same
 conflict (:func:`~descent_pyg.live.alerts.incursion_candidates` on its modes: pair and runway) and is a warning where
-that probability reaches :data:`CONFIRMED_WARNING_PROBABILITY`; the state logic's own warnings stay warnings.
+that probability reaches :data:`CONFIRMED_WARNING_PROBABILITY`; the state logic's own warnings stay warnings. A
+caution opens an episode as a predicted conflict does, once raised at the tracker's ``confirm_ticks`` consecutive
+ticks (the modes that may make it a warning flicker from tick to tick); the state logic's warnings open at their
+first tick (:class:`~descent_pyg.live.state_logic.StateLogicConfig`).
 
 The probability of a confirmed caution is at most :data:`CONFIRMED_CAP`, so a warning threshold of 1.0 gives the
 state logic alone, and a threshold of 0 warns every caution: the operating curve of this entry runs between them.
@@ -25,8 +28,11 @@ from descent_pyg.live.state_logic import StateLogicEngine
 from descent_pyg.live.zones import RunwayZones
 
 CONFIRMED_CAP = 0.99
-# The default operating point, chosen from the operating curves of docs/alerts.md ("Measured").
-CONFIRMED_WARNING_PROBABILITY = 0.9
+# The default operating point, chosen from the operating curves of docs/alerts.md ("Measured"): the lowest threshold
+# within 1 false warning per hour on every compliant and 0.05-rate root at KMDW and KSFO (0.7: 0.6-0.7 per hour), where
+# the 0.3-rate roots' median reaction delay is 3.0 s at both (4.0 s at KSFO from 0.8 up; 0.6 gives 1.1 per hour on the
+# KMDW 0.05-rate root).
+CONFIRMED_WARNING_PROBABILITY = 0.7
 # The smallest predicted probability looked up: below every warning threshold of the operating curves (0.3 and up), so
 # that each of them sees the probability it stages (the alert logic's own ``min_probability`` would cut at 0.5).
 LOOKUP_MIN_PROBABILITY = 0.1
@@ -63,8 +69,9 @@ class ConfirmedStateLogic:
                                                                  set(self.tracker.open))}
         out = []
         for c in cands:
-            if c.stage == CAUTION:
+            if c.stage == CAUTION:  # its warning comes from the modes: confirmed over ticks as theirs are
                 prob = min(predicted.get(c.key, 0.0), CONFIRMED_CAP)
-                c = dataclasses.replace(c, prob=prob, stage=WARNING if prob >= self.warning_probability else CAUTION)
+                c = dataclasses.replace(c, prob=prob, stage=WARNING if prob >= self.warning_probability else CAUTION,
+                                        confirm_ticks=None)
             out.append(c)
         return out

@@ -50,7 +50,9 @@ as the simulator's departures release their runway at 15 m, while an arrival on 
 Pairs where one agent has passed the other on the runway and runs away from it are not in conflict
 (:func:`~descent_pyg.live.zones.apart_on_runway`). Stages: ``caution`` and ``warning``
 (:data:`~descent_pyg.live.alerts.CAUTION`, :data:`~descent_pyg.live.alerts.WARNING`); a caution has
-probability ``0.5``, a warning ``1.0``, so the same episode tracker and the same matching score it.
+probability ``0.5``, a warning ``1.0``, so the same episode tracker and the same matching score it. An episode
+opens at the first tick that raises it (``confirm_ticks`` 1, against 2 for conflicts predicted from modes, which
+flicker with the modes): each rule already reads two or three seconds of measured positions.
 The thresholds are the fields of :class:`StateLogicConfig`, justified in docs/alerts.md.
 """
 
@@ -97,6 +99,7 @@ class StateLogicConfig:
     passed_hold_m: float = 20.0
     passed_hold_max_mps: float = 5.0
     entering_together: bool = True
+    confirm_ticks: int = 1
 
 
 class StateLogicEngine:
@@ -195,7 +198,8 @@ class StateLogicEngine:
                         continue  # one has passed the other on the runway (an entering agent is not yet on it)
                     pair = tuple(sorted((int(pred.agent_ids[e]), int(pred.agent_ids[u]))))
                     c = Candidate(INCURSION, pair, self.zones.names[r], STAGE_PROB[stage],
-                                  self._lead(gap[e, r], closing[e, r]), pred.pos[e].copy(), stage)
+                                  self._lead(gap[e, r], closing[e, r]), pred.pos[e].copy(), stage,
+                                  self.logic.confirm_ticks)
                     kept = out.get(c.key)  # two agents entering together are each the other's user
                     if kept is None or (c.prob, -c.step) > (kept.prob, -kept.step):
                         out[c.key] = c
