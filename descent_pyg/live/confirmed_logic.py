@@ -28,11 +28,10 @@ from descent_pyg.live.state_logic import StateLogicEngine
 from descent_pyg.live.zones import RunwayZones
 
 CONFIRMED_CAP = 0.99
-# The default operating point, chosen from the operating curves of docs/alerts.md ("Measured"): the lowest threshold
-# within 1 false warning per hour on every compliant and 0.05-rate root at KMDW and KSFO (0.7: 0.6-0.7 per hour), where
-# the 0.3-rate roots' median reaction delay is 3.0 s at both (4.0 s at KSFO from 0.8 up; 0.6 gives 1.1 per hour on the
-# KMDW 0.05-rate root).
-CONFIRMED_WARNING_PROBABILITY = 0.7
+# The default operating point, chosen from the operating curves of docs/alerts.md ("Measured"): 0.3 false warnings per
+# hour at KMDW and KSFO on their 10 compliant hours. 0.7 gave 0.6-0.7 there and a median reaction delay of 3.0 s at
+# both (4.0 s at KSFO at 0.9), but 2.0 and 1.3 per hour on 3 fresh compliant hours (seed 201), against 1.0 and 0.7 at 0.9.
+CONFIRMED_WARNING_PROBABILITY = 0.9
 # The smallest predicted probability looked up: below every warning threshold of the operating curves (0.3 and up), so
 # that each of them sees the probability it stages (the alert logic's own ``min_probability`` would cut at 0.5).
 LOOKUP_MIN_PROBABILITY = 0.1
