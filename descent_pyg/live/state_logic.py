@@ -80,6 +80,11 @@ CLIMBING_FTPS = 5.0
 STAGE_PROB = {CAUTION: 0.5, WARNING: 1.0}
 
 
+def _stopping_decel(speed_sq: np.ndarray, dist_m: np.ndarray) -> np.ndarray:
+    """The deceleration (m/s²) that stops a speed whose square is ``speed_sq`` (m²/s²) within ``dist_m``."""
+    return speed_sq / (2.0 * dist_m)
+
+
 @dataclass(frozen=True)
 class StateLogicConfig:
     """Thresholds of the state logic (m, s, m/s, m/s²); see the module docstring and docs/alerts.md."""
@@ -171,11 +176,11 @@ class StateLogicEngine:
         lo, hi = self.zones.paved[:, 0], self.zones.paved[:, 1]
         beside = (along >= lo - self.cfg.runway_half_width_m) & (along <= hi + self.cfg.runway_half_width_m)
         strip = occ & (gap <= 0) & beside
-        entering = self._entering(gap, closing, beside, occ, airborne)  # [B, R]
         creeping = self._creeping(recent)  # [B]
         self._remember_standing(pred, gap, beside)
         if pred.num_agents < 2:
             return []
+        entering = self._entering(gap, closing, beside, occ, airborne)  # [B, R]
         out: Dict[tuple, Candidate] = {}
         for r in range(len(self.zones)):
             users = np.flatnonzero((occ[:, r] | via[:, r, :, 0].any(1) | entering[:, r]) & ~climbing)
@@ -227,8 +232,8 @@ class StateLogicEngine:
         held = int(pred.t) - since <= lg.held_memory_s
         if held and at_line and gap <= stood_gap - lg.held_moved_m:
             return WARNING  # it waited at the holding position of the runway in use, and now goes
-        need = closing * closing / (2.0 * gap)  # deceleration that would stop it at the strip edge
-        need_before = closing_before * closing_before / (2.0 * (gap + closing))  # the same, a second ago
+        need = _stopping_decel(closing * closing, gap)  # deceleration that would stop it at the strip edge
+        need_before = _stopping_decel(closing_before * closing_before, gap + closing)  # the same, a second ago
         if need >= lg.warning_decel_mps2:
             return WARNING
         if need_before >= lg.caution_decel_mps2 and closing_before - closing < lg.braking_mps2:
@@ -254,7 +259,7 @@ class StateLogicEngine:
         if not self.logic.entering_together:
             return np.zeros(gap.shape, dtype=bool)
         with np.errstate(divide="ignore", invalid="ignore"):
-            need = np.where(gap > 0.0, closing * closing / (2.0 * gap), 0.0)  # [B, R] m/s²
+            need = np.where(gap > 0.0, _stopping_decel(closing * closing, gap), 0.0)  # [B, R] m/s²
         taxiing = ~occ.any(1) & ~airborne  # [B]
         return (taxiing[:, None] & beside & (gap > 0.0) & (gap <= self.logic.approach_zone_m)
                 & (closing >= self.cfg.moving_mps) & (need >= self.logic.caution_decel_mps2))
@@ -289,7 +294,7 @@ class StateLogicEngine:
         hold = self.holds.on_way(r, pred.pos[e], vel, self.logic.hold_corridor_m)
         if hold is None or hold[0] < self.logic.hold_min_gap_m:
             return 0.0
-        return float(vel @ vel) / (2.0 * hold[0])
+        return float(_stopping_decel(vel @ vel, hold[0]))
 
     @staticmethod
     def _lead(gap: float, closing: float) -> int:
